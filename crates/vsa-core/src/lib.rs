@@ -1,0 +1,39 @@
+//! `vsa-core`: models, integrators and control laws for variable-stiffness actuators (VSAs).
+//!
+//! `#![no_std]` and allocation-free: everything here builds for `thumbv7em-none-eabihf` and runs
+//! the same, bit for bit, on a microcontroller and on a host (all transcendental functions come
+//! from the `libm` crate, never from the platform's C library).
+//!
+//! # Layers
+//! - [`model`]: springs ([`model::spring`]), the 1-DoF compliant joint ([`model::joint`]), the
+//!   planar serial arm ([`model::arm`]) and the stiffness/equilibrium actuation dynamics
+//!   ([`model::actuation`]).
+//! - [`integrate`]: fixed-step RK4 over fixed-size state, with optional event location.
+//! - [`control`]: the bang-bang damping law of D3.2.2 §2 and its anticipated variant, a PID
+//!   baseline.
+//! - [`disturbance`], [`metrics`]: impacts to inject and the streaming measures of a response.
+//! - [`closed_loop`]: a plant and a law run together in core alone (used by the firmware, the
+//!   Lyapunov test and the host reference of the firmware runs).
+//! - [`hal`]: the [`hal::Actuator`] and [`hal::Clock`] traits every device implements.
+//!
+//! # Sign and unit conventions
+//! - `τ_e` is the spring's *restoring* torque on the link: `I q̈ = −τ_e(q − r, u) − b q̇ + τ_ext`,
+//!   and the stiffness is `σ = ∂τ_e/∂q > 0`. D3.2.2 eq. (87) is written this way. Where a paper
+//!   writes the driving torque (D3.2.2 eq. (1)-(2): `f = −K(q − θ)`; Braun et al. eq. (24):
+//!   `τ(q, θ)` with `K = −∂τ/∂q`), its torque is `−τ_e`.
+//! - The preset `d = (m1 − m2)/2` is in rad on the motor side; the equilibrium `r = (m1 + m2)/2`.
+//! - SI units everywhere, in the names of bare numbers (`dt_secs`, `stiffness_nm_per_rad`).
+#![no_std]
+#![deny(missing_docs)]
+
+pub mod closed_loop;
+pub mod control;
+pub mod disturbance;
+pub mod error;
+pub mod hal;
+pub mod integrate;
+pub mod math;
+pub mod metrics;
+pub mod model;
+
+pub use error::ConfigError;
