@@ -46,6 +46,13 @@ impl RunConfig {
         (n + 0.5) as u64
     }
 
+    /// The control period in whole nanoseconds. Times are kept as `k · period_ns` and turned
+    /// into seconds as `ns · 1e-9`, exactly as a [`crate::hal::Clock`]-driven simulator does, so
+    /// a run here and the same run through the traits give the same bits.
+    pub fn period_ns(&self) -> u64 {
+        (self.dt_secs * 1e9 + 0.5) as u64
+    }
+
     /// Check timing fields (`dt`, `duration`, `band` positive and finite; impact valid).
     pub fn validate(&self, joints: usize) -> Result<(), ConfigError> {
         positive("dt_secs", self.dt_secs)?;
@@ -89,7 +96,7 @@ fn hash_plant<S>(h: &mut Fnv1a, p: &JointPlant<S>) {
     }
 }
 
-/// Run `controller` on `plant` for `cfg.duration_secs`, calling `observe(state, command)` once
+/// Run `controller` on `plant` (starting at its time 0) for `cfg.duration_secs`, calling `observe(state, command)` once
 /// per period with the state the controller saw and the command it gave.
 pub fn run_joint<S: Spring, C: JointController>(
     plant: &mut JointPlant<S>,
@@ -103,10 +110,11 @@ pub fn run_joint<S: Spring, C: JointController>(
     let mut switches = SwitchCounter::default();
     let mut hash = Fnv1a::new();
     let n = cfg.steps();
-    let t0 = plant.t_secs;
+    let period_ns = cfg.period_ns();
     for k in 0..n {
-        let t = t0 + k as f64 * cfg.dt_secs;
-        let state = plant.measure((t * 1e9) as u64);
+        let t_ns = k * period_ns;
+        let t = t_ns as f64 * 1e-9;
+        let state = plant.measure(t_ns);
         let e = state.shaft_rad - cfg.target_rad;
         settling.update(t, e);
         peak.update(t, e);
@@ -120,7 +128,8 @@ pub fn run_joint<S: Spring, C: JointController>(
         }
         observe(&state, &cmd);
         let target = target_for(&plant.params.spring, &cmd)?;
-        plant.advance_to(t0 + (k + 1) as f64 * cfg.dt_secs, cfg.dt_secs, &target, &cfg.impact);
+        let t_next = ((k + 1) * period_ns) as f64 * 1e-9;
+        plant.advance_to(t_next, cfg.dt_secs, &target, &cfg.impact);
         hash_plant(&mut hash, plant);
     }
     let e = plant.q_rad() - cfg.target_rad;

@@ -310,6 +310,22 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
         u
     }
 
+    /// An upper bound on the fastest natural frequency (rad/s) at configuration `q`, for the
+    /// RK4 stability check: `ω² ≤ σ_max / λ_min(M) ≤ σ_max · tr(M⁻¹)`, with `σ_max` the stiffest
+    /// spring at the largest input and deflections up to `max_deflection_rad`.
+    pub fn max_natural_frequency(&self, q: &SVector<f64, N>, max_deflection_rad: f64) -> f64 {
+        let mut sigma: f64 = 0.0;
+        for s in &self.springs {
+            let u = s.input_range().max;
+            sigma = sigma.max(s.stiffness(max_deflection_rad, u)).max(s.stiffness(0.0, u));
+        }
+        let trace_inv = match self.mass_matrix(q).cholesky() {
+            Some(ch) => ch.inverse().trace(),
+            None => f64::INFINITY,
+        };
+        crate::math::sqrt(sigma * trace_inv)
+    }
+
     /// Kinetic energy `½ q̇ᵀ M(q) q̇` (J).
     pub fn kinetic_energy(&self, x: &ArmState<N>) -> f64 {
         0.5 * (x.qd.transpose() * self.mass_matrix(&x.q) * x.qd)[(0, 0)]
