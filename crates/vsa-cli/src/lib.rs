@@ -1,2 +1,10 @@
-//! The `vsa` experiment runner's library: the runner loop, the MCAP recorder, summaries.
+//! The `vsa` experiment runner's library: the runner loop ([`runner`]), the MCAP recorder
+//! ([`recorder`]) and the experiments ([`damp`]). The binary `vsa` is a thin layer of argument
+//! parsing over these; vsa-py and the hardware commands reuse them, so there is one loop.
+pub mod damp;
+pub mod interrupt;
 pub mod recorder;
+pub mod runner;
+
+/// `vsa`'s version with the git revision it was built from, e.g. `0.1.0 (3f2a9c1d7e0b)`.
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("VSA_GIT_REV"), ")");

@@ -35,7 +35,8 @@ impl SettlingMeter {
             return;
         }
         let a = error.abs();
-        let outside = !(a <= self.band);
+        // NaN counts as outside.
+        let outside = a.is_nan() || a > self.band;
         if outside {
             self.outside_now = true;
             self.entered_at = None;

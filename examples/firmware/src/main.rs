@@ -93,7 +93,9 @@ fn parse_impulse(arg: &str) -> f64 {
         Ok(_) => fail(format_args!(
             "impulse `{arg}`: not a finite number of N m s"
         )),
-        Err(_) => fail(format_args!("impulse `{arg}`: not a number (N m s, e.g. 0.0683)")),
+        Err(_) => fail(format_args!(
+            "impulse `{arg}`: not a number (N m s, e.g. 0.0683)"
+        )),
     }
 }
 

@@ -159,10 +159,10 @@ impl AnticipatedDamping {
 impl JointController for AnticipatedDamping {
     fn step(&mut self, t_secs: f64, state: &JointState) -> JointCommand {
         let v = state.shaft_rad_per_sec;
-        if let Some((t0, v0)) = self.prev {
-            if t_secs > t0 {
-                self.accel = (v - v0) / (t_secs - t0);
-            }
+        if let Some((t0, v0)) = self.prev
+            && t_secs > t0
+        {
+            self.accel = (v - v0) / (t_secs - t0);
         }
         self.prev = Some((t_secs, v));
         let k = if self.is_stiff(state.deflection_rad(), v, self.accel) {

@@ -21,6 +21,9 @@
 //! # Gravity
 //! Gravity `g` acts along −y (angles from +x): `G_k = Σ_{j ≥ k} g cos φ_j Σ_{i ≥ j} m_i a_ij`.
 
+// Index loops mirror the formulas' subscripts (W_jk, H_jk, …); iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+
 use crate::disturbance::{DisturbanceKind, Impact};
 use crate::error::{ConfigError, non_negative, positive};
 use crate::hal::JointState;
