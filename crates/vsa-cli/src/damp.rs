@@ -481,15 +481,31 @@ impl DampConfig {
             return Err(ConfigError::new("plant.counts_per_turn", 0.0, Allowed::Positive));
         }
         vsa_core::error::non_negative("plant.max_deflection_rad", p.max_deflection_rad)?;
+        let impact = self.impact.impact();
+        impact.validate(1)?;
+        // A release starts at its deflection: the stability check must cover it.
+        let max_deflection_rad = match impact.kind {
+            DisturbanceKind::Release { deflection_rad } => p.max_deflection_rad.max(deflection_rad.abs()),
+            _ => p.max_deflection_rad,
+        };
         let sim = SimConfig {
             dt_secs,
             counts_per_turn: p.counts_per_turn,
-            max_deflection_rad: p.max_deflection_rad,
+            max_deflection_rad,
             ..SimConfig::default()
         };
-        params.check_step(dt_secs, p.max_deflection_rad)?;
-        let impact = self.impact.impact();
-        impact.validate(1)?;
+        params.check_step(dt_secs, max_deflection_rad).map_err(|e| match (self.dt_secs, e.allowed) {
+            (None, Allowed::AtMost { max, .. }) => ConfigError::new(
+                "dt_secs",
+                dt_secs,
+                Allowed::AtMost {
+                    max,
+                    reason: "RK4 stability bound ω·dt ≤ 2.8 at the stiffest configured spring; \
+                             dt_secs defaults to 1/rate_hz: set --dt or raise --rate",
+                },
+            ),
+            _ => e,
+        })?;
         Ok(Resolved {
             config: self.clone(),
             spring,

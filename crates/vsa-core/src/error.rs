@@ -59,6 +59,52 @@ impl ConfigError {
     }
 }
 
+/// A bound printed to 6 significant digits (`0.159870`, not `0.15986994714454622`).
+struct Bound(f64);
+
+impl fmt::Display for Bound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        let a = if x < 0.0 { -x } else { x };
+        if x == 0.0 || !x.is_finite() || (1e-3..1e6).contains(&a) {
+            // Fixed notation with 6 significant digits, trailing zeros trimmed.
+            let mut digits = 6usize;
+            let mut p = 1.0;
+            while p <= a && digits > 0 {
+                p *= 10.0;
+                digits -= 1;
+            }
+            let mut buf = [0u8; 48];
+            let mut w = Buf { buf: &mut buf, len: 0 };
+            let _ = fmt::write(&mut w, format_args!("{x:.digits$}"));
+            let len = w.len;
+            let s = core::str::from_utf8(&buf[..len]).unwrap_or("?");
+            let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { s };
+            f.write_str(s)
+        } else {
+            write!(f, "{x:.5e}")
+        }
+    }
+}
+
+struct Buf<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl fmt::Write for Buf<'_> {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        let b = s.as_bytes();
+        let end = self.len + b.len();
+        if end > self.buf.len() {
+            return Err(fmt::Error);
+        }
+        self.buf[self.len..end].copy_from_slice(b);
+        self.len = end;
+        Ok(())
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{} = {} is out of range: ", self.field, self.value)?;
@@ -66,14 +112,35 @@ impl fmt::Display for ConfigError {
             Allowed::Positive => write!(f, "must be a finite number > 0"),
             Allowed::NonNegative => write!(f, "must be a finite number ≥ 0"),
             Allowed::Finite => write!(f, "must be a finite number"),
-            Allowed::Range { min, max } => write!(f, "must be in [{min}, {max}]"),
-            Allowed::AtMost { max, reason } => write!(f, "must be ≤ {max} ({reason})"),
-            Allowed::AtLeast { min, reason } => write!(f, "must be ≥ {min} ({reason})"),
+            Allowed::Range { min, max } => {
+                write!(f, "must be in [{}, {}]", Bound(min), Bound(max))
+            }
+            Allowed::AtMost { max, reason } => write!(f, "must be ≤ {} ({reason})", Bound(max)),
+            Allowed::AtLeast { min, reason } => write!(f, "must be ≥ {} ({reason})", Bound(min)),
         }
     }
 }
 
 impl core::error::Error for ConfigError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use std::string::ToString;
+
+    #[test]
+    fn messages_name_field_value_and_a_readable_range() {
+        let e = ConfigError::new("dt_secs", 0.2, Allowed::AtMost { max: 0.15986994714454622, reason: "RK4" });
+        assert_eq!(e.to_string(), "dt_secs = 0.2 is out of range: must be ≤ 0.15987 (RK4)");
+        let e = ConfigError::new("k", 0.3, Allowed::Range { min: 0.79893, max: 7.6912345 });
+        assert_eq!(e.to_string(), "k = 0.3 is out of range: must be in [0.79893, 7.69123]");
+        let e = ConfigError::new("dt_secs", 1.0, Allowed::AtMost { max: 8.8e-5, reason: "r" });
+        assert_eq!(e.to_string(), "dt_secs = 1 is out of range: must be ≤ 8.80000e-5 (r)");
+        let e = ConfigError::new("n", 5.0, Allowed::Range { min: 0.0, max: 2.0 });
+        assert_eq!(e.to_string(), "n = 5 is out of range: must be in [0, 2]");
+    }
+}
 
 /// `Ok(x)` if `x` is finite and `> 0`.
 pub fn positive(field: &'static str, x: f64) -> Result<f64, ConfigError> {
