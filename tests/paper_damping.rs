@@ -64,10 +64,24 @@ fn check_model(name: &str, impact: Impact, expected: [f64; 3]) {
     for (i, (law, paper)) in PAPER.iter().enumerate() {
         got[i] = settling(law, impact, 1.0);
         let rel = (got[i] - paper).abs() / paper;
-        eprintln!("{name} {law}: {:.3} s (paper {paper} s, {:+.1} %)", got[i], 100.0 * (got[i] - paper) / paper);
-        assert!(rel <= 0.10, "{name} {law}: {:.4} s is {:.1} % from the paper's {paper} s", got[i], 100.0 * rel);
+        eprintln!(
+            "{name} {law}: {:.3} s (paper {paper} s, {:+.1} %)",
+            got[i],
+            100.0 * (got[i] - paper) / paper
+        );
+        assert!(
+            rel <= 0.10,
+            "{name} {law}: {:.4} s is {:.1} % from the paper's {paper} s",
+            got[i],
+            100.0 * rel
+        );
         // And the values the issue derived for this model, to the millisecond band.
-        assert!((got[i] - expected[i]).abs() < 0.01, "{name} {law}: {:.4} vs {}", got[i], expected[i]);
+        assert!(
+            (got[i] - expected[i]).abs() < 0.01,
+            "{name} {law}: {:.4} vs {}",
+            got[i],
+            expected[i]
+        );
     }
     let better_constant = got[0].min(got[1]);
     assert!(
@@ -86,9 +100,13 @@ fn impulse_model_reproduces_section_2_4_1() {
 fn release_model_reproduces_section_2_4_1_and_its_order() {
     check_model("release", Impact::PAPER_RELEASE, [2.08, 2.19, 0.90]);
     // Only this model gives the paper's order: k_min settles before k_max.
-    assert!(settling("kmin", Impact::PAPER_RELEASE, 1.0) < settling("kmax", Impact::PAPER_RELEASE, 1.0));
+    assert!(
+        settling("kmin", Impact::PAPER_RELEASE, 1.0) < settling("kmax", Impact::PAPER_RELEASE, 1.0)
+    );
     // With an impulse k_max settles first (impulse response amplitude ∝ 1/ω).
-    assert!(settling("kmax", Impact::PAPER_IMPULSE, 1.0) < settling("kmin", Impact::PAPER_IMPULSE, 1.0));
+    assert!(
+        settling("kmax", Impact::PAPER_IMPULSE, 1.0) < settling("kmin", Impact::PAPER_IMPULSE, 1.0)
+    );
 }
 
 #[test]
@@ -97,8 +115,14 @@ fn switching_is_robust_to_doubled_inertia() {
         let sw = settling("switching", impact, 2.0);
         let kmin = settling("kmin", impact, 2.0);
         let kmax = settling("kmax", impact, 2.0);
-        eprintln!("doubled inertia {:?}: switching {sw:.3}, kmin {kmin:.3}, kmax {kmax:.3}", impact.kind);
-        assert!(sw < kmin && sw < kmax, "switching {sw} vs kmin {kmin}, kmax {kmax}");
+        eprintln!(
+            "doubled inertia {:?}: switching {sw:.3}, kmin {kmin:.3}, kmax {kmax:.3}",
+            impact.kind
+        );
+        assert!(
+            sw < kmin && sw < kmax,
+            "switching {sw} vs kmin {kmin}, kmax {kmax}"
+        );
     }
 }
 
@@ -108,19 +132,43 @@ fn anticipation_recovers_damping_with_slow_stiffness_actuation() {
     // loses much of its advantage; evaluating it τ_a = 0.05 s ahead (the default, half the
     // min-to-max time) wins most of it back.
     let actuators = [
-        ("servo", Actuation::servo_from_transition(0.1).expect("valid")),
-        ("rate", Actuation::rate_from_transition(0.1, 0.7).expect("valid")),
+        (
+            "servo",
+            Actuation::servo_from_transition(0.1).expect("valid"),
+        ),
+        (
+            "rate",
+            Actuation::rate_from_transition(0.1, 0.7).expect("valid"),
+        ),
     ];
     for (name, act) in actuators {
         for impact in [Impact::PAPER_IMPULSE, Impact::PAPER_RELEASE] {
             let instant = settling("switching", impact, 1.0);
-            let plain = run("switching", impact, 1.0, act, 0.0).settling_time_secs.expect("settles");
-            let ahead = run("anticipated", impact, 1.0, act, 0.05).settling_time_secs.expect("settles");
-            let kmax = run("kmax", impact, 1.0, act, 0.0).settling_time_secs.expect("settles");
-            eprintln!("{name} {:?}: instant {instant:.3}, slow {plain:.3}, anticipated {ahead:.3}, kmax {kmax:.3}", impact.kind);
-            assert!(plain > instant * 1.2, "slow actuation should hurt the plain law");
-            assert!(ahead < 0.85 * plain, "anticipation should help: {ahead} vs {plain}");
-            assert!(ahead < 0.6 * kmax, "and still beat the stiff case: {ahead} vs {kmax}");
+            let plain = run("switching", impact, 1.0, act, 0.0)
+                .settling_time_secs
+                .expect("settles");
+            let ahead = run("anticipated", impact, 1.0, act, 0.05)
+                .settling_time_secs
+                .expect("settles");
+            let kmax = run("kmax", impact, 1.0, act, 0.0)
+                .settling_time_secs
+                .expect("settles");
+            eprintln!(
+                "{name} {:?}: instant {instant:.3}, slow {plain:.3}, anticipated {ahead:.3}, kmax {kmax:.3}",
+                impact.kind
+            );
+            assert!(
+                plain > instant * 1.2,
+                "slow actuation should hurt the plain law"
+            );
+            assert!(
+                ahead < 0.85 * plain,
+                "anticipation should help: {ahead} vs {plain}"
+            );
+            assert!(
+                ahead < 0.6 * kmax,
+                "and still beat the stiff case: {ahead} vs {kmax}"
+            );
         }
     }
 }

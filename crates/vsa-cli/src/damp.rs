@@ -58,7 +58,13 @@ pub enum Law {
 
 impl Law {
     /// Every law, in the order `all` runs them.
-    pub const ALL: [Law; 5] = [Law::Kmin, Law::Kmax, Law::Switching, Law::Anticipated, Law::Pid];
+    pub const ALL: [Law; 5] = [
+        Law::Kmin,
+        Law::Kmax,
+        Law::Switching,
+        Law::Anticipated,
+        Law::Pid,
+    ];
 
     /// The command-line / JSON name.
     pub fn name(self) -> &'static str {
@@ -373,7 +379,11 @@ pub struct Resolved {
     pub impact: Impact,
 }
 
-fn stiffness_in(field: &'static str, k: f64, range: vsa_core::hal::Interval) -> Result<f64, ConfigError> {
+fn stiffness_in(
+    field: &'static str,
+    k: f64,
+    range: vsa_core::hal::Interval,
+) -> Result<f64, ConfigError> {
     positive(field, k)?;
     let slack = 1e-9 * range.max;
     if k < range.min - slack || k > range.max + slack {
@@ -428,10 +438,15 @@ impl DampConfig {
         let width = spring.input_range().width();
         let stiffness_actuation = match p.stiffness_actuation {
             ActuationKind::Instant => Actuation::INSTANT,
-            ActuationKind::Rate => Actuation::rate_from_transition(p.stiffness_change_time_secs, width)?,
+            ActuationKind::Rate => {
+                Actuation::rate_from_transition(p.stiffness_change_time_secs, width)?
+            }
             ActuationKind::Servo => Actuation::servo_from_transition(p.stiffness_change_time_secs)?,
         };
-        positive("plant.stiffness_change_time_secs", p.stiffness_change_time_secs)?;
+        positive(
+            "plant.stiffness_change_time_secs",
+            p.stiffness_change_time_secs,
+        )?;
         // 0 for instant actuation, so the anticipated law's default horizon is then 0 (eq. (23)).
         let change_time = stiffness_actuation.transition_secs(width);
         let horizon_secs = match self.anticipated.horizon_secs {
@@ -446,8 +461,12 @@ impl DampConfig {
             Some(w) => positive("pid.omega_rad_per_sec", w)?,
             None => vsa_core::math::sqrt(k_max / p.inertia_kg_m2),
         };
-        let pid_gains =
-            PidGains::triple_pole(p.inertia_kg_m2, p.damping_nm_s_per_rad, pid_stiffness, omega)?;
+        let pid_gains = PidGains::triple_pole(
+            p.inertia_kg_m2,
+            p.damping_nm_s_per_rad,
+            pid_stiffness,
+            omega,
+        )?;
         let period_secs = 1.0 / self.rate_hz;
         let period_ns = (period_secs * 1e9).round() as u64;
         if period_ns == 0 {
@@ -478,14 +497,20 @@ impl DampConfig {
         if let Some(c) = p.counts_per_turn
             && c == 0
         {
-            return Err(ConfigError::new("plant.counts_per_turn", 0.0, Allowed::Positive));
+            return Err(ConfigError::new(
+                "plant.counts_per_turn",
+                0.0,
+                Allowed::Positive,
+            ));
         }
         vsa_core::error::non_negative("plant.max_deflection_rad", p.max_deflection_rad)?;
         let impact = self.impact.impact();
         impact.validate(1)?;
         // A release starts at its deflection: the stability check must cover it.
         let max_deflection_rad = match impact.kind {
-            DisturbanceKind::Release { deflection_rad } => p.max_deflection_rad.max(deflection_rad.abs()),
+            DisturbanceKind::Release { deflection_rad } => {
+                p.max_deflection_rad.max(deflection_rad.abs())
+            }
             _ => p.max_deflection_rad,
         };
         let sim = SimConfig {
@@ -494,18 +519,20 @@ impl DampConfig {
             max_deflection_rad,
             ..SimConfig::default()
         };
-        params.check_step(dt_secs, max_deflection_rad).map_err(|e| match (self.dt_secs, e.allowed) {
-            (None, Allowed::AtMost { max, .. }) => ConfigError::new(
-                "dt_secs",
-                dt_secs,
-                Allowed::AtMost {
-                    max,
-                    reason: "RK4 stability bound ω·dt ≤ 2.8 at the stiffest configured spring; \
+        params
+            .check_step(dt_secs, max_deflection_rad)
+            .map_err(|e| match (self.dt_secs, e.allowed) {
+                (None, Allowed::AtMost { max, .. }) => ConfigError::new(
+                    "dt_secs",
+                    dt_secs,
+                    Allowed::AtMost {
+                        max,
+                        reason: "RK4 stability bound ω·dt ≤ 2.8 at the stiffest configured spring; \
                              dt_secs defaults to 1/rate_hz: set --dt or raise --rate",
-                },
-            ),
-            _ => e,
-        })?;
+                    },
+                ),
+                _ => e,
+            })?;
         Ok(Resolved {
             config: self.clone(),
             spring,
@@ -573,7 +600,11 @@ impl JointController for DampController {
 
 impl Resolved {
     /// The controller for `law`, with the equilibrium limits of `limits`.
-    pub fn controller(&self, law: Law, limits: &vsa_core::hal::JointLimits) -> Result<DampController, ConfigError> {
+    pub fn controller(
+        &self,
+        law: Law,
+        limits: &vsa_core::hal::JointLimits,
+    ) -> Result<DampController, ConfigError> {
         let target = self.config.target_rad;
         let law_ = DampingLaw::new(self.k_min_nm_per_rad, self.k_max_nm_per_rad, target)?;
         Ok(match law {
@@ -586,7 +617,9 @@ impl Resolved {
                 equilibrium_rad: target,
             }),
             Law::Switching => DampController::Switching(law_),
-            Law::Anticipated => DampController::Anticipated(AnticipatedDamping::new(law_, self.horizon_secs)?),
+            Law::Anticipated => {
+                DampController::Anticipated(AnticipatedDamping::new(law_, self.horizon_secs)?)
+            }
             Law::Pid => DampController::Pid(Pid::new(
                 self.pid_gains,
                 target,
@@ -876,12 +909,16 @@ impl Observer for DampObserver<'_> {
         {
             let at_ns = (imp.at_secs * 1e9).round() as u64;
             let (kind, j, tq, d, q0) = match imp.kind {
-                DisturbanceKind::Impulse { impulse_nms } => ("impulse", Some(impulse_nms), None, None, None),
+                DisturbanceKind::Impulse { impulse_nms } => {
+                    ("impulse", Some(impulse_nms), None, None, None)
+                }
                 DisturbanceKind::Pulse {
                     torque_nm,
                     duration_secs,
                 } => ("pulse", None, Some(torque_nm), Some(duration_secs), None),
-                DisturbanceKind::Release { deflection_rad } => ("release", None, None, None, Some(deflection_rad)),
+                DisturbanceKind::Release { deflection_rad } => {
+                    ("release", None, None, None, Some(deflection_rad))
+                }
                 DisturbanceKind::None => ("none", None, None, None, None),
             };
             self.rec.write(
@@ -942,7 +979,9 @@ pub fn run_law(
     let outcome = runner::run(&mut sim, &mut controller, &res.spec, stop, &mut obs)?;
     let residual = obs.last_state.map_or(f64::NAN, |s| {
         0.5 * res.params.inertia_kg_m2 * s.shaft_rad_per_sec * s.shaft_rad_per_sec
-            + res.spring.energy(s.deflection_rad(), obs.stiffness_input(&s))
+            + res
+                .spring
+                .energy(s.deflection_rad(), obs.stiffness_input(&s))
     });
     let paper = if res.config.is_paper_case() {
         law.paper_settling_secs()
@@ -1010,7 +1049,11 @@ pub struct DampReport {
 
 /// Run every selected law, recording into `res.config.out`. The recorder is created first, so an
 /// unwritable path fails before anything runs; it is finalized whatever happens.
-pub fn run(res: &Resolved, stop: &AtomicBool, show_progress: bool) -> Result<DampReport, RunLawError> {
+pub fn run(
+    res: &Resolved,
+    stop: &AtomicBool,
+    show_progress: bool,
+) -> Result<DampReport, RunLawError> {
     let mut rec = Recorder::create(&res.config.out)?;
     let toml_text = toml::to_string(&res.config).unwrap_or_default();
     let meta = BTreeMap::from([
@@ -1090,7 +1133,10 @@ pub fn run(res: &Resolved, stop: &AtomicBool, show_progress: bool) -> Result<Dam
 pub fn table(report: &DampReport) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let paper = report.laws.values().any(|l| l.paper_settling_time_secs.is_some());
+    let paper = report
+        .laws
+        .values()
+        .any(|l| l.paper_settling_time_secs.is_some());
     let _ = write!(s, "{:<12} {:>13}", "law", "settling (s)");
     if paper {
         let _ = write!(s, " {:>10}", "paper (s)");

@@ -25,7 +25,10 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Oscillation damping by stiffness switching (D3.2.2 §2): hit a link, compare the laws.
-    #[command(allow_negative_numbers = true, after_help = "Examples:\n  vsa damp\n  vsa damp --law all --impact release --json\n  vsa damp --spring qbmove --stiffness-actuation servo --law anticipated\n\nThe defaults are D3.2.2 §2.4.1: I = 0.00326 kg m², b = 0.01 N m s/rad, k ∈ [0.3, 1] N m/rad,\nan impulse of 0.0683 N m s at 0.2 s, settling band 0.05 rad, 5 s at 1 kHz.")]
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa damp\n  vsa damp --law all --impact release --json\n  vsa damp --spring qbmove --stiffness-actuation servo --law anticipated\n\nThe defaults are D3.2.2 §2.4.1: I = 0.00326 kg m², b = 0.01 N m s/rad, k ∈ [0.3, 1] N m/rad,\nan impulse of 0.0683 N m s at 0.2 s, settling band 0.05 rad, 5 s at 1 kHz."
+    )]
     Damp(Box<DampArgs>),
 }
 

@@ -258,8 +258,14 @@ mod tests {
             period_ns: 1_000_000,
             duration_ns: 100_000_000,
         };
-        let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(true), &mut Count(0, 0))
-            .expect("ok");
+        let out = run(
+            &mut dev,
+            &mut law,
+            &spec,
+            &AtomicBool::new(true),
+            &mut Count(0, 0),
+        )
+        .expect("ok");
         assert_eq!(out.stop, StopReason::Interrupted);
         assert!(!dev.is_enabled());
     }

@@ -28,12 +28,23 @@ fn stderr(o: &Output) -> String {
 }
 
 fn json(o: &Output) -> Value {
-    assert!(o.status.success(), "exit {:?}: {}", o.status.code(), stderr(o));
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        stderr(o)
+    );
     serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
 }
 
 /// Topic → (schema name, message count) from the file's summary, and all messages decoded.
-fn read_mcap(path: &Path) -> (BTreeMap<String, (String, u64)>, Vec<(String, Value)>, Vec<String>) {
+fn read_mcap(
+    path: &Path,
+) -> (
+    BTreeMap<String, (String, u64)>,
+    Vec<(String, Value)>,
+    Vec<String>,
+) {
     let bytes = std::fs::read(path).expect("log exists");
     let summary = mcap::Summary::read(&bytes)
         .expect("readable summary")
@@ -41,7 +52,11 @@ fn read_mcap(path: &Path) -> (BTreeMap<String, (String, u64)>, Vec<(String, Valu
     let stats = summary.stats.as_ref().expect("statistics");
     let mut topics = BTreeMap::new();
     for (id, ch) in &summary.channels {
-        let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let schema = ch
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
         let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
         topics.insert(ch.topic.clone(), (schema, n));
     }
@@ -71,11 +86,17 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
     assert_eq!(names, ["anticipated", "kmax", "kmin", "pid", "switching"]);
     for (law, paper) in [("kmin", 2.06), ("kmax", 2.18), ("switching", 0.93)] {
         let t = laws[law]["settling_time_secs"].as_f64().expect("settled");
-        assert!((t - paper).abs() / paper <= 0.10, "{law}: {t} vs paper {paper}");
+        assert!(
+            (t - paper).abs() / paper <= 0.10,
+            "{law}: {t} vs paper {paper}"
+        );
         assert_eq!(laws[law]["paper_settling_time_secs"].as_f64(), Some(paper));
     }
     // Default actuation is instant, so the anticipated law's default horizon is 0: eq. (23).
-    assert_eq!(laws["anticipated"]["settling_time_secs"], laws["switching"]["settling_time_secs"]);
+    assert_eq!(
+        laws["anticipated"]["settling_time_secs"],
+        laws["switching"]["settling_time_secs"]
+    );
     assert!(laws["pid"]["settled"].as_bool().expect("bool"));
     assert_eq!(laws["kmin"]["stiffness_switches"], 0);
     assert!(laws["switching"]["stiffness_switches"].as_u64().expect("n") > 10);
@@ -88,7 +109,10 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
         assert_eq!(topics[&format!("/damp/{law}/stiffness")].1, 5001);
         assert_eq!(topics[&format!("/damp/{law}/impact")].1, 1);
         let switches = topics[&format!("/damp/{law}/switches")].1;
-        assert_eq!(switches, laws[law]["stiffness_switches"].as_u64().expect("n"));
+        assert_eq!(
+            switches,
+            laws[law]["stiffness_switches"].as_u64().expect("n")
+        );
     }
     assert_eq!(topics["/damp/summary"], ("vsa.DampSummary".to_owned(), 5));
     assert_eq!(topics["/log"].1, 0);
@@ -97,7 +121,10 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
         .iter()
         .find(|(t, m)| t == "/damp/summary" && m["law"] == "switching")
         .expect("switching summary");
-    assert_eq!(sw.1["settling_time_secs"], laws["switching"]["settling_time_secs"]);
+    assert_eq!(
+        sw.1["settling_time_secs"],
+        laws["switching"]["settling_time_secs"]
+    );
     // Joint states are foxglove.JointStates with qbrobotics' joint names.
     let (_, js) = messages
         .iter()
@@ -121,7 +148,10 @@ fn the_table_is_the_default_output() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.starts_with("law"), "{text}");
-    assert!(text.contains("switching") && text.contains("0.894") && text.contains("0.93"), "{text}");
+    assert!(
+        text.contains("switching") && text.contains("0.894") && text.contains("0.93"),
+        "{text}"
+    );
     assert!(!text.contains("kmin"));
 }
 
@@ -135,7 +165,16 @@ fn a_toml_config_is_read_and_flags_override_it() {
     )
     .expect("write config");
     let out = out_arg(dir.path(), "c.mcap");
-    let o = run(&["damp", "--config", cfg.to_str().expect("utf8"), "--duration", "2", "--json", "--out", &out]);
+    let o = run(&[
+        "damp",
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--duration",
+        "2",
+        "--json",
+        "--out",
+        &out,
+    ]);
     let v = json(&o);
     assert_eq!(v["laws"].as_object().expect("laws").len(), 1);
     assert_eq!(v["laws"]["kmax"]["ticks"], 2001);
@@ -146,10 +185,16 @@ fn a_toml_config_is_read_and_flags_override_it() {
     assert!(v["laws"]["kmax"]["paper_settling_time_secs"].is_null());
     // The resolved configuration is in the log.
     let bytes = std::fs::read(&out).expect("log");
-    let summary = mcap::Summary::read(&bytes).expect("summary").expect("finalized");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("finalized");
     let idx = &summary.metadata_indexes[0];
     let meta = mcap::read::metadata(&bytes, idx).expect("metadata");
-    assert!(meta.metadata["toml"].contains("duration_secs = 2.0"), "{}", meta.metadata["toml"]);
+    assert!(
+        meta.metadata["toml"].contains("duration_secs = 2.0"),
+        "{}",
+        meta.metadata["toml"]
+    );
 }
 
 fn assert_usage_error(args: &[&str], must_contain: &[&str]) {
@@ -169,16 +214,37 @@ fn assert_usage_error(args: &[&str], must_contain: &[&str]) {
 
 #[test]
 fn bad_input_names_the_field_the_value_and_the_range() {
-    assert_usage_error(&["damp", "--law", "fastest"], &["fastest", "kmin", "switching", "all"]);
-    assert_usage_error(&["damp", "--k-min", "2", "--k-max", "1"], &["k_min_nm_per_rad = 2", "≤ 1"]);
-    assert_usage_error(&["damp", "--inertia", "-0.1"], &["plant.inertia_kg_m2 = -0.1", "> 0"]);
+    assert_usage_error(
+        &["damp", "--law", "fastest"],
+        &["fastest", "kmin", "switching", "all"],
+    );
+    assert_usage_error(
+        &["damp", "--k-min", "2", "--k-max", "1"],
+        &["k_min_nm_per_rad = 2", "≤ 1"],
+    );
+    assert_usage_error(
+        &["damp", "--inertia", "-0.1"],
+        &["plant.inertia_kg_m2 = -0.1", "> 0"],
+    );
     assert_usage_error(&["damp", "--duration", "nan"], &["duration_secs = NaN"]);
     assert_usage_error(&["damp", "--rate", "inf"], &["rate_hz = inf"]);
-    assert_usage_error(&["damp", "--rate", "5"], &["dt_secs = 0.2", "≤ 0.15987", "stability", "--dt"]);
-    assert_usage_error(&["damp", "--dt", "0.01", "--inertia", "1e-5"], &["dt_secs = 0.01", "stability"]);
+    assert_usage_error(
+        &["damp", "--rate", "5"],
+        &["dt_secs = 0.2", "≤ 0.15987", "stability", "--dt"],
+    );
+    assert_usage_error(
+        &["damp", "--dt", "0.01", "--inertia", "1e-5"],
+        &["dt_secs = 0.01", "stability"],
+    );
     assert_usage_error(&["damp", "--impulse", "inf"], &["impulse_nms = inf"]);
-    assert_usage_error(&["damp", "--impact", "pulse", "--pulse-duration", "0"], &["duration_secs = 0"]);
-    assert_usage_error(&["damp", "--spring", "qbmove", "--k-min", "0.3"], &["plant.k_min_nm_per_rad = 0.3", "[0.79"]);
+    assert_usage_error(
+        &["damp", "--impact", "pulse", "--pulse-duration", "0"],
+        &["duration_secs = 0"],
+    );
+    assert_usage_error(
+        &["damp", "--spring", "qbmove", "--k-min", "0.3"],
+        &["plant.k_min_nm_per_rad = 0.3", "[0.79"],
+    );
     assert_usage_error(&["damp", "--band", "0"], &["band_rad = 0"]);
 }
 
@@ -187,19 +253,41 @@ fn bad_config_files_name_the_key() {
     let dir = tmp();
     let cfg = dir.path().join("bad.toml");
     std::fs::write(&cfg, "law = \"switching\"\n[plant]\ninertia = 0.1\n").expect("write");
-    assert_usage_error(&["damp", "--config", cfg.to_str().expect("utf8")], &["bad.toml", "unknown field `inertia`"]);
+    assert_usage_error(
+        &["damp", "--config", cfg.to_str().expect("utf8")],
+        &["bad.toml", "unknown field `inertia`"],
+    );
     std::fs::write(&cfg, "law = \"quickest\"\n").expect("write");
-    assert_usage_error(&["damp", "--config", cfg.to_str().expect("utf8")], &["quickest", "kmin"]);
-    assert_usage_error(&["damp", "--config", "/no/such/file.toml"], &["/no/such/file.toml"]);
+    assert_usage_error(
+        &["damp", "--config", cfg.to_str().expect("utf8")],
+        &["quickest", "kmin"],
+    );
+    assert_usage_error(
+        &["damp", "--config", "/no/such/file.toml"],
+        &["/no/such/file.toml"],
+    );
 }
 
 #[test]
 fn an_unwritable_output_path_fails_before_anything_runs() {
     let t0 = Instant::now();
-    let o = run(&["damp", "--out", "/no/such/dir/damp.mcap", "--duration", "1000"]);
+    let o = run(&[
+        "damp",
+        "--out",
+        "/no/such/dir/damp.mcap",
+        "--duration",
+        "1000",
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("/no/such/dir/damp.mcap"), "{}", stderr(&o));
-    assert!(t0.elapsed() < Duration::from_secs(20), "failed before running 1000 s per law");
+    assert!(
+        stderr(&o).contains("/no/such/dir/damp.mcap"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(20),
+        "failed before running 1000 s per law"
+    );
 }
 
 #[test]
@@ -208,14 +296,28 @@ fn a_run_that_fails_midway_leaves_a_finalized_log() {
     // (cosh) and diverges: the simulator reports it at the next read.
     let dir = tmp();
     let out = out_arg(dir.path(), "fail.mcap");
-    let o = run(&["damp", "--spring", "qbmove", "--law", "kmax", "--impulse", "2", "--json", "--out", &out]);
+    let o = run(&[
+        "damp",
+        "--spring",
+        "qbmove",
+        "--law",
+        "kmax",
+        "--impulse",
+        "2",
+        "--json",
+        "--out",
+        &out,
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("diverged"), "{}", stderr(&o));
     let (topics, messages, _) = read_mcap(Path::new(&out));
     let n = topics["/damp/kmax/joint_states"].1;
     assert!(n > 200 && n < 5001, "recorded up to the failure: {n}");
     assert_eq!(topics["/log"].1, 1);
-    let summary = messages.iter().find(|(t, _)| t == "/damp/summary").expect("summary");
+    let summary = messages
+        .iter()
+        .find(|(t, _)| t == "/damp/summary")
+        .expect("summary");
     assert_eq!(summary.1["completed"], false);
     assert!(summary.1["settling_time_secs"].is_null());
 }
@@ -225,7 +327,15 @@ fn ctrl_c_stops_the_run_and_finalizes_the_log() {
     let dir = tmp();
     let out: PathBuf = dir.path().join("int.mcap");
     let child = vsa()
-        .args(["damp", "--law", "switching", "--duration", "100000", "--json", "--out"])
+        .args([
+            "damp",
+            "--law",
+            "switching",
+            "--duration",
+            "100000",
+            "--json",
+            "--out",
+        ])
         .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -257,5 +367,8 @@ fn version_has_the_git_revision_and_help_has_examples() {
     assert!(v.starts_with("vsa 0.1.0 ("), "{v}");
     let o = run(&["damp", "--help"]);
     let h = String::from_utf8_lossy(&o.stdout);
-    assert!(h.contains("--duration <SECS>") && h.contains("--out <PATH>") && h.contains("Examples"), "{h}");
+    assert!(
+        h.contains("--duration <SECS>") && h.contains("--out <PATH>") && h.contains("Examples"),
+        "{h}"
+    );
 }

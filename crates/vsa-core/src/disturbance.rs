@@ -62,7 +62,9 @@ impl Impact {
     pub const PAPER_IMPULSE: Self = Self {
         at_secs: 0.2,
         joint: 0,
-        kind: DisturbanceKind::Impulse { impulse_nms: 0.0683 },
+        kind: DisturbanceKind::Impulse {
+            impulse_nms: 0.0683,
+        },
     };
 
     /// The release model of the damping experiment: `q0 = 1.59` rad at 0.2 s on joint 0.

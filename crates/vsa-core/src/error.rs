@@ -75,11 +75,18 @@ impl fmt::Display for Bound {
                 digits -= 1;
             }
             let mut buf = [0u8; 48];
-            let mut w = Buf { buf: &mut buf, len: 0 };
+            let mut w = Buf {
+                buf: &mut buf,
+                len: 0,
+            };
             let _ = fmt::write(&mut w, format_args!("{x:.digits$}"));
             let len = w.len;
             let s = core::str::from_utf8(&buf[..len]).unwrap_or("?");
-            let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { s };
+            let s = if s.contains('.') {
+                s.trim_end_matches('0').trim_end_matches('.')
+            } else {
+                s
+            };
             f.write_str(s)
         } else {
             write!(f, "{x:.5e}")
@@ -131,12 +138,42 @@ mod tests {
 
     #[test]
     fn messages_name_field_value_and_a_readable_range() {
-        let e = ConfigError::new("dt_secs", 0.2, Allowed::AtMost { max: 0.15986994714454622, reason: "RK4" });
-        assert_eq!(e.to_string(), "dt_secs = 0.2 is out of range: must be ≤ 0.15987 (RK4)");
-        let e = ConfigError::new("k", 0.3, Allowed::Range { min: 0.79893, max: 7.6912345 });
-        assert_eq!(e.to_string(), "k = 0.3 is out of range: must be in [0.79893, 7.69123]");
-        let e = ConfigError::new("dt_secs", 1.0, Allowed::AtMost { max: 8.8e-5, reason: "r" });
-        assert_eq!(e.to_string(), "dt_secs = 1 is out of range: must be ≤ 8.80000e-5 (r)");
+        let e = ConfigError::new(
+            "dt_secs",
+            0.2,
+            Allowed::AtMost {
+                max: 0.15986994714454622,
+                reason: "RK4",
+            },
+        );
+        assert_eq!(
+            e.to_string(),
+            "dt_secs = 0.2 is out of range: must be ≤ 0.15987 (RK4)"
+        );
+        let e = ConfigError::new(
+            "k",
+            0.3,
+            Allowed::Range {
+                min: 0.79893,
+                max: 7.6912345,
+            },
+        );
+        assert_eq!(
+            e.to_string(),
+            "k = 0.3 is out of range: must be in [0.79893, 7.69123]"
+        );
+        let e = ConfigError::new(
+            "dt_secs",
+            1.0,
+            Allowed::AtMost {
+                max: 8.8e-5,
+                reason: "r",
+            },
+        );
+        assert_eq!(
+            e.to_string(),
+            "dt_secs = 1 is out of range: must be ≤ 8.80000e-5 (r)"
+        );
         let e = ConfigError::new("n", 5.0, Allowed::Range { min: 0.0, max: 2.0 });
         assert_eq!(e.to_string(), "n = 5 is out of range: must be in [0, 2]");
     }

@@ -79,7 +79,10 @@ mod tests {
         for &x in &[-3.0, -1.0, -1e-9, 0.0, 1e-12, 0.3, 1.0, 5.0, 20.0] {
             let (s, c) = sinh_cosh(x);
             let (rs, rc) = (libm::sinh(x), libm::cosh(x));
-            assert!((s - rs).abs() <= 4e-16 * rs.abs().max(1e-300), "sinh {x}: {s} vs {rs}");
+            assert!(
+                (s - rs).abs() <= 4e-16 * rs.abs().max(1e-300),
+                "sinh {x}: {s} vs {rs}"
+            );
             assert!((c - rc).abs() <= 4e-16 * rc, "cosh {x}: {c} vs {rc}");
         }
     }

@@ -114,7 +114,13 @@ pub trait Plant {
     /// Simulated time (s).
     fn t_secs(&self) -> f64;
     /// Integrate to `t_end_secs` (see `JointPlant::advance_to`).
-    fn advance_to(&mut self, t_end_secs: f64, max_step_secs: f64, targets: &[JointTarget], impact: &Impact);
+    fn advance_to(
+        &mut self,
+        t_end_secs: f64,
+        max_step_secs: f64,
+        targets: &[JointTarget],
+        impact: &Impact,
+    );
     /// Measured states (exact).
     fn measure(&self, stamp_ns: u64, out: &mut [JointState]);
     /// The actuators' current values as targets (what "hold" means).
@@ -138,7 +144,13 @@ impl<S: Spring> Plant for JointPlant<S> {
     fn t_secs(&self) -> f64 {
         self.t_secs
     }
-    fn advance_to(&mut self, t_end_secs: f64, max_step_secs: f64, targets: &[JointTarget], impact: &Impact) {
+    fn advance_to(
+        &mut self,
+        t_end_secs: f64,
+        max_step_secs: f64,
+        targets: &[JointTarget],
+        impact: &Impact,
+    ) {
         JointPlant::advance_to(self, t_end_secs, max_step_secs, &targets[0], impact);
     }
     fn measure(&self, stamp_ns: u64, out: &mut [JointState]) {
@@ -173,7 +185,13 @@ impl<const N: usize, S: Spring> Plant for ArmPlant<N, S> {
     fn t_secs(&self) -> f64 {
         self.t_secs
     }
-    fn advance_to(&mut self, t_end_secs: f64, max_step_secs: f64, targets: &[JointTarget], impact: &Impact) {
+    fn advance_to(
+        &mut self,
+        t_end_secs: f64,
+        max_step_secs: f64,
+        targets: &[JointTarget],
+        impact: &Impact,
+    ) {
         let mut t = [JointTarget {
             equilibrium_rad: 0.0,
             stiffness_input: 0.0,
@@ -200,7 +218,8 @@ impl<const N: usize, S: Spring> Plant for ArmPlant<N, S> {
             .transition_secs(self.arm.springs[i].input_range().width())
     }
     fn max_natural_frequency(&self, max_deflection_rad: f64) -> f64 {
-        self.arm.max_natural_frequency(&self.x.q, max_deflection_rad)
+        self.arm
+            .max_natural_frequency(&self.x.q, max_deflection_rad)
     }
 }
 
@@ -219,7 +238,11 @@ pub struct Sim<P> {
 
 impl<S: Spring> Sim<JointPlant<S>> {
     /// A simulated 1-DoF joint.
-    pub fn joint(plant: JointPlant<S>, config: SimConfig, impact: Impact) -> Result<Self, SimError> {
+    pub fn joint(
+        plant: JointPlant<S>,
+        config: SimConfig,
+        impact: Impact,
+    ) -> Result<Self, SimError> {
         Self::new(plant, config, impact)
     }
 }
@@ -495,7 +518,10 @@ mod tests {
             motor_1_rad: 0.1,
             motor_2_rad: 0.0,
         };
-        assert_eq!(sim.command(&[motors]).expect_err("linear").kind(), ErrorKind::Unsupported);
+        assert_eq!(
+            sim.command(&[motors]).expect_err("linear").kind(),
+            ErrorKind::Unsupported
+        );
         assert!(sim.command(&[bad, bad]).is_err());
         let mut st = [JointState::default()];
         sim.read(&mut st).expect("read");
@@ -518,12 +544,18 @@ mod tests {
         let mut st = [JointState::default()];
         sim.read(&mut st).expect("read");
         assert!((st[0].motor_1_rad - 0.5).abs() < 1e-12 && (st[0].motor_2_rad + 0.1).abs() < 1e-12);
-        assert!((st[0].shaft_rad - 0.2).abs() < 1e-3, "settles at the equilibrium");
+        assert!(
+            (st[0].shaft_rad - 0.2).abs() < 1e-3,
+            "settles at the equilibrium"
+        );
         let too_much = JointCommand::EquilibriumPreset {
             equilibrium_rad: 0.0,
             preset_rad: 0.9,
         };
-        assert_eq!(sim.command(&[too_much]).expect_err("preset").kind(), ErrorKind::Limit);
+        assert_eq!(
+            sim.command(&[too_much]).expect_err("preset").kind(),
+            ErrorKind::Limit
+        );
     }
 
     #[test]

@@ -57,7 +57,10 @@ impl Actuation {
     }
 
     /// A pure rate limit that crosses `range_width` in `transition_secs`.
-    pub fn rate_from_transition(transition_secs: f64, range_width: f64) -> Result<Self, ConfigError> {
+    pub fn rate_from_transition(
+        transition_secs: f64,
+        range_width: f64,
+    ) -> Result<Self, ConfigError> {
         positive("stiffness_change_time_secs", transition_secs)?;
         Self::new(None, Some(range_width / transition_secs))
     }
@@ -77,7 +80,9 @@ impl Actuation {
     /// Time to cross `range_width` from rest (to 95 % for a servo; the two add when combined).
     pub fn transition_secs(&self, range_width: f64) -> f64 {
         let ramp = self.rate_per_sec.map_or(0.0, |r| range_width / r);
-        let servo = self.kappa_per_sec.map_or(0.0, |k| SERVO_95_PERCENT_KAPPA_T / k);
+        let servo = self
+            .kappa_per_sec
+            .map_or(0.0, |k| SERVO_95_PERCENT_KAPPA_T / k);
         ramp + servo
     }
 }

@@ -28,9 +28,9 @@ use crate::disturbance::{DisturbanceKind, Impact};
 use crate::error::{ConfigError, non_negative, positive};
 use crate::hal::JointState;
 use crate::integrate::{Dynamics, Located, OdeState, rk4_step, rk4_step_located};
+use crate::math::sin_cos;
 use crate::model::actuation::{Actuation, ActuatorState};
 use crate::model::joint::JointTarget;
-use crate::math::sin_cos;
 use crate::model::spring::Spring;
 use nalgebra::{SMatrix, SVector};
 
@@ -49,7 +49,12 @@ pub struct Link {
 
 impl Link {
     /// A checked link (all finite; mass, inertia, length `≥ 0`).
-    pub fn new(mass_kg: f64, com_m: f64, inertia_kg_m2: f64, length_m: f64) -> Result<Self, ConfigError> {
+    pub fn new(
+        mass_kg: f64,
+        com_m: f64,
+        inertia_kg_m2: f64,
+        length_m: f64,
+    ) -> Result<Self, ConfigError> {
         non_negative("mass_kg", mass_kg)?;
         crate::error::finite("com_m", com_m)?;
         non_negative("inertia_kg_m2", inertia_kg_m2)?;
@@ -171,7 +176,13 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
         crate::error::finite("gravity_m_per_s2", gravity_m_per_s2)?;
         let mut w = [[0.0; N]; N];
         let mut wg = [0.0; N];
-        let a = |i: usize, j: usize| if j < i { links[j].length_m } else { links[i].com_m };
+        let a = |i: usize, j: usize| {
+            if j < i {
+                links[j].length_m
+            } else {
+                links[i].com_m
+            }
+        };
         for j in 0..N {
             for k in 0..N {
                 for (i, link) in links.iter().enumerate().skip(j.max(k)) {
@@ -320,7 +331,9 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
         let mut sigma: f64 = 0.0;
         for s in &self.springs {
             let u = s.input_range().max;
-            sigma = sigma.max(s.stiffness(max_deflection_rad, u)).max(s.stiffness(0.0, u));
+            sigma = sigma
+                .max(s.stiffness(max_deflection_rad, u))
+                .max(s.stiffness(0.0, u));
         }
         let trace_inv = match self.mass_matrix(q).cholesky() {
             Some(ch) => ch.inverse().trace(),
@@ -511,7 +524,9 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
             external_torque_nm: [0.0; N],
         };
         for i in 0..N {
-            let s = self.arm.springs[i].input_range().clamp(targets[i].stiffness_input);
+            let s = self.arm.springs[i]
+                .input_range()
+                .clamp(targets[i].stiffness_input);
             self.equilibrium[i] = ActuatorState::at_rest(targets[i].equilibrium_rad);
             self.stiffness[i] = ActuatorState::at_rest(s);
             u.equilibrium_rad[i] = targets[i].equilibrium_rad;
@@ -615,8 +630,13 @@ mod tests {
 
     #[test]
     fn one_link_is_the_joint_of_section_2_4_1() {
-        let arm = PlanarArm::new([Link::PAPER_2_4_1], [0.01], [LinearSpring::PAPER_2_4_1], 0.0)
-            .expect("valid");
+        let arm = PlanarArm::new(
+            [Link::PAPER_2_4_1],
+            [0.01],
+            [LinearSpring::PAPER_2_4_1],
+            0.0,
+        )
+        .expect("valid");
         let m = arm.mass_matrix(&Vector1::new(0.7));
         assert!((m[(0, 0)] - 0.00326).abs() < 1e-15);
     }
@@ -633,7 +653,8 @@ mod tests {
         let m11 = a.inertia_kg_m2
             + b.inertia_kg_m2
             + a.mass_kg * a.com_m * a.com_m
-            + b.mass_kg * (a.length_m * a.length_m + b.com_m * b.com_m + 2.0 * a.length_m * b.com_m * c2);
+            + b.mass_kg
+                * (a.length_m * a.length_m + b.com_m * b.com_m + 2.0 * a.length_m * b.com_m * c2);
         let m12 = b.inertia_kg_m2 + b.mass_kg * (b.com_m * b.com_m + a.length_m * b.com_m * c2);
         let m22 = b.inertia_kg_m2 + b.mass_kg * b.com_m * b.com_m;
         assert!((m[(0, 0)] - m11).abs() < 1e-15);
@@ -643,14 +664,21 @@ mod tests {
         let qd = Vector2::new(1.3, -0.4);
         let hc = b.mass_kg * a.length_m * b.com_m * libm::sin(q[1]);
         let cv = arm.coriolis_vector(&q, &qd);
-        assert!((cv[0] + hc * (2.0 * qd[0] * qd[1] + qd[1] * qd[1])).abs() < 1e-14, "{cv}");
+        assert!(
+            (cv[0] + hc * (2.0 * qd[0] * qd[1] + qd[1] * qd[1])).abs() < 1e-14,
+            "{cv}"
+        );
         assert!((cv[1] - hc * qd[0] * qd[0]).abs() < 1e-14, "{cv}");
     }
 
     #[test]
     fn mdot_minus_2c_is_skew_symmetric_for_three_links() {
         let arm = PlanarArm::new(
-            [Link::QBMOVE_CUBE, Link::rod(0.3, 0.2), Link::point_mass(0.1, 0.15)],
+            [
+                Link::QBMOVE_CUBE,
+                Link::rod(0.3, 0.2),
+                Link::point_mass(0.1, 0.15),
+            ],
             [0.01; 3],
             [LinearSpring::PAPER_2_4_1; 3],
             9.81,
@@ -715,6 +743,10 @@ mod tests {
         for _ in 0..5000 {
             x = rk4_step(&arm, 0.0, &x, 1e-4, &[u, u, u]);
         }
-        assert!((energy(&x) - e0).abs() < 1e-8 * e0.abs().max(1.0), "{} vs {e0}", energy(&x));
+        assert!(
+            (energy(&x) - e0).abs() < 1e-8 * e0.abs().max(1.0),
+            "{} vs {e0}",
+            energy(&x)
+        );
     }
 }

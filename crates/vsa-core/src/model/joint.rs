@@ -11,10 +11,10 @@
 use crate::disturbance::{DisturbanceKind, Impact};
 use crate::error::{Allowed, ConfigError, non_negative, positive};
 use crate::hal::{JointCommand, JointState};
-use crate::integrate::{Dynamics, check_step, rk4_step, rk4_step_located, Located};
+use crate::integrate::{Dynamics, Located, check_step, rk4_step, rk4_step_located};
+use crate::math::sqrt;
 use crate::model::actuation::{Actuation, ActuatorState};
 use crate::model::spring::{LinearSpring, Spring};
-use crate::math::sqrt;
 use nalgebra::Vector2;
 
 /// Parameters of the 1-DoF joint.
@@ -40,7 +40,11 @@ impl JointParams<LinearSpring> {
 
 impl<S: Spring> JointParams<S> {
     /// Checked parameters: `I > 0`, `b ≥ 0`.
-    pub fn new(inertia_kg_m2: f64, damping_nm_s_per_rad: f64, spring: S) -> Result<Self, ConfigError> {
+    pub fn new(
+        inertia_kg_m2: f64,
+        damping_nm_s_per_rad: f64,
+        spring: S,
+    ) -> Result<Self, ConfigError> {
         positive("inertia_kg_m2", inertia_kg_m2)?;
         non_negative("damping_nm_s_per_rad", damping_nm_s_per_rad)?;
         Ok(Self {
@@ -64,7 +68,11 @@ impl<S: Spring> JointParams<S> {
     /// Check `dt_secs` against the RK4 stability bound at the stiffest configuration reachable
     /// with deflections up to `max_deflection_rad` ([`crate::integrate::check_step`]).
     pub fn check_step(&self, dt_secs: f64, max_deflection_rad: f64) -> Result<f64, ConfigError> {
-        check_step("dt_secs", dt_secs, self.max_natural_frequency(max_deflection_rad))
+        check_step(
+            "dt_secs",
+            dt_secs,
+            self.max_natural_frequency(max_deflection_rad),
+        )
     }
 }
 
@@ -85,7 +93,9 @@ impl<S: Spring> Dynamics for JointParams<S> {
     /// `[q̇, (−τ_e(q − r, u) − b q̇ + τ_ext)/I]`.
     #[inline]
     fn derivative(&self, _t_secs: f64, x: &Vector2<f64>, u: &JointInput) -> Vector2<f64> {
-        let tau = self.spring.torque(x[0] - u.equilibrium_rad, u.stiffness_input);
+        let tau = self
+            .spring
+            .torque(x[0] - u.equilibrium_rad, u.stiffness_input);
         Vector2::new(
             x[1],
             (u.external_torque_nm - tau - self.damping_nm_s_per_rad * x[1]) / self.inertia_kg_m2,
@@ -119,7 +129,10 @@ impl core::fmt::Display for CommandError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             CommandError::Unsupported { command } => {
-                write!(f, "{command} commands are not supported by this spring model")
+                write!(
+                    f,
+                    "{command} commands are not supported by this spring model"
+                )
             }
             CommandError::OutOfRange(e) => write!(f, "{e}"),
         }
@@ -230,12 +243,17 @@ impl<S: Spring> JointPlant<S> {
     }
     /// Current stiffness `∂τ_e/∂q` at the current deflection (N m/rad).
     pub fn stiffness_nm_per_rad(&self) -> f64 {
-        self.params.spring.stiffness(self.deflection_rad(), self.stiffness.value)
+        self.params
+            .spring
+            .stiffness(self.deflection_rad(), self.stiffness.value)
     }
     /// Mechanical energy `½ I q̇² + U(q − r, u)` (J).
     pub fn energy_j(&self) -> f64 {
         0.5 * self.params.inertia_kg_m2 * self.x[1] * self.x[1]
-            + self.params.spring.energy(self.deflection_rad(), self.stiffness.value)
+            + self
+                .params
+                .spring
+                .energy(self.deflection_rad(), self.stiffness.value)
     }
 
     /// The measured state at `stamp_ns`: shaft, motors (`m1,2 = r ± d`, with `d = 0` for a
@@ -301,9 +319,9 @@ impl<S: Spring> JointPlant<S> {
     #[inline]
     pub fn step(&mut self, h_secs: f64, target: &JointTarget, external_torque_nm: f64) {
         let range = self.params.spring.input_range();
-        let r = self
-            .equilibrium
-            .advance(&self.equilibrium_actuation, target.equilibrium_rad, h_secs);
+        let r =
+            self.equilibrium
+                .advance(&self.equilibrium_actuation, target.equilibrium_rad, h_secs);
         let u = self.stiffness.advance(
             &self.stiffness_actuation,
             range.clamp(target.stiffness_input),
@@ -314,7 +332,13 @@ impl<S: Spring> JointPlant<S> {
             stiffness_input: range.clamp(u[i]),
             external_torque_nm,
         };
-        self.x = rk4_step(&self.params, self.t_secs, &self.x, h_secs, &[input(0), input(1), input(2)]);
+        self.x = rk4_step(
+            &self.params,
+            self.t_secs,
+            &self.x,
+            h_secs,
+            &[input(0), input(1), input(2)],
+        );
         self.t_secs += h_secs;
     }
 
@@ -408,7 +432,9 @@ mod tests {
         assert_eq!(e.field, "inertia_kg_m2");
         let e = JointParams::new(1.0, -0.01, LinearSpring::PAPER_2_4_1).expect_err("b < 0");
         assert_eq!(e.field, "damping_nm_s_per_rad");
-        let e = JointParams::PAPER_2_4_1.check_step(0.2, 0.0).expect_err("too coarse");
+        let e = JointParams::PAPER_2_4_1
+            .check_step(0.2, 0.0)
+            .expect_err("too coarse");
         assert_eq!(e.field, "dt_secs");
     }
 }

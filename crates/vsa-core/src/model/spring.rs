@@ -80,10 +80,7 @@ pub trait Spring {
 /// Relative slack allowed when inverting a stiffness at the end of the range (rounding).
 const STIFFNESS_SLACK: f64 = 1e-9;
 
-fn check_stiffness_in(
-    range: Interval,
-    stiffness_nm_per_rad: f64,
-) -> Result<f64, ConfigError> {
+fn check_stiffness_in(range: Interval, stiffness_nm_per_rad: f64) -> Result<f64, ConfigError> {
     let slack = STIFFNESS_SLACK * range.max.abs();
     if stiffness_nm_per_rad.is_finite()
         && stiffness_nm_per_rad >= range.min - slack
@@ -270,7 +267,11 @@ impl Spring for QbmoveSpring {
     fn input_for_stiffness(&self, stiffness_nm_per_rad: f64) -> Result<f64, ConfigError> {
         let s = check_stiffness_in(self.stiffness_range(), stiffness_nm_per_rad)?;
         let c = (s - self.m_nm_per_rad) / (2.0 * self.a_per_rad * self.k_nm);
-        let d = if c <= 1.0 { 0.0 } else { acosh(c) / self.a_per_rad };
+        let d = if c <= 1.0 {
+            0.0
+        } else {
+            acosh(c) / self.a_per_rad
+        };
         Ok(self.input_range().clamp(d))
     }
 }
@@ -369,8 +370,16 @@ mod tests {
                 let du = (s.torque(phi, u + h) - s.torque(phi, u - h)) / (2.0 * h);
                 let de = (s.energy(phi + h, u) - s.energy(phi - h, u)) / (2.0 * h);
                 assert!(close(s.stiffness(phi, u), dq, 1e-6 * dq.abs().max(1.0)));
-                assert!(close(s.d_torque_d_input(phi, u), du, 1e-6 * du.abs().max(1.0)));
-                assert!(close(s.d_torque_d_equilibrium(phi, u), -dq, 1e-6 * dq.abs().max(1.0)));
+                assert!(close(
+                    s.d_torque_d_input(phi, u),
+                    du,
+                    1e-6 * du.abs().max(1.0)
+                ));
+                assert!(close(
+                    s.d_torque_d_equilibrium(phi, u),
+                    -dq,
+                    1e-6 * dq.abs().max(1.0)
+                ));
                 assert!(close(s.torque(phi, u), de, 1e-6));
             }
         }

@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# The one test command: everything the issues ask for, on a fresh machine.
+#
+#   scripts/test.sh
+#
+# Installs what it needs when missing (rustfmt/clippy components, the thumbv7em-none-eabihf
+# target, qemu-system-arm, a Python venv with the `mcap` reader in .venv), then runs, building
+# each thing once and reusing it:
+#   1. cargo fmt --check (workspace and firmware)
+#   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target)
+#   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end)
+#   4. the no_std build of vsa-core for thumbv7em-none-eabihf
+#   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
+#   6. `vsa damp` writes an MCAP that Python's `mcap` package reads back with the expected
+#      topics, schemas and message counts
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+step() { printf '\n==> %s\n' "$*" >&2; }
+as_root() {
+    if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo -n "$@"; else
+        echo "need root to run: $*" >&2
+        return 1
+    fi
+}
+
+step "tools"
+for c in rustfmt clippy; do
+    rustup component list --installed | grep -q "^$c" || rustup component add "$c"
+done
+rustup target list --installed | grep -qx thumbv7em-none-eabihf || rustup target add thumbv7em-none-eabihf
+if ! command -v qemu-system-arm >/dev/null; then
+    as_root apt-get update -qq
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends qemu-system-arm
+fi
+VENV="$ROOT/.venv"
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+fi
+"$VENV/bin/python" -c 'import mcap' 2>/dev/null ||
+    "$VENV/bin/pip" install -q -r tests/python/requirements.txt
+
+step "cargo fmt --check"
+cargo fmt --all --check
+cargo fmt --manifest-path examples/firmware/Cargo.toml --check
+
+step "cargo clippy -D warnings"
+cargo clippy --workspace --all-targets -- -D warnings
+(cd examples/firmware && cargo clippy --release -- -D warnings)
+
+step "cargo test (workspace)"
+cargo test --workspace
+
+step "no_std build of vsa-core (thumbv7em-none-eabihf)"
+cargo build -p vsa-core --target thumbv7em-none-eabihf --release
+
+step "firmware under QEMU (Cortex-M4F on mps2-an386, Cortex-M7 on mps2-an500)"
+scripts/firmware.sh
+
+step "vsa damp -> MCAP read back by Python's mcap"
+mkdir -p target/ci
+cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
+"$VENV/bin/python" tests/python/check_mcap.py target/ci/damp.mcap --expect tests/python/damp_expect.json
+
+step "all checks passed"
