@@ -10,7 +10,11 @@
 //! (in a real run the input changes every period).
 //!
 //! Targets (release build): `joint_step/linear` ≤ 15 ns, `joint_step/qbmove` ≤ 80 ns,
-//! `arm_step/2dof_qbmove` ≤ 200 ns per step.
+//! `arm_step/2dof_qbmove` ≤ 200 ns per step. These time the simulation step every simulator and
+//! the firmware take (`JointPlant::step`, `ArmPlant::step`: actuators, input clamping, the
+//! spring's input-only terms once per step, RK4). The `*_generic` benches time the textbook
+//! `rk4_step` on the public `Dynamics` impls, which re-evaluate everything at each stage, for
+//! comparison.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -19,7 +23,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use vsa::core::closed_loop::damping_reference;
 use vsa::core::integrate::{Dynamics, OdeState, rk4_step};
 use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmInput, ArmState, Link, PlanarArm};
+use vsa::core::model::arm::{ArmInput, ArmPlant, ArmState, Link, PlanarArm};
 use vsa::core::model::joint::{JointInput, JointParams, JointPlant, JointTarget};
 use vsa::core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 
@@ -39,6 +43,23 @@ fn time_chain<X: Copy>(iters: u64, x0: X, mut step: impl FnMut(X) -> X) -> Durat
             x = step(x);
         }
         black_box(x);
+        left -= n;
+    }
+    start.elapsed()
+}
+
+/// Time `iters` dependent in-place steps of a plant, restarting from a copy of `plant0` every
+/// [`CHUNK`] steps (the plant is large: moving it by value each step would time the copy).
+fn time_plant<P: Copy>(iters: u64, plant0: &P, mut step: impl FnMut(&mut P)) -> Duration {
+    let start = Instant::now();
+    let mut left = iters;
+    while left > 0 {
+        let n = left.min(CHUNK);
+        let mut plant = black_box(*plant0);
+        for _ in 0..n {
+            step(&mut plant);
+        }
+        black_box(&plant);
         left -= n;
     }
     start.elapsed()
@@ -75,6 +96,26 @@ fn bench_rk4<S: Dynamics>(
     g.finish();
 }
 
+/// Dependent `JointPlant::step`s under a held target.
+fn bench_plant<S: Spring + Copy>(
+    c: &mut Criterion,
+    name: &str,
+    plant0: JointPlant<S>,
+    target: JointTarget,
+) {
+    let mut g = c.benchmark_group("joint_step");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let h = black_box(DT_SECS);
+            time_plant(iters, &plant0, |plant| {
+                plant.step(h, black_box(&target), black_box(0.0));
+            })
+        })
+    });
+    g.finish();
+}
+
 /// The §2.4.1 joint with its linear spring at `k = 0.65`, released from 0.5 rad.
 fn joint_linear(c: &mut Criterion) {
     let p = JointParams::<LinearSpring>::PAPER_2_4_1;
@@ -88,31 +129,18 @@ fn joint_linear(c: &mut Criterion) {
     bench_rk4(
         c,
         "joint_step",
-        "linear",
+        "linear_generic",
         p,
         nalgebra::Vector2::new(0.5, 0.0),
         input,
     );
-
-    // The same through the plant (instant actuators, input clamping, time keeping).
     let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.65);
     plant0.x[0] = 0.5;
     let target = JointTarget {
         equilibrium_rad: 0.0,
         stiffness_input: 0.65,
     };
-    let mut g = c.benchmark_group("joint_step");
-    g.throughput(Throughput::Elements(1));
-    g.bench_function("linear_plant", |b| {
-        b.iter_custom(|iters| {
-            let h = black_box(DT_SECS);
-            time_chain(iters, plant0, |mut plant| {
-                plant.step(h, black_box(&target), black_box(0.0));
-                plant
-            })
-        })
-    });
-    g.finish();
+    bench_plant(c, "linear", plant0, target);
 }
 
 /// The same joint with the qbmove spring of eq. (87) at preset 0.3 rad, released from 0.3 rad of
@@ -135,11 +163,18 @@ fn joint_qbmove(c: &mut Criterion) {
     bench_rk4(
         c,
         "joint_step",
-        "qbmove",
+        "qbmove_generic",
         p,
         nalgebra::Vector2::new(0.3, 0.0),
         input,
     );
+    let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.3);
+    plant0.x[0] = 0.3;
+    let target = JointTarget {
+        equilibrium_rad: 0.0,
+        stiffness_input: 0.3,
+    };
+    bench_plant(c, "qbmove", plant0, target);
 }
 
 /// The §2.4.1 closed loop of the firmware reference: 5000 periods of measure, eq. (23), target
@@ -187,12 +222,12 @@ fn arm_step(c: &mut Criterion) {
     let arm =
         PlanarArm::new(links2, [0.01; 2], [QbmoveSpring::PAPER_EQ_87; 2], 0.0).expect("valid arm");
     let u = held(&arm, [0.3, 0.2]);
-    bench_rk4(c, "arm_step", "2dof_qbmove", arm, x0, u);
+    bench_rk4(c, "arm_step", "2dof_qbmove_generic", arm, x0, u);
+    bench_arm_plant(c, "2dof_qbmove", arm, x0, [0.3, 0.2]);
 
     let arm =
         PlanarArm::new(links2, [0.01; 2], [LinearSpring::PAPER_2_4_1; 2], 0.0).expect("valid arm");
-    let u = held(&arm, [1.0, 0.65]);
-    bench_rk4(c, "arm_step", "2dof_linear", arm, x0, u);
+    bench_arm_plant(c, "2dof_linear", arm, x0, [1.0, 0.65]);
 
     let arm = PlanarArm::new(
         [Link::QBMOVE_CUBE, Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
@@ -201,9 +236,52 @@ fn arm_step(c: &mut Criterion) {
         9.81,
     )
     .expect("valid arm");
-    let u = held(&arm, [0.5, 0.4, 0.3]);
     let x0 = arm_state([0.2, -0.3, 0.4], [0.0, 0.5, -0.5]);
-    bench_rk4(c, "arm_step", "3dof_qbmove_gravity", arm, x0, u);
+    bench_arm_plant(c, "3dof_qbmove_gravity", arm, x0, [0.5, 0.4, 0.3]);
+}
+
+/// Dependent `ArmPlant::step`s from `x0` under held stiffness inputs, equilibria at 0.
+fn bench_arm_plant<const N: usize, S: Spring + Copy>(
+    c: &mut Criterion,
+    name: &str,
+    arm: PlanarArm<N, S>,
+    x0: ArmState<N>,
+    stiffness_input: [f64; N],
+) {
+    let mut plant0 = ArmPlant::at_rest(
+        arm,
+        Actuation::INSTANT,
+        Actuation::INSTANT,
+        [0.0; N],
+        stiffness_input,
+    );
+    plant0.x = x0;
+    let mut targets = [JointTarget {
+        equilibrium_rad: 0.0,
+        stiffness_input: 0.0,
+    }; N];
+    for i in 0..N {
+        targets[i].stiffness_input = stiffness_input[i];
+    }
+    let mut check = plant0;
+    for _ in 0..CHUNK {
+        check.step(DT_SECS, &targets, [0.0; N]);
+    }
+    assert!(
+        check.x.is_finite(),
+        "arm_step/{name}: the trajectory diverged"
+    );
+    let mut g = c.benchmark_group("arm_step");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let h = black_box(DT_SECS);
+            time_plant(iters, &plant0, |plant| {
+                plant.step(h, black_box(&targets), black_box([0.0; N]));
+            })
+        })
+    });
+    g.finish();
 }
 
 fn config() -> Criterion {

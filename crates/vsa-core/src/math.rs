@@ -35,8 +35,9 @@ pub fn sqrt(x: f64) -> f64 {
     libm::sqrt(x)
 }
 
-/// FNV-1a (64-bit) over the bits of `f64` values: a cheap, portable fingerprint of a run, used
-/// to check that the firmware and the host compute the same trajectory bit for bit.
+/// FNV-1a (64-bit) over 64-bit words — the bit patterns of `f64` values — rather than bytes: one
+/// xor and one multiply per value. A cheap, portable fingerprint of a run, used to check that
+/// the firmware and the host compute the same trajectory bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Fnv1a(u64);
 
@@ -53,16 +54,13 @@ impl Fnv1a {
     pub const fn new() -> Self {
         Self(Self::OFFSET)
     }
-    /// Mix in the 8 little-endian bytes of `x`'s bit pattern.
+    /// Mix in `x`'s bit pattern.
     pub fn write_f64(&mut self, x: f64) {
         self.write_u64(x.to_bits());
     }
-    /// Mix in the 8 little-endian bytes of `x`.
+    /// Mix in the word `x`: `h = (h ⊕ x)·p`.
     pub fn write_u64(&mut self, x: u64) {
-        for b in x.to_le_bytes() {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(Self::PRIME);
-        }
+        self.0 = (self.0 ^ x).wrapping_mul(Self::PRIME);
     }
     /// The hash so far.
     pub const fn finish(&self) -> u64 {
@@ -88,10 +86,22 @@ mod tests {
     }
 
     #[test]
-    fn fnv1a_known_vector() {
-        // FNV-1a 64 of the 8 zero bytes.
+    fn fnv1a_word_steps() {
         let mut h = Fnv1a::new();
         h.write_u64(0);
-        assert_eq!(h.finish(), 0xa8c7_f832_281a_39c5);
+        assert_eq!(
+            h.finish(),
+            0xcbf2_9ce4_8422_2325_u64.wrapping_mul(0x0000_0100_0000_01b3)
+        );
+        let mut g = Fnv1a::new();
+        g.write_f64(1.0);
+        assert_ne!(g.finish(), h.finish());
+        // Order matters.
+        let (mut a, mut b) = (Fnv1a::new(), Fnv1a::new());
+        a.write_u64(1);
+        a.write_u64(2);
+        b.write_u64(2);
+        b.write_u64(1);
+        assert_ne!(a.finish(), b.finish());
     }
 }

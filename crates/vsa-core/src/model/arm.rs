@@ -453,13 +453,14 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
     /// Advance by `h_secs` with RK4, the actuators following `targets`, under constant external
     /// torques.
     pub fn step(&mut self, h_secs: f64, targets: &[JointTarget; N], external_torque_nm: [f64; N]) {
-        let mut u = [ArmInput {
-            equilibrium_rad: [0.0; N],
-            stiffness_input: [0.0; N],
-            external_torque_nm,
+        let mut u = [PreparedArmInput {
+            r: [0.0; N],
+            c: [0.0; N],
+            tau: external_torque_nm,
         }; 3];
         for i in 0..N {
-            let range = self.arm.springs[i].input_range();
+            let spring = &self.arm.springs[i];
+            let range = spring.input_range();
             let r = self.equilibrium[i].advance(
                 &self.equilibrium_actuation,
                 targets[i].equilibrium_rad,
@@ -470,12 +471,19 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
                 range.clamp(targets[i].stiffness_input),
                 h_secs,
             );
+            let mut prev: Option<(f64, f64)> = None;
             for k in 0..3 {
-                u[k].equilibrium_rad[i] = r[k];
-                u[k].stiffness_input[i] = range.clamp(s[k]);
+                u[k].r[i] = r[k];
+                // The coefficient once per distinct input sample (a held input: once).
+                let c = match prev {
+                    Some((sp, cp)) if sp == s[k] => cp,
+                    _ => spring.torque_coefficient(range.clamp(s[k])),
+                };
+                prev = Some((s[k], c));
+                u[k].c[i] = c;
             }
         }
-        self.x = rk4_step(&self.arm, self.t_secs, &self.x, h_secs, &u);
+        self.x = rk4_step(&PreparedArm(&self.arm), self.t_secs, &self.x, h_secs, &u);
         self.t_secs += h_secs;
     }
 
@@ -590,31 +598,112 @@ fn congruence_lower<const N: usize>(a: &[[f64; N]; N]) -> SMatrix<f64, N, N> {
     m
 }
 
+impl<const N: usize, S: Spring> PlanarArm<N, S> {
+    /// `q̈ = M⁻¹(−C q̇ − G − τ_e − B q̇ + τ_ext)` with each spring's torque coefficient given.
+    #[inline]
+    fn acceleration(
+        &self,
+        x: &ArmState<N>,
+        equilibrium_rad: &[f64; N],
+        coefficient: &[f64; N],
+        external_torque_nm: &[f64; N],
+    ) -> SVector<f64, N> {
+        let t = self.trig(&x.q);
+        let m = self.mass_matrix_from(&t);
+        let mut rhs = -self.coriolis_vector_from(&t, &x.qd) - self.gravity_from(&t);
+        for i in 0..N {
+            let tau = self.springs[i].torque_with(x.q[i] - equilibrium_rad[i], coefficient[i]);
+            rhs[i] += external_torque_nm[i] - tau - self.damping_nm_s_per_rad[i] * x.qd[i];
+        }
+        solve_spd(&m, &rhs)
+    }
+}
+
+/// Solve `M y = b` for symmetric positive definite `M` by an unrolled `LDLᵀ` factorization (no
+/// square roots; `M` is checked positive definite when the arm is built). A non-positive pivot
+/// gives NaN, which the simulator reports as divergence.
+#[inline]
+fn solve_spd<const N: usize>(m: &SMatrix<f64, N, N>, b: &SVector<f64, N>) -> SVector<f64, N> {
+    let mut l = [[0.0; N]; N];
+    let mut d = [0.0; N];
+    for j in 0..N {
+        let mut dj = m[(j, j)];
+        for k in 0..j {
+            dj -= l[j][k] * l[j][k] * d[k];
+        }
+        d[j] = dj;
+        let inv = 1.0 / dj;
+        for i in j + 1..N {
+            let mut v = m[(i, j)];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k] * d[k];
+            }
+            l[i][j] = v * inv;
+        }
+    }
+    let mut y = [0.0; N];
+    for i in 0..N {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[i][k] * y[k];
+        }
+        y[i] = v;
+    }
+    let mut x = SVector::<f64, N>::zeros();
+    for i in (0..N).rev() {
+        let mut v = y[i] / d[i];
+        for k in i + 1..N {
+            v -= l[k][i] * x[k];
+        }
+        x[i] = v;
+    }
+    x
+}
+
 impl<const N: usize, S: Spring> Dynamics for PlanarArm<N, S> {
     type State = ArmState<N>;
     type Input = ArmInput<N>;
     /// `q̈ = M⁻¹(−C q̇ − G − τ_e − B q̇ + τ_ext)`.
     #[inline]
     fn derivative(&self, _t_secs: f64, x: &ArmState<N>, u: &ArmInput<N>) -> ArmState<N> {
-        let t = self.trig(&x.q);
-        let m = self.mass_matrix_from(&t);
-        let mut rhs = -self.coriolis_vector_from(&t, &x.qd) - self.gravity_from(&t);
+        let mut c = [0.0; N];
         for i in 0..N {
-            let tau = self.springs[i].torque(x.q[i] - u.equilibrium_rad[i], u.stiffness_input[i]);
-            rhs[i] += u.external_torque_nm[i] - tau - self.damping_nm_s_per_rad[i] * x.qd[i];
+            c[i] = self.springs[i].torque_coefficient(u.stiffness_input[i]);
         }
-        // M is symmetric positive definite (checked at construction), so Cholesky succeeds.
-        let qdd = match m.cholesky() {
-            Some(ch) => ch.solve(&rhs),
-            None => SVector::from_element(f64::NAN),
-        };
-        ArmState { q: x.qd, qd: qdd }
+        ArmState {
+            q: x.qd,
+            qd: self.acceleration(x, &u.equilibrium_rad, &c, &u.external_torque_nm),
+        }
+    }
+}
+
+/// The arm with the springs' torque coefficients computed once per step: what
+/// [`ArmPlant::step`] integrates (the same equations as `PlanarArm`'s [`Dynamics`] impl).
+struct PreparedArm<'a, const N: usize, S>(&'a PlanarArm<N, S>);
+
+#[derive(Clone, Copy)]
+struct PreparedArmInput<const N: usize> {
+    r: [f64; N],
+    c: [f64; N],
+    tau: [f64; N],
+}
+
+impl<const N: usize, S: Spring> Dynamics for PreparedArm<'_, N, S> {
+    type State = ArmState<N>;
+    type Input = PreparedArmInput<N>;
+    #[inline]
+    fn derivative(&self, _t_secs: f64, x: &ArmState<N>, u: &PreparedArmInput<N>) -> ArmState<N> {
+        ArmState {
+            q: x.qd,
+            qd: self.0.acceleration(x, &u.r, &u.c, &u.tau),
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::actuation::Actuation;
     use crate::model::spring::LinearSpring;
     use nalgebra::{Vector1, Vector2, Vector3};
 
@@ -694,6 +783,47 @@ mod tests {
         // And C q̇ equals the Coriolis vector.
         let cv = arm.coriolis_matrix(&q, &qd) * qd;
         assert!((cv - arm.coriolis_vector(&q, &qd)).amax() < 1e-14);
+    }
+
+    #[test]
+    fn ldlt_solve_matches_cholesky_and_plant_steps_match_plain_rk4() {
+        use crate::integrate::rk4_step;
+        use crate::model::spring::QbmoveSpring;
+        let arm = PlanarArm::new(
+            [Link::QBMOVE_CUBE, Link::rod(0.3, 0.2), Link::PAPER_2_4_1],
+            [0.01; 3],
+            [QbmoveSpring::PAPER_EQ_87; 3],
+            9.81,
+        )
+        .expect("valid");
+        let q = Vector3::new(0.3, -1.2, 2.0);
+        let m = arm.mass_matrix(&q);
+        let b = Vector3::new(1.0, -2.0, 0.5);
+        let y = solve_spd(&m, &b);
+        let z = m.cholesky().expect("spd").solve(&b);
+        assert!((y - z).amax() < 1e-12 * z.amax(), "{y} vs {z}");
+        let targets = [JointTarget {
+            equilibrium_rad: 0.2,
+            stiffness_input: 0.3,
+        }; 3];
+        let mut plant = ArmPlant::at_rest(
+            arm,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [0.0; 3],
+            [0.3; 3],
+        );
+        let u = ArmInput {
+            equilibrium_rad: [0.2; 3],
+            stiffness_input: [0.3; 3],
+            external_torque_nm: [0.0; 3],
+        };
+        let mut x = plant.x;
+        for _ in 0..1000 {
+            plant.step(1e-3, &targets, [0.0; 3]);
+            x = rk4_step(&arm, 0.0, &x, 1e-3, &[u, u, u]);
+        }
+        assert!((plant.x.q - x.q).amax() < 1e-10 && (plant.x.qd - x.qd).amax() < 1e-9);
     }
 
     #[test]

@@ -206,6 +206,49 @@ pub struct JointPlant<S> {
     pub equilibrium: ActuatorState,
     /// The stiffness actuator.
     pub stiffness: ActuatorState,
+    /// The last affine step map (linear spring, held inputs), reused while its key holds.
+    affine: Option<AffineStep>,
+}
+
+/// The joint's equations with what depends only on the inputs computed once per step: the
+/// spring's torque coefficient and `1/I`. This is what [`JointPlant::step`] integrates; it is the
+/// same function as `JointParams`' [`Dynamics`] impl, rearranged.
+struct Prepared<'a, S> {
+    spring: &'a S,
+    inv_inertia: f64,
+    damping: f64,
+}
+
+#[derive(Clone, Copy)]
+struct PreparedInput {
+    r: f64,
+    c: f64,
+    tau: f64,
+}
+
+impl<S: Spring> Dynamics for Prepared<'_, S> {
+    type State = Vector2<f64>;
+    type Input = PreparedInput;
+    #[inline]
+    fn derivative(&self, _t_secs: f64, x: &Vector2<f64>, u: &PreparedInput) -> Vector2<f64> {
+        let tau_e = self.spring.torque_with(x[0] - u.r, u.c);
+        Vector2::new(
+            x[1],
+            (u.tau - tau_e - self.damping * x[1]) * self.inv_inertia,
+        )
+    }
+}
+
+/// One RK4 step of a *linear* system `ẋ = Ax + b` is an affine map `x ↦ Φx + γ` (Φ the
+/// fourth-order Taylor polynomial of `e^{Ah}`). With a linear spring and held inputs the map is
+/// computed once (from three RK4 steps: `γ = RK4(0)`, `Φe_j = RK4(e_j) − γ`) and then applied
+/// with four multiplies: the same RK4 step, without re-evaluating its four stages every time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AffineStep {
+    /// `(h, c, r, τ_ext)` the map was built for.
+    key: [f64; 4],
+    phi: [[f64; 2]; 2],
+    gamma: [f64; 2],
 }
 
 impl<S: Spring> JointPlant<S> {
@@ -226,6 +269,7 @@ impl<S: Spring> JointPlant<S> {
             x: Vector2::new(equilibrium_rad, 0.0),
             equilibrium: ActuatorState::at_rest(equilibrium_rad),
             stiffness: ActuatorState::at_rest(u),
+            affine: None,
         }
     }
 
@@ -318,7 +362,8 @@ impl<S: Spring> JointPlant<S> {
     /// torque.
     #[inline]
     pub fn step(&mut self, h_secs: f64, target: &JointTarget, external_torque_nm: f64) {
-        let range = self.params.spring.input_range();
+        let spring = &self.params.spring;
+        let range = spring.input_range();
         let r =
             self.equilibrium
                 .advance(&self.equilibrium_actuation, target.equilibrium_rad, h_secs);
@@ -327,18 +372,56 @@ impl<S: Spring> JointPlant<S> {
             range.clamp(target.stiffness_input),
             h_secs,
         );
-        let input = |i: usize| JointInput {
-            equilibrium_rad: r[i],
-            stiffness_input: range.clamp(u[i]),
-            external_torque_nm,
+        // The torque coefficient once per distinct input sample (a held input: once).
+        let c0 = spring.torque_coefficient(range.clamp(u[0]));
+        let c1 = if u[1] == u[0] {
+            c0
+        } else {
+            spring.torque_coefficient(range.clamp(u[1]))
         };
-        self.x = rk4_step(
-            &self.params,
-            self.t_secs,
-            &self.x,
-            h_secs,
-            &[input(0), input(1), input(2)],
-        );
+        let c2 = if u[2] == u[1] {
+            c1
+        } else {
+            spring.torque_coefficient(range.clamp(u[2]))
+        };
+        let sys = Prepared {
+            spring,
+            inv_inertia: 1.0 / self.params.inertia_kg_m2,
+            damping: self.params.damping_nm_s_per_rad,
+        };
+        let input = |r: f64, c: f64| PreparedInput {
+            r,
+            c,
+            tau: external_torque_nm,
+        };
+        let inputs = [input(r[0], c0), input(r[1], c1), input(r[2], c2)];
+        let held = r[0] == r[1] && r[1] == r[2] && c0 == c1 && c1 == c2;
+        self.x = if held && spring.is_linear() {
+            let key = [h_secs, c0, r[0], external_torque_nm];
+            let map = match self.affine {
+                Some(a) if a.key == key => a,
+                _ => {
+                    let t = self.t_secs;
+                    let g = rk4_step(&sys, t, &Vector2::zeros(), h_secs, &inputs);
+                    let p0 = rk4_step(&sys, t, &Vector2::new(1.0, 0.0), h_secs, &inputs) - g;
+                    let p1 = rk4_step(&sys, t, &Vector2::new(0.0, 1.0), h_secs, &inputs) - g;
+                    let a = AffineStep {
+                        key,
+                        phi: [[p0[0], p1[0]], [p0[1], p1[1]]],
+                        gamma: [g[0], g[1]],
+                    };
+                    self.affine = Some(a);
+                    a
+                }
+            };
+            let (x0, x1) = (self.x[0], self.x[1]);
+            Vector2::new(
+                map.phi[0][0] * x0 + map.phi[0][1] * x1 + map.gamma[0],
+                map.phi[1][0] * x0 + map.phi[1][1] * x1 + map.gamma[1],
+            )
+        } else {
+            rk4_step(&sys, self.t_secs, &self.x, h_secs, &inputs)
+        };
         self.t_secs += h_secs;
     }
 
@@ -424,6 +507,44 @@ mod tests {
         }
         let rel = (e0 - plant.energy_j() - dissipated).abs() / e0;
         assert!(rel < 1e-4, "{rel}");
+    }
+
+    #[test]
+    fn plant_steps_equal_plain_rk4_on_the_joint_equations() {
+        // The prepared and affine fast paths of JointPlant::step are rearrangements of RK4 on
+        // JointParams' Dynamics: same trajectory to rounding.
+        use crate::model::spring::{QbmoveSpring, SpringModel};
+        let springs = [
+            (SpringModel::Linear(LinearSpring::PAPER_2_4_1), [0.3, 1.0]),
+            (SpringModel::Qbmove(QbmoveSpring::PAPER_EQ_87), [0.0, 0.5]),
+        ];
+        for (spring, inputs) in springs {
+            let p = JointParams::new(0.00326, 0.01, spring).expect("valid");
+            let mut plant =
+                JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.1, inputs[0]);
+            plant.x[1] = 5.0;
+            let mut x = plant.x;
+            for k in 0..1000 {
+                let u = inputs[(k / 50) % 2];
+                let target = JointTarget {
+                    equilibrium_rad: 0.1,
+                    stiffness_input: u,
+                };
+                plant.step(1e-3, &target, 0.02);
+                let i = JointInput {
+                    equilibrium_rad: 0.1,
+                    stiffness_input: u,
+                    external_torque_nm: 0.02,
+                };
+                x = rk4_step(&p, 0.0, &x, 1e-3, &[i, i, i]);
+                assert!(
+                    (plant.x - x).amax() < 1e-10 * x.amax().max(1.0),
+                    "{spring:?} step {k}: {} vs {}",
+                    plant.x,
+                    x
+                );
+            }
+        }
     }
 
     #[test]

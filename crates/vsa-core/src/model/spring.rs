@@ -26,6 +26,19 @@ pub trait Spring {
     /// Stiffness `σ = ∂τ_e/∂q = ∂τ_e/∂φ` (N m/rad).
     fn stiffness(&self, deflection_rad: f64, input: f64) -> f64;
 
+    /// The part of the torque that depends on the input only, computed once while the input is
+    /// held (the linear spring's `k`; the qbmove's `2k·cosh(a·d)`), for
+    /// [`torque_with`](Self::torque_with) in the integrator's inner loop.
+    fn torque_coefficient(&self, input: f64) -> f64;
+
+    /// `τ_e(φ, u)` from `c =` [`torque_coefficient`](Self::torque_coefficient)`(u)`.
+    fn torque_with(&self, deflection_rad: f64, coefficient: f64) -> f64;
+
+    /// Whether `τ_e = c·φ` exactly (so a step of the joint is an affine map of its state).
+    fn is_linear(&self) -> bool {
+        false
+    }
+
     /// `(τ_e, σ)` together; implementations share the transcendental work.
     fn torque_and_stiffness(&self, deflection_rad: f64, input: f64) -> (f64, f64) {
         (
@@ -143,6 +156,17 @@ impl Spring for LinearSpring {
         input * deflection_rad
     }
     #[inline]
+    fn torque_coefficient(&self, input: f64) -> f64 {
+        input
+    }
+    #[inline]
+    fn torque_with(&self, deflection_rad: f64, coefficient: f64) -> f64 {
+        coefficient * deflection_rad
+    }
+    fn is_linear(&self) -> bool {
+        true
+    }
+    #[inline]
     fn stiffness(&self, _deflection_rad: f64, input: f64) -> f64 {
         input
     }
@@ -227,7 +251,19 @@ impl QbmoveSpring {
 impl Spring for QbmoveSpring {
     #[inline]
     fn torque(&self, deflection_rad: f64, input: f64) -> f64 {
-        self.torque_and_stiffness(deflection_rad, input).0
+        self.torque_with(deflection_rad, self.torque_coefficient(input))
+    }
+    #[inline]
+    fn torque_coefficient(&self, input: f64) -> f64 {
+        2.0 * self.k_nm * sinh_cosh(self.a_per_rad * input).1
+    }
+    /// `c·sinh(a·φ) + m·φ`, with `sinh` from one `exp`: `(eˣ − e⁻ˣ)/2`. Its absolute error near
+    /// `φ = 0` is ~1e-16 N m, far below any torque that matters; the stiffness and energy use
+    /// the `expm1` form, accurate relative to their value.
+    #[inline]
+    fn torque_with(&self, deflection_rad: f64, coefficient: f64) -> f64 {
+        let e = libm::exp(self.a_per_rad * deflection_rad);
+        coefficient * 0.5 * (e - 1.0 / e) + self.m_nm_per_rad * deflection_rad
     }
     #[inline]
     fn stiffness(&self, deflection_rad: f64, input: f64) -> f64 {
@@ -298,6 +334,17 @@ impl Spring for SpringModel {
     #[inline]
     fn torque(&self, deflection_rad: f64, input: f64) -> f64 {
         dispatch!(self, s => s.torque(deflection_rad, input))
+    }
+    #[inline]
+    fn torque_coefficient(&self, input: f64) -> f64 {
+        dispatch!(self, s => s.torque_coefficient(input))
+    }
+    #[inline]
+    fn torque_with(&self, deflection_rad: f64, coefficient: f64) -> f64 {
+        dispatch!(self, s => s.torque_with(deflection_rad, coefficient))
+    }
+    fn is_linear(&self) -> bool {
+        dispatch!(self, s => s.is_linear())
     }
     #[inline]
     fn stiffness(&self, deflection_rad: f64, input: f64) -> f64 {
