@@ -207,8 +207,8 @@ fn held<const N: usize, S: Spring>(
         stiffness_input,
         external_torque_nm: [0.0; N],
     };
-    for i in 0..N {
-        u.stiffness_input[i] = arm.springs[i].input_range().clamp(stiffness_input[i]);
+    for (u, s) in u.stiffness_input.iter_mut().zip(&arm.springs) {
+        *u = s.input_range().clamp(*u);
     }
     u
 }
@@ -260,8 +260,8 @@ fn bench_arm_plant<const N: usize, S: Spring + Copy>(
         equilibrium_rad: 0.0,
         stiffness_input: 0.0,
     }; N];
-    for i in 0..N {
-        targets[i].stiffness_input = stiffness_input[i];
+    for (t, u) in targets.iter_mut().zip(stiffness_input) {
+        t.stiffness_input = u;
     }
     let mut check = plant0;
     for _ in 0..CHUNK {

@@ -37,14 +37,15 @@ fn json(o: &Output) -> Value {
     serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
 }
 
-/// Topic → (schema name, message count) from the file's summary, and all messages decoded.
-fn read_mcap(
-    path: &Path,
-) -> (
-    BTreeMap<String, (String, u64)>,
-    Vec<(String, Value)>,
-    Vec<String>,
-) {
+/// What a log holds: topic → (schema name, message count) from the summary, every message
+/// decoded, and the metadata record names.
+struct Log {
+    topics: BTreeMap<String, (String, u64)>,
+    messages: Vec<(String, Value)>,
+    metadata: Vec<String>,
+}
+
+fn read_mcap(path: &Path) -> Log {
     let bytes = std::fs::read(path).expect("log exists");
     let summary = mcap::Summary::read(&bytes)
         .expect("readable summary")
@@ -71,7 +72,11 @@ fn read_mcap(
         .iter()
         .map(|m| m.name.clone())
         .collect();
-    (topics, messages, metadata)
+    Log {
+        topics,
+        messages,
+        metadata,
+    }
 }
 
 #[test]
@@ -101,7 +106,11 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
     assert_eq!(laws["kmin"]["stiffness_switches"], 0);
     assert!(laws["switching"]["stiffness_switches"].as_u64().expect("n") > 10);
 
-    let (topics, messages, metadata) = read_mcap(Path::new(&out));
+    let Log {
+        topics,
+        messages,
+        metadata,
+    } = read_mcap(Path::new(&out));
     assert_eq!(metadata, ["config"]);
     for law in ["kmin", "kmax", "switching", "anticipated", "pid"] {
         let js = &topics[&format!("/damp/{law}/joint_states")];
@@ -310,7 +319,9 @@ fn a_run_that_fails_midway_leaves_a_finalized_log() {
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("diverged"), "{}", stderr(&o));
-    let (topics, messages, _) = read_mcap(Path::new(&out));
+    let Log {
+        topics, messages, ..
+    } = read_mcap(Path::new(&out));
     let n = topics["/damp/kmax/joint_states"].1;
     assert!(n > 200 && n < 5001, "recorded up to the failure: {n}");
     assert_eq!(topics["/log"].1, 1);
@@ -354,7 +365,7 @@ fn ctrl_c_stops_the_run_and_finalizes_the_log() {
     let v: Value = serde_json::from_slice(&o.stdout).expect("JSON even when interrupted");
     assert_eq!(v["interrupted"], true);
     assert_eq!(v["laws"]["switching"]["stop"], "interrupted");
-    let (topics, _, _) = read_mcap(&out);
+    let Log { topics, .. } = read_mcap(&out);
     let n = topics["/damp/switching/joint_states"].1;
     assert!(n > 100, "{n} samples recorded before the interrupt");
     assert_eq!(topics["/damp/summary"].1, 1);

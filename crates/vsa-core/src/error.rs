@@ -130,6 +130,42 @@ impl fmt::Display for ConfigError {
 
 impl core::error::Error for ConfigError {}
 
+/// `Ok(x)` if `x` is finite and `> 0`.
+pub fn positive(field: &'static str, x: f64) -> Result<f64, ConfigError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(ConfigError::new(field, x, Allowed::Positive))
+    }
+}
+
+/// `Ok(x)` if `x` is finite and `≥ 0`.
+pub fn non_negative(field: &'static str, x: f64) -> Result<f64, ConfigError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(ConfigError::new(field, x, Allowed::NonNegative))
+    }
+}
+
+/// `Ok(x)` if `x` is finite.
+pub fn finite(field: &'static str, x: f64) -> Result<f64, ConfigError> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(ConfigError::new(field, x, Allowed::Finite))
+    }
+}
+
+/// `Ok(x)` if `x` is in `[min, max]`.
+pub fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, ConfigError> {
+    if x >= min && x <= max {
+        Ok(x)
+    } else {
+        Err(ConfigError::new(field, x, Allowed::Range { min, max }))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,41 +212,5 @@ mod tests {
         );
         let e = ConfigError::new("n", 5.0, Allowed::Range { min: 0.0, max: 2.0 });
         assert_eq!(e.to_string(), "n = 5 is out of range: must be in [0, 2]");
-    }
-}
-
-/// `Ok(x)` if `x` is finite and `> 0`.
-pub fn positive(field: &'static str, x: f64) -> Result<f64, ConfigError> {
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(ConfigError::new(field, x, Allowed::Positive))
-    }
-}
-
-/// `Ok(x)` if `x` is finite and `≥ 0`.
-pub fn non_negative(field: &'static str, x: f64) -> Result<f64, ConfigError> {
-    if x.is_finite() && x >= 0.0 {
-        Ok(x)
-    } else {
-        Err(ConfigError::new(field, x, Allowed::NonNegative))
-    }
-}
-
-/// `Ok(x)` if `x` is finite.
-pub fn finite(field: &'static str, x: f64) -> Result<f64, ConfigError> {
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(ConfigError::new(field, x, Allowed::Finite))
-    }
-}
-
-/// `Ok(x)` if `x` is in `[min, max]`.
-pub fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, ConfigError> {
-    if x >= min && x <= max {
-        Ok(x)
-    } else {
-        Err(ConfigError::new(field, x, Allowed::Range { min, max }))
     }
 }

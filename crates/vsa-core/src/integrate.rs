@@ -100,8 +100,15 @@ pub const LOCATE_ITERATIONS: u32 = 48;
 ///
 /// The caller re-evaluates its law on the returned state and calls again for the rest of the
 /// step (`h − taken_secs`). If the mode changes more than once inside a step, the first change
-/// found by bisection is returned (with steps far shorter than the oscillation period, a step
-/// holds at most one change of a given switching function).
+/// found by bisection is returned.
+///
+/// **Sliding.** A bang-bang law can hold the state *on* a switching surface: in a multi-joint arm
+/// under D3.2.2 eq. (23), the inertial coupling can push `q̇_i` back to 0 from both sides (`k_max`
+/// on one side, `k_min` on the other), and re-evaluating just past each crossing then flips the
+/// mode back a few femtoseconds later, so time stops advancing. A caller must detect this (many
+/// events with vanishing `taken_secs`) and follow the sliding (Filippov) solution, e.g. with the
+/// equivalent control that keeps the state on the surface; `tests/lyapunov.rs` does so for the
+/// two-link arm. A 1-DoF joint cannot slide under eq. (23) (`q̈ = −k q / I`).
 pub fn rk4_step_located<S, M, F>(
     sys: &S,
     t_secs: f64,

@@ -7,7 +7,11 @@
 //! stiff while the link moves away from the equilibrium, soft while it comes back. It needs no
 //! model: only the sign of deflection times velocity. For an N-DoF arm it is applied per joint;
 //! with viscous friction and `Ṁ − 2C` skew, `V = T + U_g + U_kmin` then has
-//! `V̇ = −q̇ᵀBq̇ − q̇ᵀ(K − K_min)(q − θ) ≤ 0` (eq. (24)-(25)).
+//! `V̇ = −q̇ᵀBq̇ − q̇ᵀ(K − K_min)(q − θ) ≤ 0` (eq. (24)-(25)), provided the switches happen at the
+//! crossings (event location, [`crate::integrate::rk4_step_located`]) and, where the arm's
+//! coupling makes a joint *slide* on `q̇_i = 0`, the sliding (Filippov) solution is followed —
+//! there joint `i`'s term of eq. (25) is zero. Sampled at a fixed rate, the law switches late and
+//! `V` can rise slightly (measured in `tests/lyapunov.rs`).
 //!
 //! # Slow stiffness actuation: the anticipated law
 //! The qbmove needs about 0.1 s from minimum to maximum stiffness, a large part of a quarter

@@ -517,8 +517,10 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
         }
     }
 
-    /// One step with instantaneous actuation at `targets`, stopped just past the first change
-    /// of `mode(x)` ([`crate::integrate::rk4_step_located`]). Returns the time taken and whether
+    /// One step with instantaneous actuation at `targets` (the actuator states are set to the
+    /// targets, whatever the configured actuation), no external torque, stopped just past the
+    /// first change of `mode(x)` ([`crate::integrate::rk4_step_located`]; see its notes on
+    /// sliding). Returns the time taken and whether
     /// a mode change ended the step.
     pub fn step_located<M: PartialEq>(
         &mut self,

@@ -425,7 +425,8 @@ impl<S: Spring> JointPlant<S> {
         self.t_secs += h_secs;
     }
 
-    /// Like [`step`](Self::step) with instantaneous actuation (required), but stopping just past
+    /// Like [`step`](Self::step) with instantaneous actuation (the actuator states are set to the
+    /// target, whatever the configured actuation), but stopping just past
     /// the first instant `mode(q, q̇)` changes ([`crate::integrate::rk4_step_located`]). Returns
     /// the time taken (s) and whether a mode change ended it.
     pub fn step_located<M: PartialEq>(
