@@ -620,6 +620,67 @@ mod tests {
     }
 
     #[test]
+    fn a_two_link_arm_through_the_traits_is_damped_by_the_per_joint_law() {
+        use vsa_core::model::arm::{Link, PlanarArm};
+        let arm = PlanarArm::new(
+            [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
+            [0.01; 2],
+            [LinearSpring::PAPER_2_4_1; 2],
+            0.0,
+        )
+        .expect("valid");
+        let plant = ArmPlant::at_rest(
+            arm,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [0.0; 2],
+            [0.3; 2],
+        );
+        let impact = Impact {
+            at_secs: 0.1,
+            joint: 1,
+            kind: vsa_core::disturbance::DisturbanceKind::Impulse { impulse_nms: 0.05 },
+        };
+        let run = |switching: bool| {
+            let mut sim = Sim::arm(plant, SimConfig::default(), impact).expect("valid");
+            assert_eq!(sim.joints(), 2);
+            let mut laws = [DampingLaw::new(0.3, 1.0, 0.0).expect("valid"); 2];
+            sim.set_enabled(true).expect("on");
+            let mut st = [JointState::default(); 2];
+            let mut last_out = 0.0;
+            let mut peak: f64 = 0.0;
+            for k in 0..6000u64 {
+                sim.wait_until_ns(k * 1_000_000);
+                sim.read(&mut st).expect("read");
+                let e = st[0].shaft_rad.abs().max(st[1].shaft_rad.abs());
+                peak = peak.max(e);
+                if e > 0.05 {
+                    last_out = k as f64 * 1e-3;
+                }
+                let mut cmds = [JointCommand::EquilibriumStiffness {
+                    equilibrium_rad: 0.0,
+                    stiffness_nm_per_rad: 1.0,
+                }; 2];
+                if switching {
+                    for i in 0..2 {
+                        cmds[i] = laws[i].step(k as f64 * 1e-3, &st[i]);
+                    }
+                }
+                sim.command(&cmds).expect("command");
+            }
+            (last_out, peak)
+        };
+        let (sw, peak) = run(true);
+        let (stiff, _) = run(false);
+        assert!(peak > 0.2, "the impact moved the arm: {peak}");
+        assert!(
+            sw < stiff,
+            "switching settles at {sw} s, stiff at {stiff} s"
+        );
+        assert!(sw < 3.0, "{sw}");
+    }
+
+    #[test]
     fn disabled_motors_hold_their_position() {
         let mut sim = paper_sim();
         let cmd = JointCommand::EquilibriumStiffness {
