@@ -430,7 +430,7 @@ impl DampConfig {
                     p.k_max_nm_per_rad.unwrap_or(range.max),
                     range,
                 )?;
-                vsa_core::control::damping::check_stiffness_pair(k_min, k_max)?;
+                vsa_core::error::stiffness_pair(k_min, k_max)?;
                 (SpringModel::Qbmove(s), k_min, k_max)
             }
         };

@@ -109,6 +109,30 @@ impl Impact {
         Ok(())
     }
 
+    /// Cover `[t_start, t_end)` with sub-steps of at most `max_step_secs`, split where the impact
+    /// starts or ends: calls `substep(t0, t1, jump)` for each, `jump` telling whether the
+    /// impact's instantaneous part (impulse, release) falls at `t0`. Both plants integrate
+    /// through this, so a joint and an arm see an impact identically.
+    pub fn for_each_substep(
+        &self,
+        t_start: f64,
+        t_end: f64,
+        max_step_secs: f64,
+        mut substep: impl FnMut(f64, f64, bool),
+    ) {
+        let mut t0 = t_start;
+        while t0 < t_end {
+            let t1 = if t_end - t0 <= max_step_secs {
+                t_end
+            } else {
+                t0 + max_step_secs
+            };
+            let t1 = self.next_breakpoint(t0, t1);
+            substep(t0, t1, self.jumps_in(t0, t1));
+            t0 = t1;
+        }
+    }
+
     /// The first instant in `(t0, t1)` at which a step must be split (the impact's start, a
     /// pulse's end), or `t1`.
     pub fn next_breakpoint(&self, t0: f64, t1: f64) -> f64 {

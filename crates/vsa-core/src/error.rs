@@ -157,6 +157,23 @@ pub fn finite(field: &'static str, x: f64) -> Result<f64, ConfigError> {
     }
 }
 
+/// `Ok(())` if `0 < k_min ≤ k_max`, both finite (fields `k_min_nm_per_rad`, `k_max_nm_per_rad`).
+pub fn stiffness_pair(k_min: f64, k_max: f64) -> Result<(), ConfigError> {
+    positive("k_min_nm_per_rad", k_min)?;
+    positive("k_max_nm_per_rad", k_max)?;
+    if k_min > k_max {
+        return Err(ConfigError::new(
+            "k_min_nm_per_rad",
+            k_min,
+            Allowed::AtMost {
+                max: k_max,
+                reason: "k_min must not exceed k_max",
+            },
+        ));
+    }
+    Ok(())
+}
+
 /// `Ok(x)` if `x` is in `[min, max]`.
 pub fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, ConfigError> {
     if x >= min && x <= max {

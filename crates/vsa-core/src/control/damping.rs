@@ -30,7 +30,7 @@
 //! the actuator adds on the way to its new value.
 
 use crate::control::JointController;
-use crate::error::{Allowed, ConfigError, finite, non_negative, positive};
+use crate::error::{ConfigError, finite, non_negative, stiffness_pair};
 use crate::hal::{JointCommand, JointState};
 
 /// The stiffness-switching damping law, D3.2.2 §2 eq. (23).
@@ -51,7 +51,7 @@ impl DampingLaw {
         k_max_nm_per_rad: f64,
         equilibrium_rad: f64,
     ) -> Result<Self, ConfigError> {
-        check_stiffness_pair(k_min_nm_per_rad, k_max_nm_per_rad)?;
+        stiffness_pair(k_min_nm_per_rad, k_max_nm_per_rad)?;
         finite("equilibrium_rad", equilibrium_rad)?;
         Ok(Self {
             k_min_nm_per_rad,
@@ -82,23 +82,6 @@ impl DampingLaw {
             stiffness_nm_per_rad,
         }
     }
-}
-
-/// `0 < k_min ≤ k_max`, both finite.
-pub fn check_stiffness_pair(k_min: f64, k_max: f64) -> Result<(), ConfigError> {
-    positive("k_min_nm_per_rad", k_min)?;
-    positive("k_max_nm_per_rad", k_max)?;
-    if k_min > k_max {
-        return Err(ConfigError::new(
-            "k_min_nm_per_rad",
-            k_min,
-            Allowed::AtMost {
-                max: k_max,
-                reason: "k_min must not exceed k_max",
-            },
-        ));
-    }
-    Ok(())
 }
 
 impl JointController for DampingLaw {

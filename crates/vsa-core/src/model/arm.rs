@@ -497,15 +497,8 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
         targets: &[JointTarget; N],
         impact: &Impact,
     ) {
-        while self.t_secs < t_end_secs {
-            let t0 = self.t_secs;
-            let t1 = if t_end_secs - t0 <= max_step_secs {
-                t_end_secs
-            } else {
-                t0 + max_step_secs
-            };
-            let t1 = impact.next_breakpoint(t0, t1);
-            if impact.jumps_in(t0, t1) {
+        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, jump| {
+            if jump {
                 self.apply_jump(impact);
             }
             let mut tau = [0.0; N];
@@ -514,7 +507,7 @@ impl<const N: usize, S: Spring> ArmPlant<N, S> {
             }
             self.step(t1 - t0, targets, tau);
             self.t_secs = t1;
-        }
+        });
     }
 
     /// One step with instantaneous actuation at `targets` (the actuator states are set to the

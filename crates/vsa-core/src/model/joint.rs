@@ -341,21 +341,13 @@ impl<S: Spring> JointPlant<S> {
         target: &JointTarget,
         impact: &Impact,
     ) {
-        while self.t_secs < t_end_secs {
-            let t0 = self.t_secs;
-            let remaining = t_end_secs - t0;
-            let t1 = if remaining <= max_step_secs {
-                t_end_secs
-            } else {
-                t0 + max_step_secs
-            };
-            let t1 = impact.next_breakpoint(t0, t1);
-            if impact.jumps_in(t0, t1) {
+        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, jump| {
+            if jump {
                 self.apply_jump(impact);
             }
             self.step(t1 - t0, target, impact.torque_nm(0, t0));
             self.t_secs = t1;
-        }
+        });
     }
 
     /// Advance by `h_secs` with RK4, the actuators following `target`, under a constant external

@@ -131,18 +131,7 @@ impl LinearSpring {
 
     /// A checked linear spring: `0 < k_min ≤ k_max`, both finite.
     pub fn new(k_min_nm_per_rad: f64, k_max_nm_per_rad: f64) -> Result<Self, ConfigError> {
-        positive("k_min_nm_per_rad", k_min_nm_per_rad)?;
-        positive("k_max_nm_per_rad", k_max_nm_per_rad)?;
-        if k_min_nm_per_rad > k_max_nm_per_rad {
-            return Err(ConfigError::new(
-                "k_min_nm_per_rad",
-                k_min_nm_per_rad,
-                Allowed::AtMost {
-                    max: k_max_nm_per_rad,
-                    reason: "k_min must not exceed k_max",
-                },
-            ));
-        }
+        crate::error::stiffness_pair(k_min_nm_per_rad, k_max_nm_per_rad)?;
         Ok(Self {
             k_min_nm_per_rad,
             k_max_nm_per_rad,
