@@ -1143,8 +1143,8 @@ pub fn table(report: &DampReport) -> String {
     }
     let _ = writeln!(
         s,
-        " {:>15} {:>14} {:>19} {:>9}",
-        "peak |q-q̂| (rad)", "peak |q-r| (rad)", "residual energy (J)", "switches"
+        " {:>16} {:>16} {:>19} {:>9}",
+        "peak error (rad)", "peak |q-r| (rad)", "residual energy (J)", "switches"
     );
     for name in &report.order {
         let l = &report.laws[name];
@@ -1162,7 +1162,7 @@ pub fn table(report: &DampReport) -> String {
         }
         let _ = writeln!(
             s,
-            " {:>15.4} {:>14.4} {:>19.3e} {:>9}",
+            " {:>16.4} {:>16.4} {:>19.3e} {:>9}",
             l.peak_error_rad, l.peak_deflection_rad, l.residual_energy_j, l.stiffness_switches
         );
     }
