@@ -1,0 +1,1063 @@
+//! The qbmove frame codec: pure, `no_std`, allocation-free.
+//!
+//! Wire layout (fact sheet §2), host → device and device → host alike:
+//!
+//! | byte | value |
+//! |---|---|
+//! | 0, 1 | `0x3A 0x3A` (`"::"`) |
+//! | 2 | device ID (0 = broadcast, host → device only) |
+//! | 3 | LEN = 1 (command) + N (payload) + 1 (checksum) |
+//! | 4 | command (in replies: the command echoed, or an ACK value) |
+//! | 5 … 4+N | payload, multi-byte values big-endian |
+//! | 5+N | XOR of bytes 4 … 4+N |
+//!
+//! [`Request::encode`] writes every request the qbmove firmwares (ADV, maker pro) handle;
+//! [`Decoder`] parses a byte stream into [`Frame`]s, checking header, LEN (2 … 128, as the
+//! firmware does) and checksum, and resynchronizes after garbage, truncation or corruption by
+//! rescanning from the byte after a failed start. [`Reply`] interprets a frame as the answer to a
+//! given request, with the firmware quirks of fact sheet §4.1.
+
+use core::fmt;
+
+/// Frame start, `"::"`.
+pub const START: [u8; 2] = [0x3A, 0x3A];
+/// Broadcast ID: every cube accepts it (use only for commands without a reply).
+pub const BROADCAST_ID: u8 = 0;
+/// Largest LEN the firmware accepts (it drops `LEN ≤ 1` and `LEN > 128`).
+pub const MAX_LEN: usize = 128;
+/// Largest payload: LEN minus the command and checksum bytes.
+pub const MAX_PAYLOAD: usize = MAX_LEN - 2;
+/// Largest encoded frame (`"::"`, ID, LEN, then LEN bytes).
+pub const MAX_FRAME: usize = 4 + MAX_LEN;
+
+/// Command codes (qbAPI `commands.h`, fact sheet §3) of the commands the qbmove firmware handles.
+#[allow(missing_docs)]
+pub mod cmd {
+    pub const PING: u8 = 0;
+    pub const SET_ZEROS: u8 = 1;
+    pub const STORE_PARAMS: u8 = 3;
+    pub const STORE_DEFAULT_PARAMS: u8 = 4;
+    pub const RESTORE_PARAMS: u8 = 5;
+    pub const GET_INFO: u8 = 6;
+    pub const BOOTLOADER: u8 = 9;
+    pub const INIT_MEM: u8 = 10;
+    pub const CALIBRATE: u8 = 11;
+    pub const GET_PARAM_LIST: u8 = 12;
+    pub const ACTIVATE: u8 = 128;
+    pub const GET_ACTIVATE: u8 = 129;
+    pub const SET_INPUTS: u8 = 130;
+    pub const GET_INPUTS: u8 = 131;
+    pub const GET_MEASUREMENTS: u8 = 132;
+    pub const GET_CURRENTS: u8 = 133;
+    pub const GET_CURR_AND_MEAS: u8 = 134;
+    pub const SET_POS_STIFF: u8 = 135;
+    pub const GET_VELOCITIES: u8 = 137;
+    pub const GET_COUNTERS: u8 = 138;
+    pub const SET_WATCHDOG: u8 = 143;
+    pub const SET_BAUDRATE: u8 = 144;
+}
+
+/// Acknowledgement values: `ACK_ERROR = 0`, `ACK_OK = 1` (there is no NACK).
+pub const ACK_OK: u8 = 1;
+/// See [`ACK_OK`].
+pub const ACK_ERROR: u8 = 0;
+
+/// `CMD_SET_BAUDRATE` divider byte for 2 Mbaud (any value but 13 selects it).
+pub const BAUD_DIVIDER_2M: u8 = 3;
+/// `CMD_SET_BAUDRATE` divider byte for 460.8 kbaud.
+pub const BAUD_DIVIDER_460K8: u8 = 13;
+
+/// How a request is answered (fact sheet §4.1): this decides how the bus reads after writing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReplyKind {
+    /// No reply at all (set-type commands).
+    None,
+    /// A frame echoing the command.
+    Frame,
+    /// An ACK frame `:: id 02 vv vv` (does not echo the command; ACK_ERROR equals a ping reply).
+    Ack,
+    /// Raw, unframed ASCII (GET_INFO): read until the line goes quiet.
+    Text,
+    /// A long frame whose LEN byte is wrong (GET_PARAM_LIST, index 0: LEN = 1151 mod 256): read
+    /// until the line goes quiet.
+    LongFrame,
+}
+
+/// Every request the qbmove firmware handles. Values are the wire's (ticks, mA, raw bytes):
+/// conversion to SI happens in [`crate::units`] and the device API.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Request<'a> {
+    /// `CMD_PING`.
+    Ping,
+    /// `CMD_SET_ZEROS` with one offset per sensor (qbAPI sends 3).
+    SetZeros([i16; 3]),
+    /// `CMD_STORE_PARAMS`.
+    StoreParams,
+    /// `CMD_STORE_DEFAULT_PARAMS`.
+    StoreDefaultParams,
+    /// `CMD_RESTORE_PARAMS`.
+    RestoreParams,
+    /// `CMD_GET_INFO` with the info type (0 = all; the only one the qbmove handles).
+    GetInfo(u16),
+    /// `CMD_BOOTLOADER`.
+    Bootloader,
+    /// `CMD_INIT_MEM`.
+    InitMem,
+    /// `CMD_CALIBRATE` (max-stiffness calibration; the cube is deaf until done).
+    Calibrate,
+    /// `CMD_GET_PARAM_LIST` with index 0: the whole list.
+    GetParamList,
+    /// `CMD_GET_PARAM_LIST` with index `k > 0` followed by the value bytes (big-endian): set
+    /// list slot `k`. The legacy qbmove firmware sends no reply.
+    SetParam {
+        /// 1-based list slot (fact sheet §4.4).
+        index: u16,
+        /// The value(s), already big-endian.
+        value: &'a [u8],
+    },
+    /// `CMD_ACTIVATE`: both motors on (`0x03`) or off (`0x00`).
+    Activate(bool),
+    /// `CMD_GET_ACTIVATE`.
+    GetActivate,
+    /// `CMD_SET_INPUTS`: motor references (wire ticks in position mode).
+    SetInputs([i16; 2]),
+    /// `CMD_GET_INPUTS`.
+    GetInputs,
+    /// `CMD_GET_MEASUREMENTS`.
+    GetMeasurements,
+    /// `CMD_GET_CURRENTS`.
+    GetCurrents,
+    /// `CMD_GET_CURR_AND_MEAS`.
+    GetCurrAndMeas,
+    /// `CMD_SET_POS_STIFF`: equilibrium (wire ticks) and stiffness (32767 = full preset).
+    SetPosStiff {
+        /// Equilibrium (wire ticks).
+        position: i16,
+        /// Preset as `stiffness/32768` of the maximum.
+        stiffness: i16,
+    },
+    /// `CMD_GET_VELOCITIES` (unusable on the qbmove firmwares, fact sheet §4.1).
+    GetVelocities,
+    /// `CMD_GET_COUNTERS` (ADV only).
+    GetCounters,
+    /// `CMD_SET_WATCHDOG` with the byte the firmware takes (2 cs units; 0 = off; ≤ 250).
+    SetWatchdog(u8),
+    /// `CMD_SET_BAUDRATE` with the divider byte ([`BAUD_DIVIDER_2M`], [`BAUD_DIVIDER_460K8`]).
+    SetBaudrate(u8),
+}
+
+/// Why a request could not be encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EncodeError {
+    /// The output buffer is too small.
+    BufferTooSmall {
+        /// Bytes needed.
+        required: usize,
+        /// Bytes given.
+        available: usize,
+    },
+    /// The payload does not fit one frame (LEN ≤ 128).
+    PayloadTooLong {
+        /// Payload bytes.
+        len: usize,
+        /// The largest allowed.
+        max: usize,
+    },
+}
+
+impl fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EncodeError::BufferTooSmall {
+                required,
+                available,
+            } => write!(
+                f,
+                "buffer too small: {required} bytes needed, {available} given"
+            ),
+            EncodeError::PayloadTooLong { len, max } => {
+                write!(f, "payload of {len} bytes exceeds the frame limit of {max}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
+/// A small stack buffer for payloads.
+struct Payload {
+    bytes: [u8; MAX_PAYLOAD],
+    len: usize,
+}
+
+impl Payload {
+    fn new() -> Self {
+        Self {
+            bytes: [0; MAX_PAYLOAD],
+            len: 0,
+        }
+    }
+    fn push(&mut self, b: &[u8]) -> Result<(), EncodeError> {
+        let end = self.len + b.len();
+        if end > MAX_PAYLOAD {
+            return Err(EncodeError::PayloadTooLong {
+                len: end,
+                max: MAX_PAYLOAD,
+            });
+        }
+        self.bytes[self.len..end].copy_from_slice(b);
+        self.len = end;
+        Ok(())
+    }
+    fn as_slice(&self) -> &[u8] {
+        &self.bytes[..self.len]
+    }
+}
+
+impl Request<'_> {
+    /// The command byte.
+    pub const fn command(&self) -> u8 {
+        match self {
+            Request::Ping => cmd::PING,
+            Request::SetZeros(_) => cmd::SET_ZEROS,
+            Request::StoreParams => cmd::STORE_PARAMS,
+            Request::StoreDefaultParams => cmd::STORE_DEFAULT_PARAMS,
+            Request::RestoreParams => cmd::RESTORE_PARAMS,
+            Request::GetInfo(_) => cmd::GET_INFO,
+            Request::Bootloader => cmd::BOOTLOADER,
+            Request::InitMem => cmd::INIT_MEM,
+            Request::Calibrate => cmd::CALIBRATE,
+            Request::GetParamList | Request::SetParam { .. } => cmd::GET_PARAM_LIST,
+            Request::Activate(_) => cmd::ACTIVATE,
+            Request::GetActivate => cmd::GET_ACTIVATE,
+            Request::SetInputs(_) => cmd::SET_INPUTS,
+            Request::GetInputs => cmd::GET_INPUTS,
+            Request::GetMeasurements => cmd::GET_MEASUREMENTS,
+            Request::GetCurrents => cmd::GET_CURRENTS,
+            Request::GetCurrAndMeas => cmd::GET_CURR_AND_MEAS,
+            Request::SetPosStiff { .. } => cmd::SET_POS_STIFF,
+            Request::GetVelocities => cmd::GET_VELOCITIES,
+            Request::GetCounters => cmd::GET_COUNTERS,
+            Request::SetWatchdog(_) => cmd::SET_WATCHDOG,
+            Request::SetBaudrate(_) => cmd::SET_BAUDRATE,
+        }
+    }
+
+    /// How the firmware answers this request.
+    pub const fn reply_kind(&self) -> ReplyKind {
+        match self {
+            Request::Ping
+            | Request::GetActivate
+            | Request::GetInputs
+            | Request::GetMeasurements
+            | Request::GetCurrents
+            | Request::GetCurrAndMeas
+            | Request::GetVelocities
+            | Request::GetCounters => ReplyKind::Frame,
+            Request::SetZeros(_)
+            | Request::StoreParams
+            | Request::StoreDefaultParams
+            | Request::RestoreParams
+            | Request::Bootloader
+            | Request::InitMem
+            | Request::Calibrate => ReplyKind::Ack,
+            Request::GetInfo(_) => ReplyKind::Text,
+            Request::GetParamList => ReplyKind::LongFrame,
+            Request::SetParam { .. }
+            | Request::Activate(_)
+            | Request::SetInputs(_)
+            | Request::SetPosStiff { .. }
+            | Request::SetWatchdog(_)
+            | Request::SetBaudrate(_) => ReplyKind::None,
+        }
+    }
+
+    fn payload(&self) -> Result<Payload, EncodeError> {
+        let mut p = Payload::new();
+        match *self {
+            Request::SetZeros(z) => {
+                for v in z {
+                    p.push(&v.to_be_bytes())?;
+                }
+            }
+            Request::GetInfo(t) => p.push(&t.to_be_bytes())?,
+            Request::GetParamList => p.push(&0u16.to_be_bytes())?,
+            Request::SetParam { index, value } => {
+                p.push(&index.to_be_bytes())?;
+                p.push(value)?;
+            }
+            Request::Activate(on) => p.push(&[if on { 0x03 } else { 0x00 }])?,
+            Request::SetInputs([a, b]) => {
+                p.push(&a.to_be_bytes())?;
+                p.push(&b.to_be_bytes())?;
+            }
+            Request::SetPosStiff {
+                position,
+                stiffness,
+            } => {
+                p.push(&position.to_be_bytes())?;
+                p.push(&stiffness.to_be_bytes())?;
+            }
+            Request::SetWatchdog(w) => p.push(&[w])?,
+            Request::SetBaudrate(d) => p.push(&[d])?,
+            _ => {}
+        }
+        Ok(p)
+    }
+
+    /// Encode for device `id` into `out`; returns the frame length. One frame, to be written
+    /// in one write (a truncated frame swallows the start of the next on the firmware).
+    pub fn encode(&self, id: u8, out: &mut [u8]) -> Result<usize, EncodeError> {
+        let p = self.payload()?;
+        encode_frame(id, self.command(), p.as_slice(), out)
+    }
+}
+
+/// Encode any frame: `"::"`, `id`, LEN, `command`, `payload`, XOR checksum.
+pub fn encode_frame(
+    id: u8,
+    command: u8,
+    payload: &[u8],
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    if payload.len() > MAX_PAYLOAD {
+        return Err(EncodeError::PayloadTooLong {
+            len: payload.len(),
+            max: MAX_PAYLOAD,
+        });
+    }
+    let total = 6 + payload.len();
+    if out.len() < total {
+        return Err(EncodeError::BufferTooSmall {
+            required: total,
+            available: out.len(),
+        });
+    }
+    out[0] = START[0];
+    out[1] = START[1];
+    out[2] = id;
+    out[3] = (payload.len() + 2) as u8;
+    out[4] = command;
+    out[5..5 + payload.len()].copy_from_slice(payload);
+    out[5 + payload.len()] = checksum(command, payload);
+    Ok(total)
+}
+
+/// XOR of the command and payload bytes (from 0), fact sheet §2.
+pub fn checksum(command: u8, payload: &[u8]) -> u8 {
+    payload.iter().fold(command, |acc, b| acc ^ b)
+}
+
+/// One decoded frame: the ID, the command (or ACK value) byte and the payload.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Frame {
+    /// Device ID.
+    pub id: u8,
+    /// Command echo or ACK value.
+    pub command: u8,
+    payload: [u8; MAX_PAYLOAD],
+    len: u8,
+}
+
+impl fmt::Debug for Frame {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Frame")
+            .field("id", &self.id)
+            .field("command", &self.command)
+            .field("payload", &self.payload())
+            .finish()
+    }
+}
+
+impl Frame {
+    /// A frame from parts (payload ≤ [`MAX_PAYLOAD`] bytes, else `None`).
+    pub fn new(id: u8, command: u8, payload: &[u8]) -> Option<Self> {
+        if payload.len() > MAX_PAYLOAD {
+            return None;
+        }
+        let mut p = [0; MAX_PAYLOAD];
+        p[..payload.len()].copy_from_slice(payload);
+        Some(Self {
+            id,
+            command,
+            payload: p,
+            len: payload.len() as u8,
+        })
+    }
+    /// The payload bytes (between the command and the checksum).
+    pub fn payload(&self) -> &[u8] {
+        &self.payload[..usize::from(self.len)]
+    }
+    /// Encode back to wire bytes.
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        encode_frame(self.id, self.command, self.payload(), out)
+    }
+}
+
+/// What the streaming decoder found wrong (it has already resynchronized).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DecodeError {
+    /// A complete frame whose checksum does not match.
+    BadChecksum {
+        /// Device ID of the bad frame.
+        id: u8,
+        /// What the frame carried.
+        received: u8,
+        /// What its bytes give.
+        computed: u8,
+    },
+    /// A LEN the firmware would drop (`≤ 1` or `> 128`).
+    BadLength {
+        /// The LEN byte.
+        len: u8,
+    },
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DecodeError::BadChecksum {
+                id,
+                received,
+                computed,
+            } => write!(
+                f,
+                "bad checksum in a frame from ID {id}: received 0x{received:02X}, computed 0x{computed:02X}"
+            ),
+            DecodeError::BadLength { len } => {
+                write!(f, "frame length {len} outside 2..=128")
+            }
+        }
+    }
+}
+
+impl core::error::Error for DecodeError {}
+
+/// A streaming frame decoder with resynchronization.
+///
+/// Feed it bytes as they arrive ([`push`](Self::push)); it returns a frame when one completes.
+/// Garbage before a frame is skipped; a frame with a bad LEN or checksum is reported once and
+/// the decoder rescans from the byte after that frame's first `':'`, so a valid frame hidden
+/// inside (or right after) a corrupted or truncated one is still found. It never panics on any
+/// input and holds at most [`MAX_FRAME`] bytes.
+#[derive(Clone)]
+pub struct Decoder {
+    buf: [u8; MAX_FRAME],
+    len: usize,
+}
+
+impl Default for Decoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl fmt::Debug for Decoder {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Decoder")
+            .field("buffered", &&self.buf[..self.len])
+            .finish()
+    }
+}
+
+impl Decoder {
+    /// An empty decoder.
+    pub const fn new() -> Self {
+        Self {
+            buf: [0; MAX_FRAME],
+            len: 0,
+        }
+    }
+
+    /// Drop everything buffered (e.g. after flushing the port).
+    pub fn reset(&mut self) {
+        self.len = 0;
+    }
+
+    /// Bytes buffered towards an incomplete frame.
+    pub fn buffered(&self) -> usize {
+        self.len
+    }
+
+    fn drop_front(&mut self, n: usize) {
+        self.buf.copy_within(n..self.len, 0);
+        self.len -= n;
+    }
+
+    /// Feed one byte. Returns a completed frame, an error for a frame that was dropped, or
+    /// `None` while more bytes are needed.
+    pub fn push(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
+        if self.len == self.buf.len() {
+            // Cannot happen (frames are bounded), but never overflow: resync.
+            self.drop_front(1);
+        }
+        self.buf[self.len] = byte;
+        self.len += 1;
+        self.scan()
+    }
+
+    /// Feed bytes until the first frame or error; returns it with the number of bytes consumed.
+    /// Call again with the rest.
+    pub fn push_slice(&mut self, bytes: &[u8]) -> (usize, Option<Result<Frame, DecodeError>>) {
+        for (i, &b) in bytes.iter().enumerate() {
+            if let Some(r) = self.push(b) {
+                return (i + 1, Some(r));
+            }
+        }
+        (bytes.len(), None)
+    }
+
+    fn scan(&mut self) -> Option<Result<Frame, DecodeError>> {
+        loop {
+            // Skip to a start byte.
+            match self.buf[..self.len].iter().position(|&b| b == START[0]) {
+                None => {
+                    self.len = 0;
+                    return None;
+                }
+                Some(0) => {}
+                Some(i) => self.drop_front(i),
+            }
+            if self.len < 2 {
+                return None;
+            }
+            if self.buf[1] != START[1] {
+                self.drop_front(1);
+                continue;
+            }
+            if self.len < 4 {
+                return None;
+            }
+            let len = self.buf[3];
+            if len <= 1 || usize::from(len) > MAX_LEN {
+                self.drop_front(1);
+                return Some(Err(DecodeError::BadLength { len }));
+            }
+            let total = 4 + usize::from(len);
+            if self.len < total {
+                return None;
+            }
+            let id = self.buf[2];
+            let command = self.buf[4];
+            let payload_end = total - 1;
+            let received = self.buf[payload_end];
+            let computed = checksum(command, &self.buf[5..payload_end]);
+            if received != computed {
+                self.drop_front(1);
+                return Some(Err(DecodeError::BadChecksum {
+                    id,
+                    received,
+                    computed,
+                }));
+            }
+            let frame = Frame::new(id, command, &self.buf[5..payload_end]);
+            self.drop_front(total);
+            // `Frame::new` cannot fail here: the payload is at most LEN − 2 ≤ MAX_PAYLOAD.
+            return frame.map(Ok);
+        }
+    }
+}
+
+/// Why a frame is not the reply to a request.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReplyError {
+    /// The frame came from another device.
+    WrongId {
+        /// The ID asked.
+        expected: u8,
+        /// The ID that answered.
+        got: u8,
+    },
+    /// The frame answers another command.
+    WrongCommand {
+        /// The command sent.
+        expected: u8,
+        /// The command echoed.
+        got: u8,
+    },
+    /// The payload has the wrong size for this command.
+    WrongLength {
+        /// The command.
+        command: u8,
+        /// Payload bytes expected.
+        expected: usize,
+        /// Payload bytes received.
+        got: usize,
+    },
+    /// The request has no framed reply to interpret.
+    NoFramedReply {
+        /// The command.
+        command: u8,
+    },
+}
+
+impl fmt::Display for ReplyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ReplyError::WrongId { expected, got } => {
+                write!(f, "reply from ID {got}, expected ID {expected}")
+            }
+            ReplyError::WrongCommand { expected, got } => {
+                write!(f, "reply to command {got}, expected command {expected}")
+            }
+            ReplyError::WrongLength {
+                command,
+                expected,
+                got,
+            } => write!(
+                f,
+                "reply to command {command} has {got} payload bytes, expected {expected}"
+            ),
+            ReplyError::NoFramedReply { command } => {
+                write!(f, "command {command} has no framed reply")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ReplyError {}
+
+/// Which qbmove firmware answers: the ADV and maker-pro firmwares differ in the signs of
+/// `SET_ZEROS` offsets and `GET_INPUTS` (fact sheet §4.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Firmware {
+    /// qbmove advanced (`QBADV`): `GET_INPUTS` returns the references negated.
+    #[default]
+    Advanced,
+    /// qbmove maker pro (`QBMMP`).
+    MakerPro,
+    /// Not known: sign-dependent commands are refused.
+    Unknown,
+}
+
+/// A reply, interpreted. Positions and currents are the wire's (ticks, mA).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reply {
+    /// `PING` answered.
+    Pong,
+    /// An ACK: `true` for ACK_OK. (ACK_ERROR is byte for byte a ping reply: only what was sent
+    /// tells them apart.)
+    Ack(bool),
+    /// `GET_ACTIVATE`: the activation byte (0x03 on, 0x00 off).
+    Activation(u8),
+    /// `GET_INPUTS`: the motor references, sign corrected for the firmware.
+    Inputs([i16; 2]),
+    /// `GET_MEASUREMENTS`: motor 1, motor 2, shaft (wire ticks).
+    Measurements([i16; 3]),
+    /// `GET_CURRENTS`: motor currents (mA).
+    Currents([i16; 2]),
+    /// `GET_CURR_AND_MEAS`: currents (mA) and motor 1 position; on the ADV and maker-pro
+    /// firmwares only these are valid (the others are written at wrong offsets), so motor 2 and
+    /// the shaft are `None` there.
+    CurrentsAndMeasurements {
+        /// Currents (mA).
+        currents: [i16; 2],
+        /// Positions (wire ticks) where valid.
+        positions: [Option<i16>; 3],
+    },
+    /// `GET_VELOCITIES` raw values (unusable on the qbmove firmwares).
+    Velocities([i16; 3]),
+    /// `GET_COUNTERS` (ADV).
+    Counters([u16; 20]),
+}
+
+fn i16_at(p: &[u8], i: usize) -> i16 {
+    i16::from_be_bytes([p[2 * i], p[2 * i + 1]])
+}
+
+impl Reply {
+    /// Interpret `frame` as the reply to `request` sent to device `id`.
+    pub fn parse(
+        request: &Request<'_>,
+        id: u8,
+        frame: &Frame,
+        firmware: Firmware,
+    ) -> Result<Self, ReplyError> {
+        if id != BROADCAST_ID && frame.id != id {
+            return Err(ReplyError::WrongId {
+                expected: id,
+                got: frame.id,
+            });
+        }
+        let command = request.command();
+        let p = frame.payload();
+        let need = |n: usize| {
+            if p.len() == n {
+                Ok(())
+            } else {
+                Err(ReplyError::WrongLength {
+                    command,
+                    expected: n,
+                    got: p.len(),
+                })
+            }
+        };
+        match request.reply_kind() {
+            ReplyKind::Ack => {
+                need(0)?;
+                return Ok(Reply::Ack(frame.command == ACK_OK));
+            }
+            ReplyKind::Frame => {}
+            ReplyKind::None | ReplyKind::Text | ReplyKind::LongFrame => {
+                return Err(ReplyError::NoFramedReply { command });
+            }
+        }
+        if frame.command != command {
+            return Err(ReplyError::WrongCommand {
+                expected: command,
+                got: frame.command,
+            });
+        }
+        Ok(match request {
+            Request::Ping => {
+                need(0)?;
+                Reply::Pong
+            }
+            Request::GetActivate => {
+                need(1)?;
+                Reply::Activation(p[0])
+            }
+            Request::GetInputs => {
+                need(4)?;
+                let (a, b) = (i16_at(p, 0), i16_at(p, 1));
+                match firmware {
+                    Firmware::Advanced => Reply::Inputs([a.wrapping_neg(), b.wrapping_neg()]),
+                    _ => Reply::Inputs([a, b]),
+                }
+            }
+            Request::GetMeasurements => {
+                need(6)?;
+                Reply::Measurements([i16_at(p, 0), i16_at(p, 1), i16_at(p, 2)])
+            }
+            Request::GetCurrents => {
+                need(4)?;
+                Reply::Currents([i16_at(p, 0), i16_at(p, 1)])
+            }
+            Request::GetCurrAndMeas => {
+                need(10)?;
+                let currents = [i16_at(p, 0), i16_at(p, 1)];
+                // ADV and maker pro write motor 2 and the shaft at wrong offsets: only motor 1
+                // is where the layout says (fact sheet §4.1).
+                let positions = [Some(i16_at(p, 2)), None, None];
+                Reply::CurrentsAndMeasurements {
+                    currents,
+                    positions,
+                }
+            }
+            Request::GetVelocities => {
+                need(6)?;
+                Reply::Velocities([i16_at(p, 0), i16_at(p, 1), i16_at(p, 2)])
+            }
+            Request::GetCounters => {
+                need(40)?;
+                let mut c = [0u16; 20];
+                for (i, v) in c.iter_mut().enumerate() {
+                    *v = u16::from_be_bytes([p[2 * i], p[2 * i + 1]]);
+                }
+                Reply::Counters(c)
+            }
+            _ => return Err(ReplyError::NoFramedReply { command }),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn enc(r: Request<'_>) -> ([u8; MAX_FRAME], usize) {
+        let mut b = [0u8; MAX_FRAME];
+        let n = r.encode(1, &mut b).expect("fits");
+        (b, n)
+    }
+
+    fn check(r: Request<'_>, hex: &[u8]) {
+        let (b, n) = enc(r);
+        assert_eq!(&b[..n], hex, "{r:?}");
+    }
+
+    fn decode_all(bytes: &[u8]) -> (heapless_vec::Frames, usize) {
+        let mut d = Decoder::new();
+        let mut frames = heapless_vec::Frames::default();
+        let mut errors = 0;
+        for &b in bytes {
+            match d.push(b) {
+                Some(Ok(f)) => frames.push(f),
+                Some(Err(_)) => errors += 1,
+                None => {}
+            }
+        }
+        (frames, errors)
+    }
+
+    mod heapless_vec {
+        use super::Frame;
+        #[derive(Default)]
+        pub struct Frames {
+            pub items: [Option<Frame>; 8],
+            pub len: usize,
+        }
+        impl Frames {
+            pub fn push(&mut self, f: Frame) {
+                self.items[self.len] = Some(f);
+                self.len += 1;
+            }
+        }
+    }
+
+    /// Every request of the fact sheet's §5 (bytes the official C library wrote).
+    #[test]
+    fn golden_requests_of_section_5() {
+        check(Request::Ping, &[0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00]);
+        check(
+            Request::Activate(true),
+            &[0x3A, 0x3A, 0x01, 0x03, 0x80, 0x03, 0x83],
+        );
+        check(
+            Request::Activate(false),
+            &[0x3A, 0x3A, 0x01, 0x03, 0x80, 0x00, 0x80],
+        );
+        check(
+            Request::SetInputs([1000, -1000]),
+            &[0x3A, 0x3A, 0x01, 0x06, 0x82, 0x03, 0xE8, 0xFC, 0x18, 0x8D],
+        );
+        check(
+            Request::SetPosStiff {
+                position: 1000,
+                stiffness: 16383,
+            },
+            &[0x3A, 0x3A, 0x01, 0x06, 0x87, 0x03, 0xE8, 0x3F, 0xFF, 0xAC],
+        );
+        check(
+            Request::GetMeasurements,
+            &[0x3A, 0x3A, 0x01, 0x02, 0x84, 0x84],
+        );
+        check(Request::GetCurrents, &[0x3A, 0x3A, 0x01, 0x02, 0x85, 0x85]);
+        check(
+            Request::SetWatchdog(0xFA),
+            &[0x3A, 0x3A, 0x01, 0x03, 0x8F, 0xFA, 0x75],
+        );
+        check(
+            Request::SetBaudrate(BAUD_DIVIDER_460K8),
+            &[0x3A, 0x3A, 0x01, 0x03, 0x90, 0x0D, 0x9D],
+        );
+        check(
+            Request::SetBaudrate(BAUD_DIVIDER_2M),
+            &[0x3A, 0x3A, 0x01, 0x03, 0x90, 0x03, 0x93],
+        );
+        check(
+            Request::SetZeros([10, -20, 30]),
+            &[
+                0x3A, 0x3A, 0x01, 0x08, 0x01, 0x00, 0x0A, 0xFF, 0xEC, 0x00, 0x1E, 0x06,
+            ],
+        );
+        check(
+            Request::SetParam {
+                index: 1,
+                value: &[2],
+            },
+            &[0x3A, 0x3A, 0x01, 0x05, 0x0C, 0x00, 0x01, 0x02, 0x0F],
+        );
+        let mut pid = [0u8; 12];
+        pid[..4].copy_from_slice(&0.1f32.to_be_bytes());
+        pid[4..8].copy_from_slice(&0.0f32.to_be_bytes());
+        pid[8..].copy_from_slice(&0.8f32.to_be_bytes());
+        check(
+            Request::SetParam {
+                index: 2,
+                value: &pid,
+            },
+            &[
+                0x3A, 0x3A, 0x01, 0x10, 0x0C, 0x00, 0x02, 0x3D, 0xCC, 0xCC, 0xCD, 0x00, 0x00, 0x00,
+                0x00, 0x3F, 0x4C, 0xCC, 0xCD, 0x8C,
+            ],
+        );
+        check(
+            Request::GetParamList,
+            &[0x3A, 0x3A, 0x01, 0x04, 0x0C, 0x00, 0x00, 0x0C],
+        );
+        check(Request::StoreParams, &[0x3A, 0x3A, 0x01, 0x02, 0x03, 0x03]);
+        check(
+            Request::GetInfo(0),
+            &[0x3A, 0x3A, 0x01, 0x04, 0x06, 0x00, 0x00, 0x06],
+        );
+        check(Request::Calibrate, &[0x3A, 0x3A, 0x01, 0x02, 0x0B, 0x0B]);
+    }
+
+    fn parse_one(bytes: &[u8], r: Request<'_>, fw: Firmware) -> Reply {
+        let (frames, errors) = decode_all(bytes);
+        assert_eq!((frames.len, errors), (1, 0), "{bytes:02X?}");
+        let f = frames.items[0].expect("frame");
+        Reply::parse(&r, 1, &f, fw).expect("reply")
+    }
+
+    /// Every reply of the fact sheet's §5, decoded to the values the C library gave.
+    #[test]
+    fn golden_replies_of_section_5() {
+        let fw = Firmware::MakerPro;
+        assert_eq!(
+            parse_one(&[0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00], Request::Ping, fw),
+            Reply::Pong
+        );
+        assert_eq!(
+            parse_one(
+                &[
+                    0x3A, 0x3A, 0x01, 0x08, 0x84, 0x03, 0xE8, 0xFC, 0x18, 0x00, 0x64, 0xEF
+                ],
+                Request::GetMeasurements,
+                fw
+            ),
+            Reply::Measurements([1000, -1000, 100])
+        );
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x06, 0x85, 0x00, 0x96, 0xFF, 0xE7, 0x0B],
+                Request::GetCurrents,
+                fw
+            ),
+            Reply::Currents([150, -25])
+        );
+        assert_eq!(
+            parse_one(
+                &[
+                    0x3A, 0x3A, 0x01, 0x0C, 0x86, 0x00, 0x96, 0xFF, 0xE7, 0x03, 0xE8, 0xFC, 0x18,
+                    0x00, 0x64, 0x63
+                ],
+                Request::GetCurrAndMeas,
+                fw
+            ),
+            Reply::CurrentsAndMeasurements {
+                currents: [150, -25],
+                positions: [Some(1000), None, None],
+            }
+        );
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x06, 0x83, 0x01, 0xF4, 0xFE, 0x0C, 0x84],
+                Request::GetInputs,
+                fw
+            ),
+            Reply::Inputs([500, -500])
+        );
+        // ADV returns the references negated; the codec negates them back.
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x06, 0x83, 0x01, 0xF4, 0xFE, 0x0C, 0x84],
+                Request::GetInputs,
+                Firmware::Advanced
+            ),
+            Reply::Inputs([-500, 500])
+        );
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x03, 0x81, 0x03, 0x82],
+                Request::GetActivate,
+                fw
+            ),
+            Reply::Activation(3)
+        );
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x02, 0x01, 0x01],
+                Request::SetZeros([10, -20, 30]),
+                fw
+            ),
+            Reply::Ack(true)
+        );
+        // ACK_ERROR looks exactly like a ping reply.
+        assert_eq!(
+            parse_one(
+                &[0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00],
+                Request::StoreParams,
+                fw
+            ),
+            Reply::Ack(false)
+        );
+    }
+
+    #[test]
+    fn replies_are_checked_against_the_request() {
+        let f = Frame::new(2, cmd::GET_MEASUREMENTS, &[0; 6]).expect("frame");
+        assert_eq!(
+            Reply::parse(&Request::GetMeasurements, 1, &f, Firmware::Advanced),
+            Err(ReplyError::WrongId {
+                expected: 1,
+                got: 2
+            })
+        );
+        let f = Frame::new(1, cmd::GET_CURRENTS, &[0; 4]).expect("frame");
+        assert_eq!(
+            Reply::parse(&Request::GetMeasurements, 1, &f, Firmware::Advanced),
+            Err(ReplyError::WrongCommand {
+                expected: cmd::GET_MEASUREMENTS,
+                got: cmd::GET_CURRENTS
+            })
+        );
+        let f = Frame::new(1, cmd::GET_MEASUREMENTS, &[0; 4]).expect("frame");
+        assert!(matches!(
+            Reply::parse(&Request::GetMeasurements, 1, &f, Firmware::Advanced),
+            Err(ReplyError::WrongLength { .. })
+        ));
+    }
+
+    #[test]
+    fn decoder_resynchronizes_after_garbage_truncation_and_corruption() {
+        let (good, n) = enc(Request::SetInputs([1000, -1000]));
+        let good = &good[..n];
+        let mut stream = [0u8; 64];
+        let mut k = 0;
+        let mut put = |b: &[u8], k: &mut usize| {
+            stream[*k..*k + b.len()].copy_from_slice(b);
+            *k += b.len();
+        };
+        put(&[0x00, 0x3A, 0x17, 0xFF], &mut k); // garbage with a stray ':'
+        put(&good[..5], &mut k); // truncated frame
+        put(good, &mut k); // a good one
+        let mut bad = [0u8; 10];
+        bad.copy_from_slice(good);
+        bad[6] ^= 0x40; // corrupted payload byte
+        put(&bad, &mut k);
+        put(good, &mut k);
+        let (frames, errors) = decode_all(&stream[..k]);
+        // The truncated frame swallows bytes of the next and fails its checksum; the rescan
+        // finds the good frame inside it. The corrupted one fails; the last is found.
+        assert_eq!(frames.len, 2, "errors {errors}");
+        assert!(errors >= 2);
+        for f in frames.items.iter().take(frames.len).flatten() {
+            assert_eq!(f.command, cmd::SET_INPUTS);
+            assert_eq!(f.payload(), &[0x03, 0xE8, 0xFC, 0x18]);
+        }
+    }
+
+    #[test]
+    fn bad_lengths_are_dropped_like_the_firmware_does() {
+        let (frames, errors) =
+            decode_all(&[0x3A, 0x3A, 0x01, 0x01, 0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00]);
+        assert_eq!((frames.len, errors), (1, 1));
+        let (frames, errors) =
+            decode_all(&[0x3A, 0x3A, 0x01, 0x81, 0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00]);
+        assert_eq!((frames.len, errors), (1, 1));
+    }
+
+    #[test]
+    fn encode_checks_sizes() {
+        let mut small = [0u8; 5];
+        assert_eq!(
+            Request::Ping.encode(1, &mut small),
+            Err(EncodeError::BufferTooSmall {
+                required: 6,
+                available: 5
+            })
+        );
+        let long = [0u8; 200];
+        let mut b = [0u8; 300];
+        assert!(matches!(
+            Request::SetParam {
+                index: 3,
+                value: &long
+            }
+            .encode(1, &mut b),
+            Err(EncodeError::PayloadTooLong { .. })
+        ));
+    }
+}
