@@ -438,12 +438,17 @@ impl core::error::Error for DecodeError {}
 /// Feed it bytes as they arrive ([`push`](Self::push)); it returns a frame when one completes.
 /// Garbage before a frame is skipped; a frame with a bad LEN or checksum is reported once and
 /// the decoder rescans from the byte after that frame's first `':'`, so a valid frame hidden
-/// inside (or right after) a corrupted or truncated one is still found. It never panics on any
+/// inside (or right after) a corrupted or truncated one is still found; and while a frame is
+/// incomplete, a complete, checksum-valid frame found further on wins (a truncated frame does
+/// not swallow the next one, unlike on the firmware). It never panics on any
 /// input and holds at most [`MAX_FRAME`] bytes.
 #[derive(Clone)]
 pub struct Decoder {
     buf: [u8; MAX_FRAME],
     len: usize,
+    /// Whether `"::"` occurs in the buffer at an offset ≥ 1 (only then can a frame hide behind
+    /// an incomplete one; keeps the common path to a few comparisons per byte).
+    inner_start: bool,
 }
 
 impl Default for Decoder {
@@ -466,12 +471,14 @@ impl Decoder {
         Self {
             buf: [0; MAX_FRAME],
             len: 0,
+            inner_start: false,
         }
     }
 
     /// Drop everything buffered (e.g. after flushing the port).
     pub fn reset(&mut self) {
         self.len = 0;
+        self.inner_start = false;
     }
 
     /// Bytes buffered towards an incomplete frame.
@@ -482,6 +489,20 @@ impl Decoder {
     fn drop_front(&mut self, n: usize) {
         self.buf.copy_within(n..self.len, 0);
         self.len -= n;
+        self.inner_start = self.len > 2 && self.buf[1..self.len].windows(2).any(|w| w == START);
+    }
+
+    /// Whether a complete frame with a valid LEN and checksum starts at `k` in the buffer.
+    fn valid_frame_at(&self, k: usize) -> bool {
+        let b = &self.buf[k..self.len];
+        if b.len() < 6 || b[0] != START[0] || b[1] != START[1] {
+            return false;
+        }
+        let len = usize::from(b[3]);
+        if len <= 1 || len > MAX_LEN || b.len() < 4 + len {
+            return false;
+        }
+        checksum(b[4], &b[5..3 + len]) == b[3 + len]
     }
 
     /// Feed one byte. Returns a completed frame, an error for a frame that was dropped, or
@@ -493,12 +514,28 @@ impl Decoder {
         }
         self.buf[self.len] = byte;
         self.len += 1;
+        if byte == START[1] && self.len >= 3 && self.buf[self.len - 2] == START[0] {
+            self.inner_start = true;
+        }
         self.scan()
     }
 
     /// Feed bytes until the first frame or error; returns it with the number of bytes consumed.
     /// Call again with the rest.
     pub fn push_slice(&mut self, bytes: &[u8]) -> (usize, Option<Result<Frame, DecodeError>>) {
+        // Fast path: nothing pending and a whole valid frame at the front of `bytes` (what a
+        // read of a reply usually returns) is decoded in place, without buffering byte by byte.
+        if self.len == 0 && bytes.len() >= 6 && bytes[0] == START[0] && bytes[1] == START[1] {
+            let len = usize::from(bytes[3]);
+            if len > 1 && len <= MAX_LEN && bytes.len() >= 4 + len {
+                let end = 3 + len;
+                if checksum(bytes[4], &bytes[5..end]) == bytes[end]
+                    && let Some(f) = Frame::new(bytes[2], bytes[4], &bytes[5..end])
+                {
+                    return (end + 1, Some(Ok(f)));
+                }
+            }
+        }
         for (i, &b) in bytes.iter().enumerate() {
             if let Some(r) = self.push(b) {
                 return (i + 1, Some(r));
@@ -509,14 +546,18 @@ impl Decoder {
 
     fn scan(&mut self) -> Option<Result<Frame, DecodeError>> {
         loop {
-            // Skip to a start byte.
-            match self.buf[..self.len].iter().position(|&b| b == START[0]) {
-                None => {
-                    self.len = 0;
-                    return None;
+            // Skip to a start byte (the common case: already there).
+            if self.len == 0 {
+                return None;
+            }
+            if self.buf[0] != START[0] {
+                match self.buf[..self.len].iter().position(|&b| b == START[0]) {
+                    Some(i) => self.drop_front(i),
+                    None => {
+                        self.reset();
+                        return None;
+                    }
                 }
-                Some(0) => {}
-                Some(i) => self.drop_front(i),
             }
             if self.len < 2 {
                 return None;
@@ -535,6 +576,15 @@ impl Decoder {
             }
             let total = 4 + usize::from(len);
             if self.len < total {
+                // Incomplete. A truncated frame (or a stray "::" in garbage) would swallow the
+                // frames after it, as on the firmware; the host does better: if a complete frame
+                // with a valid checksum already sits further on, the pending one was not real.
+                if self.inner_start
+                    && let Some(k) = (1..self.len).find(|&k| self.valid_frame_at(k))
+                {
+                    self.drop_front(k);
+                    continue;
+                }
                 return None;
             }
             let id = self.buf[2];
