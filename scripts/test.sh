@@ -13,6 +13,8 @@
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
 #   6. `vsa damp` writes an MCAP that Python's `mcap` package reads back with the expected
 #      topics, schemas and message counts
+#   7. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
+#      features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain, the only one here)
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -62,5 +64,10 @@ step "vsa damp -> MCAP read back by Python's mcap"
 mkdir -p target/ci
 cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/damp.mcap --expect tests/python/damp_expect.json
+
+step "fuzz the qbmove frame decoder (${VSA_FUZZ_SECS:-15} s)"
+command -v cargo-fuzz >/dev/null || cargo install -q cargo-fuzz --locked
+(cd crates/vsa-qbmove/fuzz &&
+    RUSTC_BOOTSTRAP=1 cargo fuzz run decoder -- -max_total_time="${VSA_FUZZ_SECS:-15}" 2>&1 | tail -n 3)
 
 step "all checks passed"
