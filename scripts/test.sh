@@ -54,8 +54,8 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test (workspace)"
 cargo test --workspace
 
-step "no_std build of vsa-core (thumbv7em-none-eabihf)"
-cargo build -p vsa-core --target thumbv7em-none-eabihf --release
+step "no_std builds of vsa-core and the vsa-qbmove codec (thumbv7em-none-eabihf)"
+cargo build -p vsa-core -p vsa-qbmove --target thumbv7em-none-eabihf --release
 
 step "firmware under QEMU (Cortex-M4F on mps2-an386, Cortex-M7 on mps2-an500)"
 scripts/firmware.sh

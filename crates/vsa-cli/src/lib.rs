@@ -2,6 +2,7 @@
 //! ([`recorder`]) and the experiments ([`damp`]). The binary `vsa` is a thin layer of argument
 //! parsing over these; vsa-py and the hardware commands reuse them, so there is one loop.
 pub mod damp;
+pub mod hw;
 pub mod interrupt;
 pub mod recorder;
 pub mod runner;

@@ -24,12 +24,170 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// List the serial ports (USB-serial adapters of qbmoves are marked).
+    Ports {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Find the cubes on a bus (pings IDs 1-254, or the given ones).
+    Scan {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// IDs to try, e.g. `1,2,3` or `1-10` (default all of 1-254).
+        #[arg(long, value_name = "IDS")]
+        ids: Option<String>,
+        /// Print one JSON object (key `ids`).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Ping one cube and report the round trip.
+    Ping {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        id: IdArg,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Show a cube's GET_INFO text, its limits and parameters.
+    Info {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        id: IdArg,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stream the cubes' states (motors, shaft, currents) to the terminal or an MCAP file.
+    #[command(
+        after_help = "Examples:\n  vsa read --port /dev/ttyUSB0 --ids 1,2,3 --rate 500 --samples 5000 --out read.mcap\n  vsa read --port /dev/pts/3 --samples 10 --json"
+    )]
+    Read {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// Cubes to read, e.g. `1,2,3`.
+        #[arg(long, value_name = "IDS", default_value = "1")]
+        ids: String,
+        /// Sample rate (Hz).
+        #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+        rate: f64,
+        /// Stop after N samples (default: until Ctrl-C).
+        #[arg(long, value_name = "N")]
+        samples: Option<u64>,
+        /// Also read the motor currents (one more request per cube and sample).
+        #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+        currents: bool,
+        /// Record to this MCAP file.
+        #[arg(long, value_name = "PATH")]
+        out: Option<PathBuf>,
+        /// End after this many failed samples in a row.
+        #[arg(long, value_name = "N", default_value_t = 50)]
+        max_consecutive_errors: u64,
+        /// Print one JSON object with every sample.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Command one cube: `--position RAD --stiffness FRACTION` (SET_POS_STIFF) or
+    /// `--motors RAD,RAD` (SET_INPUTS). Asks before moving unless `--yes`.
+    #[command(allow_negative_numbers = true)]
+    Set {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        id: IdArg,
+        /// Shaft equilibrium (rad).
+        #[arg(
+            long,
+            value_name = "RAD",
+            requires = "stiffness",
+            conflicts_with = "motors"
+        )]
+        position: Option<f64>,
+        /// Stiffness preset as a fraction of the cube's maximum, in [0, 1].
+        #[arg(long, value_name = "FRACTION", requires = "position")]
+        stiffness: Option<f64>,
+        /// Both motor angles (rad), e.g. `0.1,-0.1`.
+        #[arg(
+            long,
+            value_name = "RAD,RAD",
+            value_delimiter = ',',
+            num_args = 2,
+            allow_hyphen_values = true
+        )]
+        motors: Option<Vec<f64>>,
+        /// Do not ask for confirmation.
+        #[arg(long)]
+        yes: bool,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Switch a cube's motors on (references first set to the measured positions).
+    Activate {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        id: IdArg,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Switch a cube's motors off.
+    Deactivate {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        id: IdArg,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Oscillation damping by stiffness switching (D3.2.2 §2): hit a link, compare the laws.
     #[command(
         allow_negative_numbers = true,
         after_help = "Examples:\n  vsa damp\n  vsa damp --law all --impact release --json\n  vsa damp --spring qbmove --stiffness-actuation servo --law anticipated\n\nThe defaults are D3.2.2 §2.4.1: I = 0.00326 kg m², b = 0.01 N m s/rad, k ∈ [0.3, 1] N m/rad,\nan impulse of 0.0683 N m s at 0.2 s, settling band 0.05 rad, 5 s at 1 kHz."
     )]
     Damp(Box<DampArgs>),
+}
+
+/// How to reach a qbmove bus.
+#[derive(Args, Clone)]
+struct BusArgs {
+    /// Serial port (e.g. /dev/ttyUSB0, or the pty `vsa serve` prints).
+    #[arg(long, value_name = "PATH")]
+    port: String,
+    /// Baud rate: 2000000 or 460800.
+    #[arg(long, value_name = "BAUD", default_value = "2000000", value_parser = vsa_cli::hw::parse_baud)]
+    baud: vsa_qbmove::transport::BaudRate,
+    /// Deadline of each request (ms); qbAPI uses 4.
+    #[arg(long, value_name = "MS", default_value_t = 4.0)]
+    timeout_ms: f64,
+    /// Extra attempts of a request without side effects (reported, never silent).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    retries: u32,
+}
+
+impl BusArgs {
+    fn options(&self) -> Result<vsa_cli::hw::BusOptions, Failure> {
+        vsa_core::error::positive("timeout_ms", self.timeout_ms).map_err(usage)?;
+        Ok(vsa_cli::hw::BusOptions {
+            port: self.port.clone(),
+            baud: self.baud,
+            timeout: std::time::Duration::from_secs_f64(self.timeout_ms * 1e-3),
+            retries: self.retries,
+        })
+    }
+}
+
+/// One cube's ID.
+#[derive(Args, Clone)]
+struct IdArg {
+    /// Cube ID (1-254).
+    #[arg(long, value_name = "ID", default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=254))]
+    id: u8,
 }
 
 /// Flags of `vsa damp`; each overrides the same key of `--config`.
@@ -219,11 +377,152 @@ fn damp_cmd(args: &DampArgs) -> Result<u8, Failure> {
     Ok(0)
 }
 
+/// Print `value` as JSON, or as `key: value` lines.
+fn emit(json: bool, value: &serde_json::Value) {
+    if json {
+        println!("{value}");
+    } else if let serde_json::Value::Object(m) = value {
+        for (k, v) in m {
+            match v {
+                serde_json::Value::String(s) if k == "text" => println!("{k}:\n{s}"),
+                serde_json::Value::String(s) => println!("{k}: {s}"),
+                other => println!("{k}: {other}"),
+            }
+        }
+    }
+}
+
+fn confirm(question: &str) -> Result<(), Failure> {
+    use std::io::{BufRead, Write};
+    if !std::io::stdin().is_terminal() {
+        return Err(usage(anyhow::anyhow!(
+            "refusing to move a cube without confirmation: pass --yes"
+        )));
+    }
+    eprint!("{question} [y/N] ");
+    let _ = std::io::stderr().flush();
+    let mut line = String::new();
+    std::io::stdin()
+        .lock()
+        .read_line(&mut line)
+        .map_err(failure)?;
+    if matches!(line.trim(), "y" | "Y" | "yes") {
+        Ok(())
+    } else {
+        Err(usage(anyhow::anyhow!("not confirmed: nothing sent")))
+    }
+}
+
+fn run(command: &Command) -> Result<u8, Failure> {
+    use vsa_cli::hw;
+    match command {
+        Command::Ports { json } => emit(*json, &hw::ports()),
+        Command::Scan { bus, ids, json } => {
+            let ids = ids
+                .as_deref()
+                .map(hw::parse_ids)
+                .transpose()
+                .map_err(|e| usage(anyhow::anyhow!(e)))?;
+            emit(
+                *json,
+                &hw::scan(&bus.options()?, ids.as_deref()).map_err(failure)?,
+            );
+        }
+        Command::Ping { bus, id, json } => {
+            emit(*json, &hw::ping(&bus.options()?, id.id).map_err(failure)?)
+        }
+        Command::Info { bus, id, json } => {
+            emit(*json, &hw::info(&bus.options()?, id.id).map_err(failure)?)
+        }
+        Command::Read {
+            bus,
+            ids,
+            rate,
+            samples,
+            currents,
+            out,
+            max_consecutive_errors,
+            json,
+        } => {
+            let ids = hw::parse_ids(ids).map_err(|e| usage(anyhow::anyhow!(e)))?;
+            vsa_core::error::positive("rate_hz", *rate).map_err(usage)?;
+            let opts = hw::ReadOptions {
+                ids,
+                rate_hz: *rate,
+                samples: *samples,
+                currents: *currents,
+                keep_samples: *json,
+                max_consecutive_errors: (*max_consecutive_errors).max(1),
+            };
+            let stop = vsa_cli::interrupt::stop_flag();
+            let report = hw::read(&bus.options()?, &opts, out.as_deref(), stop).map_err(failure)?;
+            if *json {
+                println!("{}", serde_json::to_value(&report).map_err(failure)?);
+            } else {
+                let mut v = serde_json::to_value(&report).map_err(failure)?;
+                if let serde_json::Value::Object(m) = &mut v {
+                    m.remove("samples");
+                }
+                emit(false, &v);
+            }
+            if report.stopped_early.as_deref() == Some("interrupted") {
+                return Ok(3);
+            }
+            if report.stopped_early.is_some() {
+                return Ok(1);
+            }
+        }
+        Command::Set {
+            bus,
+            id,
+            position,
+            stiffness,
+            motors,
+            yes,
+            json,
+        } => {
+            let target = match (position, stiffness, motors) {
+                (Some(p), Some(s), None) => hw::SetTarget::PositionStiffness {
+                    position_rad: *p,
+                    stiffness_fraction: *s,
+                },
+                (None, None, Some(m)) if m.len() == 2 => hw::SetTarget::Motors {
+                    motor_1_rad: m[0],
+                    motor_2_rad: m[1],
+                },
+                _ => {
+                    return Err(usage(anyhow::anyhow!(
+                        "give --position RAD --stiffness FRACTION, or --motors RAD,RAD"
+                    )));
+                }
+            };
+            if !*yes {
+                confirm(&format!(
+                    "Move cube {} on {} to {target:?}?",
+                    id.id, bus.port
+                ))?;
+            }
+            emit(
+                *json,
+                &hw::set(&bus.options()?, id.id, target).map_err(failure)?,
+            );
+        }
+        Command::Activate { bus, id, json } => emit(
+            *json,
+            &hw::activate(&bus.options()?, id.id, true).map_err(failure)?,
+        ),
+        Command::Deactivate { bus, id, json } => emit(
+            *json,
+            &hw::activate(&bus.options()?, id.id, false).map_err(failure)?,
+        ),
+        Command::Damp(args) => return damp_cmd(args),
+    }
+    Ok(0)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match &cli.command {
-        Command::Damp(args) => damp_cmd(args),
-    };
+    let result = run(&cli.command);
     match result {
         Ok(code) => ExitCode::from(code),
         Err(Failure { code, error }) => {

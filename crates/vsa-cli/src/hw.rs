@@ -1,0 +1,462 @@
+//! Commands for qbmoves on a serial bus (real cubes, or the virtual bus of `vsa serve`):
+//! `vsa ports`, `scan`, `ping`, `info`, `read`, `set`, `activate`, `deactivate`.
+//!
+//! Every function here returns a serializable result; `main.rs` prints it as a table or, with
+//! `--json`, as one JSON object. Values are SI, with the wire values alongside where a user may
+//! want them (`raw_ticks`, `raw_ma`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use serde_json::json;
+use vsa_core::hal::{Actuator, Clock, JointState};
+use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
+use vsa_qbmove::device::Device;
+use vsa_qbmove::error::Error as QbError;
+use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, BusStats, SerialTransport};
+
+use crate::recorder::{JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, Timestamp};
+
+/// How to reach the bus.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BusOptions {
+    /// Serial port path (`/dev/ttyUSB0`, or the pty `vsa serve` prints).
+    pub port: String,
+    /// 2 000 000 (default) or 460 800.
+    pub baud: BaudRate,
+    /// Deadline of each request (default 4 ms, qbAPI's).
+    pub timeout: Duration,
+    /// Extra attempts of a request without side effects (default 0).
+    pub retries: u32,
+}
+
+impl BusOptions {
+    /// Open the bus.
+    pub fn open(&self) -> Result<Bus<SerialTransport>, QbError> {
+        let config = BusConfig {
+            reply_timeout: self.timeout,
+            max_repeats: self.retries,
+            ..BusConfig::default()
+        };
+        Bus::open_with(&self.port, self.baud, config)
+    }
+}
+
+/// Parse a baud rate flag.
+pub fn parse_baud(s: &str) -> Result<BaudRate, String> {
+    match s {
+        "2000000" | "2M" | "2m" => Ok(BaudRate::B2000000),
+        "460800" | "460.8k" | "460k8" => Ok(BaudRate::B460800),
+        other => Err(format!(
+            "baud = {other} is not supported: use 2000000 or 460800"
+        )),
+    }
+}
+
+/// Parse `1,2,3` or `1-3` into IDs in 1..=254.
+pub fn parse_ids(s: &str) -> Result<Vec<u8>, String> {
+    let mut ids = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let one = |t: &str| -> Result<u8, String> {
+            match t.parse::<u32>() {
+                Ok(v) if (1..=254).contains(&v) => Ok(v as u8),
+                _ => Err(format!(
+                    "id = {t} is out of range: must be an integer in [1, 254]"
+                )),
+            }
+        };
+        if let Some((a, b)) = part.split_once('-') {
+            let (a, b) = (one(a)?, one(b)?);
+            if a > b {
+                return Err(format!("ids = {part}: the range must go up ({a} > {b})"));
+            }
+            ids.extend(a..=b);
+        } else {
+            ids.push(one(part)?);
+        }
+    }
+    if ids.is_empty() {
+        return Err("ids: give at least one ID in [1, 254]".into());
+    }
+    Ok(ids)
+}
+
+/// `vsa ports`.
+pub fn ports() -> serde_json::Value {
+    let ports: Vec<_> = vsa_qbmove::transport::list_ports()
+        .into_iter()
+        .map(|p| {
+            json!({
+                "path": p.path,
+                "qbmove_adapter": p.looks_like_qbmove(),
+                "kind": format!("{:?}", p.kind),
+                "latency_timer_ms": p.latency_timer_ms,
+            })
+        })
+        .collect();
+    json!({ "ports": ports })
+}
+
+/// `vsa scan`: the IDs that answered a ping.
+pub fn scan(bus: &BusOptions, ids: Option<&[u8]>) -> Result<serde_json::Value, QbError> {
+    let mut b = bus.open()?;
+    let all: Vec<u8> = (1..=254).collect();
+    let found = b.scan(ids.unwrap_or(&all).iter().copied())?;
+    Ok(json!({
+        "port": bus.port,
+        "ids": found,
+        "latency_timer_ms": b.latency_timer_ms(),
+    }))
+}
+
+/// `vsa ping`: round-trip time of one ping.
+pub fn ping(bus: &BusOptions, id: u8) -> Result<serde_json::Value, QbError> {
+    let mut b = bus.open()?;
+    let s = Device::new(id).ping(&mut b)?;
+    Ok(json!({
+        "id": id,
+        "round_trip_secs": s.elapsed.as_secs_f64(),
+        "attempts": s.attempts,
+    }))
+}
+
+/// `vsa info`: the GET_INFO text, what was parsed from it, and the parameter list's limits.
+pub fn info(bus: &BusOptions, id: u8) -> Result<serde_json::Value, QbError> {
+    let mut b = bus.open()?;
+    let dev = Device::new(id);
+    let info = dev.get_info(&mut b)?;
+    let params = dev.get_param_list(&mut b)?;
+    let res = params.resolutions().ok();
+    let limits = params.position_limits().ok();
+    Ok(json!({
+        "id": id,
+        "firmware_version": info.firmware_version,
+        "max_stiffness_ticks": info.max_stiffness_ticks_or_default(),
+        "current_limit_ma": params.current_limit_ma().ok(),
+        "resolutions": res,
+        "position_limits_ticks": limits,
+        "text": info.text,
+    }))
+}
+
+/// One device's reading in `vsa read`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DeviceSample {
+    /// Motor 1 (rad).
+    pub motor_1_rad: f64,
+    /// Motor 2 (rad).
+    pub motor_2_rad: f64,
+    /// Output shaft (rad).
+    pub shaft_rad: f64,
+    /// Shaft velocity (rad/s), by backward difference.
+    pub shaft_rad_per_sec: f64,
+    /// Motor currents (A).
+    pub currents_a: [f64; 2],
+}
+
+/// One tick of `vsa read`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReadSample {
+    /// When (s since the first sample was scheduled).
+    pub t_secs: f64,
+    /// Per device ID; absent for a failed read.
+    pub devices: BTreeMap<String, DeviceSample>,
+    /// The error of a failed read.
+    pub error: Option<String>,
+}
+
+/// What `vsa read` measured about the bus.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReadReport {
+    /// The port.
+    pub port: String,
+    /// Samples attempted.
+    pub attempted: u64,
+    /// Samples read completely.
+    pub ok: u64,
+    /// Samples that failed (every device's error is counted once per sample).
+    pub errors: u64,
+    /// Retries the bus made (never silent).
+    pub retries: u64,
+    /// Bad checksums seen.
+    pub bad_checksums: u64,
+    /// Timeouts.
+    pub timeouts: u64,
+    /// Ticks that finished after the next tick's deadline.
+    pub overruns: u64,
+    /// Period jitter: p50 and p99 of |actual − scheduled| start of a tick (s).
+    pub jitter_p50_secs: f64,
+    /// See `jitter_p50_secs`.
+    pub jitter_p99_secs: f64,
+    /// Achieved sample rate (Hz).
+    pub achieved_rate_hz: f64,
+    /// Whether the run stopped early (too many consecutive errors, disconnect, Ctrl-C).
+    pub stopped_early: Option<String>,
+    /// The samples (only with `--json`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub samples: Vec<ReadSample>,
+}
+
+/// Options of `vsa read`.
+#[derive(Clone, Debug)]
+pub struct ReadOptions {
+    /// Cubes.
+    pub ids: Vec<u8>,
+    /// Sample rate (Hz).
+    pub rate_hz: f64,
+    /// Stop after this many samples (`None`: until Ctrl-C).
+    pub samples: Option<u64>,
+    /// Also read currents.
+    pub currents: bool,
+    /// Keep every sample in the report (for `--json`).
+    pub keep_samples: bool,
+    /// End the run after this many failed samples in a row.
+    pub max_consecutive_errors: u64,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// `vsa read`: stream states at a rate, to the report and optionally an MCAP file. Every
+/// sample is attempted; a failed read is counted (and logged), never recorded as a value.
+pub fn read(
+    bus: &BusOptions,
+    opts: &ReadOptions,
+    out: Option<&Path>,
+    stop: &AtomicBool,
+) -> Result<ReadReport, anyhow::Error> {
+    vsa_core::error::positive("rate_hz", opts.rate_hz)?;
+    let mut rec = match out {
+        Some(p) => Some(Recorder::create(p)?),
+        None => None,
+    };
+    let b = bus.open()?;
+    let config = QbmoveBusConfig {
+        read_currents: opts.currents,
+        ..QbmoveBusConfig::default()
+    };
+    let mut cubes = QbmoveBus::connect(b, &opts.ids, config)?;
+    let period = Duration::from_secs_f64(1.0 / opts.rate_hz);
+    let period_ns = period.as_nanos() as u64;
+    let mut channels = Vec::new();
+    let mut log = None;
+    if let Some(r) = rec.as_mut() {
+        let meta = BTreeMap::from([
+            ("port".to_owned(), bus.port.clone()),
+            ("ids".to_owned(), format!("{:?}", opts.ids)),
+            ("rate_hz".to_owned(), opts.rate_hz.to_string()),
+            ("vsa_version".to_owned(), crate::VERSION.to_owned()),
+        ]);
+        r.metadata("config", &meta)?;
+        for id in &opts.ids {
+            channels.push(r.joint_states_channel(&format!("/qbmove/{id}/joint_states"))?);
+        }
+        log = Some(r.log_channel("/log")?);
+    }
+    let mut states = vec![JointState::default(); opts.ids.len()];
+    let mut report = ReadReport {
+        port: bus.port.clone(),
+        attempted: 0,
+        ok: 0,
+        errors: 0,
+        retries: 0,
+        bad_checksums: 0,
+        timeouts: 0,
+        overruns: 0,
+        jitter_p50_secs: 0.0,
+        jitter_p99_secs: 0.0,
+        achieved_rate_hz: 0.0,
+        stopped_early: None,
+        samples: Vec::new(),
+    };
+    let mut jitter = Vec::new();
+    let mut consecutive = 0u64;
+    let start_ns = cubes.now_ns();
+    let wall = Instant::now();
+    let mut k: u64 = 0;
+    loop {
+        if opts.samples.is_some_and(|n| k >= n) {
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            report.stopped_early = Some("interrupted".into());
+            break;
+        }
+        let deadline = start_ns + k * period_ns;
+        cubes.wait_until_ns(deadline);
+        let began = cubes.now_ns();
+        jitter.push(began.saturating_sub(deadline) as f64 * 1e-9);
+        report.attempted += 1;
+        let t_secs = (deadline - start_ns) as f64 * 1e-9;
+        let mut sample = ReadSample {
+            t_secs,
+            devices: BTreeMap::new(),
+            error: None,
+        };
+        match cubes.read(&mut states) {
+            Ok(()) => {
+                consecutive = 0;
+                report.ok += 1;
+                for (i, (id, s)) in opts.ids.iter().zip(&states).enumerate() {
+                    sample.devices.insert(
+                        id.to_string(),
+                        DeviceSample {
+                            motor_1_rad: s.motor_1_rad,
+                            motor_2_rad: s.motor_2_rad,
+                            shaft_rad: s.shaft_rad,
+                            shaft_rad_per_sec: s.shaft_rad_per_sec,
+                            currents_a: s.currents_a,
+                        },
+                    );
+                    if let Some(r) = rec.as_mut() {
+                        let msg = JointStatesMsg {
+                            timestamp: Timestamp::from_ns(deadline - start_ns),
+                            joints: vec![
+                                JointStateEntry::new(
+                                    "shaft",
+                                    s.shaft_rad,
+                                    s.shaft_rad_per_sec,
+                                    f64::NAN,
+                                ),
+                                JointStateEntry::new(
+                                    "motor_1",
+                                    s.motor_1_rad,
+                                    f64::NAN,
+                                    s.currents_a[0],
+                                ),
+                                JointStateEntry::new(
+                                    "motor_2",
+                                    s.motor_2_rad,
+                                    f64::NAN,
+                                    s.currents_a[1],
+                                ),
+                            ],
+                        };
+                        r.write(channels[i], deadline - start_ns, &msg)?;
+                    }
+                }
+            }
+            Err(e) => {
+                consecutive += 1;
+                report.errors += 1;
+                let text = e.to_string();
+                if let (Some(r), Some(ch)) = (rec.as_mut(), log) {
+                    r.write(
+                        ch,
+                        deadline - start_ns,
+                        &LogMsg {
+                            timestamp: Timestamp::from_ns(deadline - start_ns),
+                            level: LogLevel::Warning,
+                            message: format!("read failed: {text}"),
+                            name: "vsa read".into(),
+                            file: file!().into(),
+                            line: line!(),
+                        },
+                    )?;
+                }
+                let disconnected =
+                    vsa_core::hal::Error::kind(&e) == vsa_core::hal::ErrorKind::Disconnected;
+                sample.error = Some(text.clone());
+                if disconnected || consecutive >= opts.max_consecutive_errors {
+                    report.stopped_early = Some(if disconnected {
+                        format!("disconnected: {text}")
+                    } else {
+                        format!("{consecutive} failed reads in a row, the last: {text}")
+                    });
+                    if opts.keep_samples {
+                        report.samples.push(sample);
+                    }
+                    break;
+                }
+            }
+        }
+        if opts.keep_samples {
+            report.samples.push(sample);
+        }
+        if cubes.now_ns() > deadline + period_ns {
+            report.overruns += 1;
+        }
+        k += 1;
+    }
+    let elapsed = wall.elapsed().as_secs_f64();
+    report.achieved_rate_hz = if elapsed > 0.0 {
+        report.attempted as f64 / elapsed
+    } else {
+        0.0
+    };
+    let stats: BusStats = *cubes.bus().stats();
+    report.retries = stats.retries;
+    report.bad_checksums = stats.bad_checksums;
+    report.timeouts = stats.timeouts;
+    jitter.sort_by(f64::total_cmp);
+    report.jitter_p50_secs = percentile(&jitter, 0.5);
+    report.jitter_p99_secs = percentile(&jitter, 0.99);
+    drop(cubes);
+    if let Some(r) = rec {
+        r.finish()?;
+    }
+    Ok(report)
+}
+
+/// What `vsa set` sends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SetTarget {
+    /// `SET_POS_STIFF`: shaft equilibrium (rad) and preset fraction in [0, 1].
+    PositionStiffness {
+        /// Equilibrium (rad).
+        position_rad: f64,
+        /// Preset fraction.
+        stiffness_fraction: f64,
+    },
+    /// `SET_INPUTS`: motor angles (rad).
+    Motors {
+        /// Motor 1 (rad).
+        motor_1_rad: f64,
+        /// Motor 2 (rad).
+        motor_2_rad: f64,
+    },
+}
+
+/// `vsa set`: check the target against the cube's limits (read from it), then send it.
+pub fn set(bus: &BusOptions, id: u8, target: SetTarget) -> Result<serde_json::Value, QbError> {
+    let mut b = bus.open()?;
+    let mut dev = Device::new(id);
+    dev.load_limits(&mut b)?;
+    let motors_on = dev.get_activation(&mut b)? != 0;
+    match target {
+        SetTarget::PositionStiffness {
+            position_rad,
+            stiffness_fraction,
+        } => dev.set_position_and_preset(&mut b, position_rad, stiffness_fraction)?,
+        SetTarget::Motors {
+            motor_1_rad,
+            motor_2_rad,
+        } => dev.set_motor_positions(&mut b, motor_1_rad, motor_2_rad)?,
+    }
+    Ok(json!({ "id": id, "sent": true, "motors_on": motors_on }))
+}
+
+/// `vsa activate`: references set to the measured positions first (nothing jumps), the
+/// watchdog off (the command returns while the motors stay on), motors on, checked.
+/// `vsa deactivate`: motors off, checked.
+pub fn activate(bus: &BusOptions, id: u8, on: bool) -> Result<serde_json::Value, QbError> {
+    let mut b = bus.open()?;
+    let mut dev = Device::new(id);
+    dev.load_limits(&mut b)?;
+    if on {
+        let m = dev.get_measurements(&mut b)?;
+        dev.set_motor_ticks(&mut b, [m.raw_ticks[0], m.raw_ticks[1]])?;
+        dev.set_watchdog(&mut b, None)?;
+    }
+    dev.activate(&mut b, on)?;
+    let state = dev.get_activation(&mut b)?;
+    Ok(json!({ "id": id, "motors_on": state != 0, "activation_byte": state }))
+}
