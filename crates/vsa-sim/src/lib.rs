@@ -26,6 +26,8 @@ use vsa_core::model::arm::ArmPlant;
 use vsa_core::model::joint::{CommandError, JointPlant, JointTarget, target_for};
 use vsa_core::model::spring::Spring;
 
+pub mod qbmove;
+
 /// The qbmove's motor range: ±15000 wire ticks at resolution 1 (`15000·π/16384 = 2.876` rad).
 pub const QBMOVE_MOTOR_LIMIT_RAD: f64 = 15000.0 * core::f64::consts::PI / 16384.0;
 
