@@ -114,7 +114,7 @@ enum Command {
             long,
             value_name = "RAD,RAD",
             value_delimiter = ',',
-            num_args = 2,
+            num_args = 1,
             allow_hyphen_values = true
         )]
         motors: Option<Vec<f64>>,
@@ -132,6 +132,30 @@ enum Command {
         #[command(flatten)]
         id: IdArg,
         /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Serve a virtual qbmove bus on a pseudo-terminal (prints its path; Ctrl-C stops it).
+    #[command(
+        after_help = "Examples:\n  vsa serve --ids 1,2,3\n  vsa serve --faults drop=0.05,corrupt=0.01,seed=7\n  vsa serve --impact id=1,at=2s,impulse=0.0683\n\nThen point any qbmove client at the printed path, e.g. vsa read --port PATH --ids 1,2,3."
+    )]
+    Serve {
+        /// Cube IDs on the bus, e.g. `1,2,3` or `1-3`.
+        #[arg(long, value_name = "IDS", default_value = "1")]
+        ids: String,
+        /// Faults to inject, e.g. `drop=0.05,corrupt=0.01,delay=0.02:5ms,disconnect=after:1000,seed=7`.
+        #[arg(long, value_name = "SPEC")]
+        faults: Option<String>,
+        /// An external impact on a cube's link, e.g. `id=1,at=0.2s,impulse=0.0683`.
+        #[arg(long, value_name = "SPEC")]
+        impact: Option<String>,
+        /// Reply latency of the emulated firmware (µs).
+        #[arg(long, value_name = "US", default_value_t = 100)]
+        latency_us: u64,
+        /// Baud rate the bytes are paced at.
+        #[arg(long, value_name = "BAUD", default_value_t = 2_000_000)]
+        baud: u32,
+        /// Print the path as one JSON object (`{"port": …}`).
         #[arg(long)]
         json: bool,
     },
@@ -515,8 +539,71 @@ fn run(command: &Command) -> Result<u8, Failure> {
             *json,
             &hw::activate(&bus.options()?, id.id, false).map_err(failure)?,
         ),
+        Command::Serve {
+            ids,
+            faults,
+            impact,
+            latency_us,
+            baud,
+            json,
+        } => {
+            return serve_cmd(
+                ids,
+                faults.as_deref(),
+                impact.as_deref(),
+                *latency_us,
+                *baud,
+                *json,
+            );
+        }
         Command::Damp(args) => return damp_cmd(args),
     }
+    Ok(0)
+}
+
+fn serve_cmd(
+    ids: &str,
+    faults: Option<&str>,
+    impact: Option<&str>,
+    latency_us: u64,
+    baud: u32,
+    json: bool,
+) -> Result<u8, Failure> {
+    use vsa_sim::qbmove::{FaultConfig, ServeConfig};
+    let ids = ServeConfig::parse_ids(ids).map_err(usage)?;
+    let mut config = ServeConfig::with_ids(&ids);
+    if let Some(f) = faults {
+        config.faults = FaultConfig::parse(f).map_err(usage)?;
+    }
+    if let Some(i) = impact {
+        let (id, imp) = ServeConfig::parse_impact(i).map_err(usage)?;
+        config.set_impact(id, imp).map_err(usage)?;
+    }
+    if baud == 0 {
+        return Err(usage(anyhow::anyhow!(
+            "baud = 0 is out of range: must be > 0"
+        )));
+    }
+    config.bus.baud_rate = baud;
+    config.bus.latency_ns = latency_us.saturating_mul(1000);
+    let server = vsa_sim::qbmove::serve(config).map_err(failure)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({ "port": server.path(), "ids": ids })
+        );
+    } else {
+        println!("{}", server.path());
+    }
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    eprintln!("serving cubes {ids:?} on {} until Ctrl-C", server.path());
+    let stop = vsa_cli::interrupt::stop_flag();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) && server.is_running() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let counters = server.stop().map_err(failure)?;
+    eprintln!("{counters:?}");
     Ok(0)
 }
 

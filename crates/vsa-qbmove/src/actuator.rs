@@ -569,15 +569,17 @@ impl<T: Transport> Clock for QbmoveBus<T> {
 }
 
 impl<T: Transport> Drop for QbmoveBus<T> {
-    /// Motors off on every cube (best effort; errors are ignored here — call
-    /// [`QbmoveBus::shutdown`] to see them).
+    /// Motors off on every cube if this bus switched them on (best effort; errors are ignored
+    /// here — call [`QbmoveBus::shutdown`] to see them). A bus that never enabled the motors
+    /// (a read-only session such as `vsa read`) leaves them as it found them.
     fn drop(&mut self) {
+        if !self.enabled {
+            return;
+        }
         for i in 0..self.cubes.len() {
             let d = self.cubes[i].device;
             let _ = d.activate(&mut self.bus, false);
-            if self.enabled {
-                let _ = d.set_watchdog(&mut self.bus, None);
-            }
+            let _ = d.set_watchdog(&mut self.bus, None);
         }
     }
 }

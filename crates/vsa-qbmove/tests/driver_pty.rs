@@ -1147,6 +1147,22 @@ fn motors_go_off_on_drop() {
 }
 
 #[test]
+fn a_bus_that_never_enabled_the_motors_leaves_them_alone_on_drop() {
+    // A read-only session (vsa read) must not switch off motors someone else switched on.
+    let mut r = rig(&[1]);
+    let cubes = connect(&mut r, &[1], QbmoveBusConfig::default());
+    r.responder.clear();
+    drop(cubes);
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(
+        !r.responder
+            .frames()
+            .iter()
+            .any(|f| f.command == cmd::ACTIVATE || f.command == cmd::SET_WATCHDOG)
+    );
+}
+
+#[test]
 fn connect_refuses_silent_duplicate_and_misconfigured_cubes() {
     let mut r = rig(&[1]);
     r.bus().set_reply_timeout(Duration::from_millis(20));

@@ -1,0 +1,358 @@
+//! The qbmove commands end to end: the real `vsa` binary over a real pseudo-terminal against the
+//! virtual qbmove bus (vsa-sim), for every command, with fault injection.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use vsa_sim::qbmove::{FaultConfig, ServeConfig, VirtualBusServer, serve};
+
+fn vsa(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vsa"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the vsa binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(o: &Output) -> Value {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        stderr(o)
+    );
+    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
+}
+
+fn server(ids: &[u8], faults: &str) -> VirtualBusServer {
+    let mut config = ServeConfig::with_ids(ids);
+    if !faults.is_empty() {
+        config.faults = FaultConfig::parse(faults).expect("valid faults");
+    }
+    serve(config).expect("pty server")
+}
+
+/// A pty under a loaded CI machine misses qbAPI's 4 ms now and then: allow 20 ms.
+const TIMEOUT: &[&str] = &["--timeout-ms", "20"];
+
+fn with_port<'a>(port: &'a str, args: &[&'a str]) -> Vec<&'a str> {
+    let mut v = args.to_vec();
+    v.extend(["--port", port]);
+    v.extend(TIMEOUT);
+    v
+}
+
+#[test]
+fn scan_ping_info_find_the_cubes() {
+    let s = server(&[1, 2, 3], "");
+    let p = s.path().to_owned();
+    let v = json(&vsa(&with_port(&p, &["scan", "--ids", "1-6", "--json"])));
+    assert_eq!(v["ids"], serde_json::json!([1, 2, 3]));
+    let v = json(&vsa(&with_port(&p, &["ping", "--id", "2", "--json"])));
+    assert_eq!(v["id"], 2);
+    assert!(v["round_trip_secs"].as_f64().expect("secs") < 0.02);
+    let v = json(&vsa(&with_port(&p, &["info", "--id", "3", "--json"])));
+    assert_eq!(v["max_stiffness_ticks"], 3000);
+    assert_eq!(v["resolutions"], serde_json::json!([1, 1, 1]));
+    assert_eq!(
+        v["position_limits_ticks"],
+        serde_json::json!([-15000, 15000, -15000, 15000])
+    );
+    assert!(v["text"].as_str().expect("text").contains("Max stiffness"));
+    // A wrong ID: a timeout naming the ID, and the bus is still usable afterwards.
+    let o = vsa(&with_port(&p, &["ping", "--id", "9"]));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains('9'), "{}", stderr(&o));
+    json(&vsa(&with_port(&p, &["ping", "--id", "1", "--json"])));
+}
+
+#[test]
+fn read_gives_si_values_per_sample_and_device() {
+    let s = server(&[1, 2, 3], "");
+    let p = s.path().to_owned();
+    let v = json(&vsa(&with_port(
+        &p,
+        &[
+            "read",
+            "--ids",
+            "1,2,3",
+            "--samples",
+            "20",
+            "--rate",
+            "200",
+            "--json",
+        ],
+    )));
+    assert_eq!(v["attempted"], 20);
+    assert_eq!(v["ok"], 20);
+    let samples = v["samples"].as_array().expect("samples");
+    assert_eq!(samples.len(), 20);
+    for smp in samples {
+        for id in ["1", "2", "3"] {
+            let d = &smp["devices"][id];
+            for k in ["motor_1_rad", "motor_2_rad", "shaft_rad"] {
+                // At rest: within a few encoder counts of zero.
+                assert!(d[k].as_f64().expect("number").abs() < 0.01, "{id} {k}: {d}");
+            }
+            assert_eq!(d["currents_a"].as_array().expect("list").len(), 2);
+        }
+    }
+}
+
+#[test]
+fn activate_set_and_deactivate_move_the_virtual_cube() {
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let v = json(&vsa(&with_port(&p, &["activate", "--id", "1", "--json"])));
+    assert_eq!(v["motors_on"], true);
+    let v = json(&vsa(&with_port(
+        &p,
+        &[
+            "set",
+            "--id",
+            "1",
+            "--position",
+            "0.2",
+            "--stiffness",
+            "0.5",
+            "--yes",
+            "--json",
+        ],
+    )));
+    assert_eq!(v["sent"], true);
+    std::thread::sleep(Duration::from_millis(600));
+    let v = json(&vsa(&with_port(
+        &p,
+        &["read", "--ids", "1", "--samples", "1", "--json"],
+    )));
+    let d = &v["samples"][0]["devices"]["1"];
+    let (m1, m2) = (
+        d["motor_1_rad"].as_f64().expect("m1"),
+        d["motor_2_rad"].as_f64().expect("m2"),
+    );
+    assert!(
+        (0.5 * (m1 + m2) - 0.2).abs() < 0.01,
+        "equilibrium {m1} {m2}"
+    );
+    let d_max = 3000.0 * std::f64::consts::PI / 16384.0;
+    assert!(
+        (0.5 * (m1 - m2) - 0.5 * d_max).abs() < 0.01,
+        "preset {m1} {m2}"
+    );
+    // SET_INPUTS through --motors.
+    json(&vsa(&with_port(
+        &p,
+        &[
+            "set", "--id", "1", "--motors", "0.1,-0.1", "--yes", "--json",
+        ],
+    )));
+    std::thread::sleep(Duration::from_millis(600));
+    let v = json(&vsa(&with_port(
+        &p,
+        &["read", "--ids", "1", "--samples", "1", "--json"],
+    )));
+    let d = &v["samples"][0]["devices"]["1"];
+    assert!(
+        (d["motor_1_rad"].as_f64().expect("m1") - 0.1).abs() < 0.01,
+        "{d}"
+    );
+    assert!(
+        (d["motor_2_rad"].as_f64().expect("m2") + 0.1).abs() < 0.01,
+        "{d}"
+    );
+    let v = json(&vsa(&with_port(&p, &["deactivate", "--id", "1", "--json"])));
+    assert_eq!(v["motors_on"], false);
+}
+
+#[test]
+fn set_refuses_out_of_range_and_unconfirmed_moves() {
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let requests_before = s.counters().requests;
+    // No --yes and no terminal: refused before the port is even opened.
+    let o = vsa(&with_port(
+        &p,
+        &[
+            "set",
+            "--id",
+            "1",
+            "--position",
+            "0.1",
+            "--stiffness",
+            "0.5",
+        ],
+    ));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--yes"));
+    assert_eq!(s.counters().requests, requests_before);
+    // Beyond the limits: refused with the field, value and range; nothing is sent to move.
+    let o = vsa(&with_port(
+        &p,
+        &[
+            "set",
+            "--id",
+            "1",
+            "--position",
+            "5",
+            "--stiffness",
+            "0.5",
+            "--yes",
+        ],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains('5') && e.contains("range"), "{e}");
+    let o = vsa(&with_port(
+        &p,
+        &[
+            "set",
+            "--id",
+            "1",
+            "--position",
+            "0",
+            "--stiffness",
+            "1.5",
+            "--yes",
+        ],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("1.5"), "{}", stderr(&o));
+}
+
+#[test]
+fn read_under_dropped_and_corrupted_replies_attempts_every_sample_and_records_no_bad_value() {
+    // The case: 5 % dropped and 1 % corrupted replies, 5000 samples at 500 Hz.
+    let s = server(&[1], "drop=0.05,corrupt=0.01,seed=11");
+    let p = s.path().to_owned();
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("read.mcap");
+    let out_s = out.to_string_lossy().into_owned();
+    let v = json(&vsa(&with_port(
+        &p,
+        &[
+            "read",
+            "--ids",
+            "1",
+            "--samples",
+            "5000",
+            "--rate",
+            "500",
+            "--retries",
+            "1",
+            "--max-consecutive-errors",
+            "1000",
+            "--json",
+            "--out",
+            &out_s,
+        ],
+    )));
+    assert_eq!(v["attempted"], 5000);
+    let ok = v["ok"].as_u64().expect("ok");
+    let errors = v["errors"].as_u64().expect("errors");
+    assert_eq!(ok + errors, 5000);
+    assert!(
+        v["retries"].as_u64().expect("retries") > 100,
+        "retries are reported: {v}"
+    );
+    assert!(
+        v["bad_checksums"].as_u64().expect("n") > 10,
+        "corruption is seen: {v}"
+    );
+    assert!(v["overruns"].is_u64() && v["jitter_p99_secs"].is_f64());
+    for smp in v["samples"].as_array().expect("samples") {
+        if let Some(d) = smp["devices"].get("1") {
+            for k in ["motor_1_rad", "motor_2_rad", "shaft_rad"] {
+                assert!(
+                    d[k].as_f64().expect("n").abs() < 0.01,
+                    "a corrupted value got through: {d}"
+                );
+            }
+        }
+    }
+    let bytes = std::fs::read(Path::new(&out)).expect("log");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("finalized");
+    let stats = summary.stats.expect("stats");
+    let js = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/qbmove/1/joint_states")
+        .expect("topic");
+    assert_eq!(stats.channel_message_counts[&js.id], ok);
+}
+
+#[test]
+fn a_cube_that_stops_answering_ends_the_run_with_a_timeout_and_a_finalized_log() {
+    let s = server(&[1], "drop=1.0,seed=3");
+    let p = s.path().to_owned();
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("dead.mcap");
+    let out_s = out.to_string_lossy().into_owned();
+    let t0 = Instant::now();
+    let o = vsa(&with_port(
+        &p,
+        &[
+            "read",
+            "--samples",
+            "1000",
+            "--rate",
+            "100",
+            "--max-consecutive-errors",
+            "5",
+            "--out",
+            &out_s,
+        ],
+    ));
+    // Connecting reads the parameter list first: that times out with a typed error.
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).to_lowercase().contains("timeout") || stderr(&o).contains("no reply"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(t0.elapsed() < Duration::from_secs(10));
+    let bytes = std::fs::read(&out).expect("log created before connecting");
+    assert!(
+        mcap::Summary::read(&bytes).expect("summary").is_some(),
+        "finalized"
+    );
+}
+
+#[test]
+fn a_disconnect_midway_ends_the_run_and_finalizes_the_log() {
+    let s = server(&[1], "disconnect=after:300");
+    let p = s.path().to_owned();
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("disc.mcap");
+    let out_s = out.to_string_lossy().into_owned();
+    let o = vsa(&with_port(
+        &p,
+        &[
+            "read",
+            "--samples",
+            "2000",
+            "--rate",
+            "500",
+            "--json",
+            "--out",
+            &out_s,
+        ],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).expect("JSON report even on failure");
+    assert!(v["stopped_early"].as_str().is_some(), "{v}");
+    let ok = v["ok"].as_u64().expect("ok");
+    assert!(ok > 50 && ok < 2000, "{ok}");
+    let bytes = std::fs::read(&out).expect("log");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("finalized");
+    assert!(summary.stats.expect("stats").message_count >= ok);
+}
