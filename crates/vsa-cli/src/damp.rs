@@ -27,7 +27,7 @@ use vsa_core::control::damping::{AnticipatedDamping, ConstantStiffness, DampingL
 use vsa_core::control::pid::{Pid, PidGains};
 use vsa_core::disturbance::{DisturbanceKind, Impact};
 use vsa_core::error::{Allowed, positive};
-use vsa_core::hal::{Actuator, JointCommand, JointState};
+use vsa_core::hal::{Actuator, Clock, JointCommand, JointState};
 use vsa_core::metrics::{PeakMeter, SettlingMeter, SwitchCounter};
 use vsa_core::model::actuation::Actuation;
 use vsa_core::model::joint::{JointParams, JointPlant};
@@ -547,6 +547,7 @@ impl DampConfig {
             spec: RunSpec {
                 period_ns,
                 duration_ns: periods * period_ns,
+                tolerated_read_errors: 0,
             },
             sim,
             impact,
@@ -689,6 +690,8 @@ pub struct LawSummary {
     pub stiffness_switches: u32,
     /// Samples recorded.
     pub ticks: u64,
+    /// Ticks skipped because a read failed transiently (on a bus; 0 on the simulator).
+    pub missed_ticks: u64,
     /// Whether every period ran.
     pub completed: bool,
     /// `completed`, `interrupted` or `failed: …`.
@@ -786,6 +789,7 @@ pub fn summary_schema() -> Value {
             "residual_energy_j": {"type": "number"},
             "stiffness_switches": {"type": "integer"},
             "ticks": {"type": "integer"},
+            "missed_ticks": {"type": "integer"},
             "completed": {"type": "boolean"},
             "stop": {"type": "string"}
         },
@@ -944,16 +948,17 @@ impl Observer for DampObserver<'_> {
     }
 }
 
-/// Run one law on a fresh simulator, recording into `rec`; returns its summary and outcome.
-pub fn run_law(
+/// Run one law on `device` (a fresh simulator, or a qbmove bus), recording into `rec`; returns
+/// its summary and outcome.
+pub fn run_law<D: Actuator + Clock>(
     res: &Resolved,
     law: Law,
+    device: &mut D,
     rec: &mut Recorder,
     stop: &AtomicBool,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<(LawSummary, RunOutcome), RunLawError> {
-    let mut sim = res.simulator()?;
-    let limits = sim.limits(0);
+    let limits = device.limits(0);
     let mut controller = [res.controller(law, &limits)?];
     let [js, st, sw, im] = topics(law);
     let ch = Channels {
@@ -976,7 +981,7 @@ pub fn run_law(
         last_state: None,
         progress,
     };
-    let outcome = runner::run(&mut sim, &mut controller, &res.spec, stop, &mut obs)?;
+    let outcome = runner::run(device, &mut controller, &res.spec, stop, &mut obs)?;
     let residual = obs.last_state.map_or(f64::NAN, |s| {
         0.5 * res.params.inertia_kg_m2 * s.shaft_rad_per_sec * s.shaft_rad_per_sec
             + res
@@ -1002,6 +1007,7 @@ pub fn run_law(
         residual_energy_j: residual,
         stiffness_switches: obs.switches.count(),
         ticks: outcome.ticks,
+        missed_ticks: outcome.missed,
         completed: outcome.completed(),
         stop: match &outcome.stop {
             StopReason::Completed => "completed".to_owned(),
@@ -1026,6 +1032,23 @@ pub enum RunLawError {
     /// Writing the log failed.
     #[error(transparent)]
     Record(#[from] RecorderError),
+    /// The qbmove bus could not be opened or connected.
+    #[error(transparent)]
+    Bus(#[from] vsa_qbmove::error::Error),
+}
+
+/// Where `vsa damp` runs: the simulator, or cubes on a (real or virtual) qbmove bus.
+#[derive(Clone, Debug)]
+pub enum Target {
+    /// A fresh simulator per law.
+    Simulator,
+    /// The first of `ids` on the bus at `bus.port` (connected afresh per law).
+    Bus {
+        /// How to reach the bus.
+        bus: crate::hw::BusOptions,
+        /// The cube(s): the damping experiment drives the first.
+        ids: Vec<u8>,
+    },
 }
 
 /// The result of the whole experiment.
@@ -1051,6 +1074,7 @@ pub struct DampReport {
 /// unwritable path fails before anything runs; it is finalized whatever happens.
 pub fn run(
     res: &Resolved,
+    target: &Target,
     stop: &AtomicBool,
     show_progress: bool,
 ) -> Result<DampReport, RunLawError> {
@@ -1087,7 +1111,29 @@ pub fn run(
         if let Some(b) = &bar {
             b.set_message(law.name());
         }
-        let (summary, outcome) = run_law(res, law, &mut rec, stop, bar.as_ref())?;
+        let (summary, outcome) = match target {
+            Target::Simulator => {
+                let mut sim = res.simulator()?;
+                run_law(res, law, &mut sim, &mut rec, stop, bar.as_ref())?
+            }
+            Target::Bus { bus, ids } => {
+                let config = vsa_qbmove::actuator::QbmoveBusConfig {
+                    spring: match res.spring {
+                        SpringModel::Qbmove(s) => s,
+                        SpringModel::Linear(_) => QbmoveSpring::PAPER_EQ_87,
+                    },
+                    ..Default::default()
+                };
+                let b = bus.open()?;
+                let mut cubes = vsa_qbmove::actuator::QbmoveBus::connect(b, &ids[..1], config)?;
+                cubes.fit_to_period(std::time::Duration::from_nanos(res.spec.period_ns));
+                // On a bus a late or corrupted reply now and then is a missed tick, not the end
+                // of the run; a cube that stops answering still ends it after 10 in a row.
+                let mut on_bus = res.clone();
+                on_bus.spec.tolerated_read_errors = 10;
+                run_law(&on_bus, law, &mut cubes, &mut rec, stop, bar.as_ref())?
+            }
+        };
         let end_ns = outcome.ticks.saturating_sub(1) * res.spec.period_ns;
         let mut msg = serde_json::to_value(&summary).unwrap_or(Value::Null);
         if let Value::Object(m) = &mut msg {

@@ -457,16 +457,7 @@ pub fn activate(bus: &BusOptions, id: u8, on: bool) -> Result<serde_json::Value,
         dev.set_watchdog(&mut b, None)?;
     }
     dev.activate(&mut b, on)?;
-    // The firmware applies the activation on its next cycle (~1 ms): check a few times, as the
-    // official Simulink block does (up to 5 tries, 10 ms apart).
-    let mut state = dev.get_activation(&mut b)?;
-    for _ in 0..5 {
-        if (state != 0) == on {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-        state = dev.get_activation(&mut b)?;
-    }
+    let state = dev.wait_activation(&mut b, on)?;
     if (state != 0) != on {
         return Err(QbError::Activation {
             id,

@@ -283,6 +283,16 @@ struct DampArgs {
     /// Anticipation horizon of the `anticipated` law (s).
     #[arg(long, value_name = "SECS")]
     anticipation: Option<f64>,
+    /// Run on the cube(s) of a real or virtual qbmove bus at this port instead of the simulator
+    /// (the spring model is then the qbmove's; the experiment drives the first of `--ids`).
+    #[arg(long, value_name = "PATH")]
+    port: Option<String>,
+    /// Cube IDs on the bus given with `--port`.
+    #[arg(long, value_name = "IDS", default_value = "1", requires = "port")]
+    ids: String,
+    /// Baud rate of the bus given with `--port`.
+    #[arg(long, value_name = "BAUD", default_value = "2000000", value_parser = vsa_cli::hw::parse_baud, requires = "port")]
+    baud: vsa_qbmove::transport::BaudRate,
     /// Closed-loop pole of the PID tuning (rad/s).
     #[arg(long, value_name = "RAD_PER_SEC")]
     pid_omega: Option<f64>,
@@ -343,6 +353,12 @@ impl DampArgs {
         if self.pid_omega.is_some() {
             c.pid.omega_rad_per_sec = self.pid_omega;
         }
+        if self.port.is_some() {
+            if self.spring == Some(SpringKind::Linear) {
+                anyhow::bail!("spring = linear: a qbmove bus (--port) has the qbmove spring");
+            }
+            c.plant.spring = SpringKind::Qbmove;
+        }
         Ok(c)
     }
 }
@@ -372,7 +388,19 @@ fn damp_cmd(args: &DampArgs) -> Result<u8, Failure> {
     let resolved = config.resolve().map_err(usage)?;
     let stop = vsa_cli::interrupt::stop_flag();
     let show_progress = std::io::stderr().is_terminal();
-    let report = damp::run(&resolved, stop, show_progress).map_err(|e| match e {
+    let target = match &args.port {
+        None => damp::Target::Simulator,
+        Some(port) => damp::Target::Bus {
+            bus: vsa_cli::hw::BusOptions {
+                port: port.clone(),
+                baud: args.baud,
+                timeout: std::time::Duration::from_millis(4),
+                retries: 0,
+            },
+            ids: vsa_cli::hw::parse_ids(&args.ids).map_err(|e| usage(anyhow::anyhow!(e)))?,
+        },
+    };
+    let report = damp::run(&resolved, &target, stop, show_progress).map_err(|e| match e {
         damp::RunLawError::Config(_) => usage(e),
         other => failure(other),
     })?;

@@ -25,6 +25,12 @@ pub struct RunSpec {
     pub period_ns: u64,
     /// Run length (ns), a whole number of periods.
     pub duration_ns: u64,
+    /// Reads that may fail in a row with a transient kind ([`ErrorKind::Timeout`],
+    /// [`ErrorKind::Protocol`]: a late or corrupted reply on a bus) before the run fails; such a
+    /// tick is skipped (no command, the previous one holds) and counted in
+    /// [`RunOutcome::missed`]. 0 (the default for simulators): the first error ends the run.
+    /// Any other kind of error always ends it.
+    pub tolerated_read_errors: u32,
 }
 
 impl RunSpec {
@@ -83,6 +89,8 @@ pub struct RunOutcome {
     /// Ticks that finished after the next tick's deadline (a real-time miss; always 0 on a
     /// simulator, whose clock only moves when the runner waits).
     pub overruns: u64,
+    /// Ticks skipped because a read failed transiently (see [`RunSpec::tolerated_read_errors`]).
+    pub missed: u64,
 }
 
 impl RunOutcome {
@@ -114,6 +122,7 @@ where
             message,
         },
         overruns: 0,
+        missed: 0,
     };
     if controllers.len() != n {
         return Ok(failed(
@@ -142,7 +151,9 @@ where
         ticks: 0,
         stop: StopReason::Completed,
         overruns: 0,
+        missed: 0,
     };
+    let mut failed_in_a_row = 0u32;
     let mut result = Ok(());
     for k in 0..=periods {
         if stop.load(Ordering::Relaxed) {
@@ -152,6 +163,12 @@ where
         let t_ns = k * spec.period_ns;
         device.wait_until_ns(start_ns + t_ns);
         if let Err(e) = device.read(&mut states) {
+            let transient = matches!(e.kind(), ErrorKind::Timeout | ErrorKind::Protocol);
+            if transient && failed_in_a_row < spec.tolerated_read_errors {
+                failed_in_a_row += 1;
+                outcome.missed += 1;
+                continue;
+            }
             outcome.stop = StopReason::Failed {
                 t_ns,
                 kind: e.kind(),
@@ -159,6 +176,7 @@ where
             };
             break;
         }
+        failed_in_a_row = 0;
         let last = k == periods;
         if !last {
             let t_secs = t_ns as f64 * 1e-9;
@@ -241,6 +259,7 @@ mod tests {
         let spec = RunSpec {
             period_ns: 1_000_000,
             duration_ns: 100_000_000,
+            tolerated_read_errors: 0,
         };
         let mut obs = Count(0, 0);
         let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(false), &mut obs).expect("ok");
@@ -257,6 +276,7 @@ mod tests {
         let spec = RunSpec {
             period_ns: 1_000_000,
             duration_ns: 100_000_000,
+            tolerated_read_errors: 0,
         };
         let out = run(
             &mut dev,
@@ -278,6 +298,7 @@ mod tests {
         let spec = RunSpec {
             period_ns: 1_000_000,
             duration_ns: 1_000_000_000,
+            tolerated_read_errors: 0,
         };
         let mut obs = Count(0, 0);
         let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(false), &mut obs).expect("ok");

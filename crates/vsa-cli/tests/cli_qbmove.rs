@@ -356,3 +356,47 @@ fn a_disconnect_midway_ends_the_run_and_finalizes_the_log() {
         .expect("finalized");
     assert!(summary.stats.expect("stats").message_count >= ok);
 }
+
+#[test]
+fn the_damping_experiment_runs_through_the_wire() {
+    // `--port` runs `vsa damp` on the virtual cube instead of the simulator; the impact comes
+    // from the virtual cube's plant (1 s after the server started).
+    let mut config = ServeConfig::with_ids(&[1]);
+    let (id, impact) = ServeConfig::parse_impact("id=1,at=1s,impulse=0.02").expect("impact");
+    config.set_impact(id, impact).expect("cube 1");
+    let s = serve(config).expect("pty server");
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("bus.mcap");
+    let out_s = out.to_string_lossy().into_owned();
+    let v = json(&vsa(&[
+        "damp",
+        "--port",
+        s.path(),
+        "--law",
+        "switching",
+        "--duration",
+        "2.5",
+        "--rate",
+        "500",
+        "--json",
+        "--out",
+        &out_s,
+    ]));
+    let law = &v["laws"]["switching"];
+    assert_eq!(law["completed"], true, "{law}");
+    let ticks = law["ticks"].as_u64().expect("ticks");
+    let missed = law["missed_ticks"].as_u64().expect("missed");
+    assert_eq!(ticks + missed, 1251, "{law}");
+    assert!(missed < 50, "{law}");
+    assert!(
+        law["peak_error_rad"].as_f64().expect("peak") > 0.05,
+        "the impact moved the link: {law}"
+    );
+    assert!(
+        law["stiffness_switches"].as_u64().expect("n") > 2,
+        "the law switched: {law}"
+    );
+    assert_eq!(s.snapshot()[0].activation, 0, "motors off after the run");
+    let bytes = std::fs::read(&out).expect("log");
+    assert!(mcap::Summary::read(&bytes).expect("summary").is_some());
+}

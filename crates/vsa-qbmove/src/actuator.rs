@@ -288,7 +288,7 @@ impl<T: Transport> QbmoveBus<T> {
                 .and_then(|()| d.set_watchdog(&mut self.bus, None));
             let r = r.and_then(|()| {
                 if self.config.verify_activation {
-                    match d.get_activation(&mut self.bus)? {
+                    match d.wait_activation(&mut self.bus, false)? {
                         0 => Ok(()),
                         state => Err(Error::Activation {
                             id: d.id,
@@ -333,7 +333,7 @@ impl<T: Transport> QbmoveBus<T> {
             d.set_watchdog(&mut self.bus, self.config.watchdog)?;
             d.activate(&mut self.bus, true)?;
             if self.config.verify_activation {
-                let state = d.get_activation(&mut self.bus)?;
+                let state = d.wait_activation(&mut self.bus, true)?;
                 if state & MOTORS_ON != MOTORS_ON {
                     return Err(Error::Activation {
                         id: d.id,

@@ -286,6 +286,21 @@ impl Device {
         bus.send(self.id, &Request::Activate(on)).map(drop)
     }
 
+    /// Poll GET_ACTIVATE until the motors are on (`on`) or off, as the firmware applies
+    /// CMD_ACTIVATE on its next control cycle (about 1 ms): up to 6 reads, 2 ms apart (the
+    /// official Simulink block makes 5 tries). Returns the last activation byte read.
+    pub fn wait_activation<T: Transport>(&self, bus: &mut Bus<T>, on: bool) -> Result<u8, Error> {
+        let mut state = self.get_activation(bus)?;
+        for _ in 0..5 {
+            if (state & MOTORS_ON == MOTORS_ON) == on && (on || state == 0) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+            state = self.get_activation(bus)?;
+        }
+        Ok(state)
+    }
+
     /// CMD_GET_ACTIVATE: the activation byte ([`MOTORS_ON`] = both on, 0 = off).
     pub fn get_activation<T: Transport>(&self, bus: &mut Bus<T>) -> Result<u8, Error> {
         match bus.request(self.id, &Request::GetActivate, self.firmware)? {
