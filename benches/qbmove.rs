@@ -54,12 +54,72 @@ fn codec(c: &mut Criterion) {
     g.finish();
 }
 
+/// Three cubes on one virtual bus (vsa-sim's pty server): one tick = read every cube
+/// (GET_MEASUREMENTS) + command every cube (SET_POS_STIFF), through `hal::Actuator`.
+fn control_loop(c: &mut Criterion) {
+    use vsa::core::hal::{Actuator, Clock, JointCommand, JointState};
+    use vsa::qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
+    use vsa::qbmove::transport::{BaudRate, Bus};
+    use vsa::sim::qbmove::{ServeConfig, serve};
+
+    let server = serve(ServeConfig::with_ids(&[1, 2, 3])).expect("virtual bus");
+    let bus = Bus::open(server.path(), BaudRate::B2000000).expect("open the pty");
+    let mut cubes =
+        QbmoveBus::connect(bus, &[1, 2, 3], QbmoveBusConfig::default()).expect("connect");
+    cubes.fit_to_period(Duration::from_millis(1));
+    cubes.set_enabled(true).expect("motors on");
+    let mut states = [JointState::default(); 3];
+    let hold = [JointCommand::EquilibriumPreset {
+        equilibrium_rad: 0.0,
+        preset_rad: 0.2,
+    }; 3];
+    let mut tick = |cubes: &mut QbmoveBus| -> bool {
+        cubes.read(&mut states).is_ok() && cubes.command(&hold).is_ok()
+    };
+
+    // A sustained, paced 1 kHz run first: achieved rate, period jitter, errors.
+    let n = 5000u64;
+    let mut jitter = Vec::with_capacity(n as usize);
+    let mut errors = 0u64;
+    let mut overruns = 0u64;
+    let t0 = cubes.now_ns();
+    let wall = std::time::Instant::now();
+    for k in 0..n {
+        let deadline = t0 + k * 1_000_000;
+        cubes.wait_until_ns(deadline);
+        jitter.push(cubes.now_ns().saturating_sub(deadline));
+        if !tick(&mut cubes) {
+            errors += 1;
+        }
+        if cubes.now_ns() > deadline + 1_000_000 {
+            overruns += 1;
+        }
+    }
+    let rate = n as f64 / wall.elapsed().as_secs_f64();
+    jitter.sort_unstable();
+    let pct = |p: f64| jitter[((jitter.len() - 1) as f64 * p) as usize] as f64 * 1e-3;
+    eprintln!(
+        "control_loop/3_cubes paced at 1 kHz for {n} ticks: achieved {rate:.1} Hz, start jitter \
+         p50 {:.1} µs, p99 {:.1} µs, {errors} failed ticks, {overruns} overruns",
+        pct(0.5),
+        pct(0.99)
+    );
+
+    let mut g = c.benchmark_group("control_loop");
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("3_cubes_read_and_command", |b| {
+        b.iter(|| black_box(tick(&mut cubes)))
+    });
+    g.finish();
+    cubes.set_enabled(false).expect("motors off");
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(2))
         .sample_size(40);
-    targets = codec
+    targets = codec, control_loop
 }
 criterion_main!(benches);

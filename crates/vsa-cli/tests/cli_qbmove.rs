@@ -400,3 +400,50 @@ fn the_damping_experiment_runs_through_the_wire() {
     let bytes = std::fs::read(&out).expect("log");
     assert!(mcap::Summary::read(&bytes).expect("summary").is_some());
 }
+
+#[test]
+fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vsa"))
+        .args(["serve", "--ids", "4,5", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn vsa serve");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("the port line");
+    let v: Value = serde_json::from_str(&line).expect("JSON");
+    let port = v["port"].as_str().expect("port").to_owned();
+    let scan = json(&vsa(&with_port(&port, &["scan", "--ids", "1-8", "--json"])));
+    assert_eq!(scan["ids"], serde_json::json!([4, 5]));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let out = child.wait_with_output().expect("exit");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Bad flags name the field.
+    let o = vsa(&["serve", "--faults", "drop=1.5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("drop=1.5"), "{}", stderr(&o));
+    let o = vsa(&["serve", "--ids", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn ports_lists_serial_ports_as_json() {
+    let v = json(&vsa(&["ports", "--json"]));
+    assert!(v["ports"].is_array(), "{v}");
+    // An unknown port is a typed error naming it.
+    let o = vsa(&["ping", "--port", "/dev/no-such-port"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/dev/no-such-port"), "{}", stderr(&o));
+}
