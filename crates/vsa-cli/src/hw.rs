@@ -225,6 +225,20 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
+/// Why `vsa read` could not start or record.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// A bad option (names the field, value and range).
+    #[error(transparent)]
+    Config(#[from] vsa_core::ConfigError),
+    /// The log could not be written.
+    #[error(transparent)]
+    Record(#[from] crate::recorder::RecorderError),
+    /// The bus could not be opened or the cubes connected.
+    #[error(transparent)]
+    Bus(#[from] QbError),
+}
+
 /// `vsa read`: stream states at a rate, to the report and optionally an MCAP file. Every
 /// sample is attempted; a failed read is counted (and logged), never recorded as a value.
 pub fn read(
@@ -232,7 +246,7 @@ pub fn read(
     opts: &ReadOptions,
     out: Option<&Path>,
     stop: &AtomicBool,
-) -> Result<ReadReport, anyhow::Error> {
+) -> Result<ReadReport, ReadError> {
     vsa_core::error::positive("rate_hz", opts.rate_hz)?;
     let mut rec = match out {
         Some(p) => Some(Recorder::create(p)?),
