@@ -96,6 +96,14 @@ fn control_loop(c: &mut Criterion) {
         }
     }
     let rate = n as f64 / wall.elapsed().as_secs_f64();
+    let st = *cubes.bus().stats();
+    eprintln!(
+        "bus: {} requests, mean exchange {:.1} µs, longest {:.1} µs, {} timeouts",
+        st.requests,
+        st.total_elapsed.as_secs_f64() * 1e6 / st.requests.max(1) as f64,
+        st.max_elapsed.as_secs_f64() * 1e6,
+        st.timeouts
+    );
     jitter.sort_unstable();
     let pct = |p: f64| jitter[((jitter.len() - 1) as f64 * p) as usize] as f64 * 1e-3;
     eprintln!(
