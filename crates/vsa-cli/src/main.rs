@@ -507,7 +507,11 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 max_consecutive_errors: (*max_consecutive_errors).max(1),
             };
             let stop = vsa_cli::interrupt::stop_flag();
-            let report = hw::read(&bus.options()?, &opts, out.as_deref(), stop).map_err(failure)?;
+            let report =
+                hw::read(&bus.options()?, &opts, out.as_deref(), stop).map_err(|e| match e {
+                    hw::ReadError::Config(_) => usage(e),
+                    other => failure(other),
+                })?;
             if *json {
                 println!("{}", serde_json::to_value(&report).map_err(failure)?);
             } else {
