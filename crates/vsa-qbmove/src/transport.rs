@@ -569,25 +569,33 @@ impl<T: Transport> Bus<T> {
             }
         }
         stats.elapsed = start.elapsed();
+        Err(self.give_up(id, command, timeout, problem, stats))
+    }
+
+    /// Every attempt failed: a timeout if nothing usable arrived, else the last problem seen.
+    /// Records the exchange in the bus statistics.
+    fn give_up(
+        &mut self,
+        id: u8,
+        command: Command,
+        timeout: Duration,
+        problem: Option<ReplyProblem>,
+        stats: RequestStats,
+    ) -> Error {
+        self.record(stats, true, problem.is_none());
         match problem {
-            None => {
-                self.record(stats, true, true);
-                Err(Error::Timeout {
-                    id,
-                    command,
-                    timeout,
-                    stats,
-                })
-            }
-            Some(problem) => {
-                self.record(stats, true, false);
-                Err(Error::BadReply {
-                    id,
-                    command,
-                    problem,
-                    stats,
-                })
-            }
+            None => Error::Timeout {
+                id,
+                command,
+                timeout,
+                stats,
+            },
+            Some(problem) => Error::BadReply {
+                id,
+                command,
+                problem,
+                stats,
+            },
         }
     }
 
@@ -772,26 +780,8 @@ impl<T: Transport> Bus<T> {
             return Ok((bytes, stats));
         }
         stats.elapsed = start.elapsed();
-        match problem {
-            None => {
-                self.record(stats, true, true);
-                Err(Error::Timeout {
-                    id,
-                    command,
-                    timeout: self.config.long_first_byte_timeout,
-                    stats,
-                })
-            }
-            Some(problem) => {
-                self.record(stats, true, false);
-                Err(Error::BadReply {
-                    id,
-                    command,
-                    problem,
-                    stats,
-                })
-            }
-        }
+        let timeout = self.config.long_first_byte_timeout;
+        Err(self.give_up(id, command, timeout, problem, stats))
     }
 
     fn read_quiet(

@@ -234,6 +234,10 @@ pub struct Sim<P> {
     now_ns: u64,
     enabled: bool,
     targets: Vec<JointTarget>,
+    /// Scratch for the targets of a command being checked (no allocation per tick).
+    pending: Vec<JointTarget>,
+    /// Each joint's limits, computed once (the plant's model does not change).
+    limits: Vec<JointLimits>,
     last_read: Vec<Option<(u64, f64)>>,
     diverged: Option<f64>,
 }
@@ -279,13 +283,16 @@ impl<P: Plant> Sim<P> {
             n
         ];
         plant.current_targets(&mut targets);
+        let limits = (0..n).map(|j| joint_limits(&plant, &config, j)).collect();
         Ok(Self {
             plant,
             config,
             impact,
             now_ns: 0,
             enabled: false,
+            pending: targets.clone(),
             targets,
+            limits,
             last_read: vec![None; n],
             diverged: None,
         })
@@ -334,16 +341,7 @@ impl<P: Plant> Actuator for Sim<P> {
     }
 
     fn limits(&self, joint: usize) -> JointLimits {
-        let s = self.plant.spring(joint);
-        let m = self.config.motor_range_rad;
-        let preset_max = s.preset_rad(s.input_range().max);
-        JointLimits {
-            motor_rad: m,
-            equilibrium_rad: Interval::new(m.min + preset_max, m.max - preset_max),
-            preset_rad: Interval::new(s.preset_rad(s.input_range().min), preset_max),
-            stiffness_nm_per_rad: s.stiffness_range(),
-            stiffness_change_time_secs: self.plant.stiffness_change_time_secs(joint),
-        }
+        self.limits[joint]
     }
 
     fn set_enabled(&mut self, on: bool) -> Result<(), SimError> {
@@ -380,53 +378,73 @@ impl<P: Plant> Actuator for Sim<P> {
 
     fn command(&mut self, cmds: &[JointCommand]) -> Result<(), SimError> {
         self.check_len(cmds.len())?;
-        let mut new = self.targets.clone();
-        for (joint, (cmd, slot)) in cmds.iter().zip(new.iter_mut()).enumerate() {
-            let limits = self.limits(joint);
+        // Check every command before applying any.
+        for (joint, cmd) in cmds.iter().enumerate() {
+            let limits = &self.limits[joint];
             if let JointCommand::Motors {
                 motor_1_rad,
                 motor_2_rad,
             } = *cmd
             {
-                for (field, v) in [("motor_1_rad", motor_1_rad), ("motor_2_rad", motor_2_rad)] {
-                    if !limits.motor_rad.contains(v) {
-                        return Err(SimError::Limit {
-                            joint,
-                            source: ConfigError::new(
-                                field,
-                                v,
-                                vsa_core::error::Allowed::Range {
-                                    min: limits.motor_rad.min,
-                                    max: limits.motor_rad.max,
-                                },
-                            ),
-                        });
+                check_in(joint, "motor_1_rad", motor_1_rad, limits.motor_rad)?;
+                check_in(joint, "motor_2_rad", motor_2_rad, limits.motor_rad)?;
+            }
+            check_in(
+                joint,
+                "equilibrium_rad",
+                cmd.equilibrium_rad(),
+                limits.equilibrium_rad,
+            )?;
+            self.pending[joint] =
+                target_for(self.plant.spring(joint), cmd).map_err(|e| match e {
+                    CommandError::Unsupported { command } => {
+                        SimError::Unsupported { joint, command }
                     }
-                }
-            }
-            let r = cmd.equilibrium_rad();
-            if !limits.equilibrium_rad.contains(r) {
-                return Err(SimError::Limit {
-                    joint,
-                    source: ConfigError::new(
-                        "equilibrium_rad",
-                        r,
-                        vsa_core::error::Allowed::Range {
-                            min: limits.equilibrium_rad.min,
-                            max: limits.equilibrium_rad.max,
-                        },
-                    ),
-                });
-            }
-            *slot = target_for(self.plant.spring(joint), cmd).map_err(|e| match e {
-                CommandError::Unsupported { command } => SimError::Unsupported { joint, command },
-                CommandError::OutOfRange(source) => SimError::Limit { joint, source },
-            })?;
+                    CommandError::OutOfRange(source) => SimError::Limit { joint, source },
+                })?;
         }
         if self.enabled {
-            self.targets = new;
+            std::mem::swap(&mut self.targets, &mut self.pending);
         }
         Ok(())
+    }
+}
+
+/// The limits of joint `joint` of `plant` under `config`.
+fn joint_limits<P: Plant>(plant: &P, config: &SimConfig, joint: usize) -> JointLimits {
+    let s = plant.spring(joint);
+    let m = config.motor_range_rad;
+    let preset_max = s.preset_rad(s.input_range().max);
+    JointLimits {
+        motor_rad: m,
+        equilibrium_rad: Interval::new(m.min + preset_max, m.max - preset_max),
+        preset_rad: Interval::new(s.preset_rad(s.input_range().min), preset_max),
+        stiffness_nm_per_rad: s.stiffness_range(),
+        stiffness_change_time_secs: plant.stiffness_change_time_secs(joint),
+    }
+}
+
+/// `Ok` if `value` is in `range`, else a limit error naming the joint, field, value and range.
+fn check_in(
+    joint: usize,
+    field: &'static str,
+    value: f64,
+    range: Interval,
+) -> Result<(), SimError> {
+    if range.contains(value) {
+        Ok(())
+    } else {
+        Err(SimError::Limit {
+            joint,
+            source: ConfigError::new(
+                field,
+                value,
+                vsa_core::error::Allowed::Range {
+                    min: range.min,
+                    max: range.max,
+                },
+            ),
+        })
     }
 }
 
