@@ -56,67 +56,104 @@ fn codec(c: &mut Criterion) {
 
 /// Three cubes on one virtual bus (vsa-sim's pty server): one tick = read every cube
 /// (GET_MEASUREMENTS) + command every cube (SET_POS_STIFF), through `hal::Actuator`.
+///
+/// First a paced 1 kHz run of 5000 ticks against each server mode (sleeping between requests,
+/// and busy-polling like the firmware), printing the achieved rate, the tick's own duration and
+/// the start jitter (p50, p99, max), failed ticks and overruns, and the bus's exchange times.
+/// Then criterion times back-to-back ticks against the busy-polling server.
 fn control_loop(c: &mut Criterion) {
     use vsa::core::hal::{Actuator, Clock, JointCommand, JointState};
     use vsa::qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
     use vsa::qbmove::transport::{BaudRate, Bus};
-    use vsa::sim::qbmove::{ServeConfig, serve};
+    use vsa::sim::qbmove::{ServeConfig, VirtualBusServer, serve};
 
-    let server = serve(ServeConfig::with_ids(&[1, 2, 3])).expect("virtual bus");
-    let bus = Bus::open(server.path(), BaudRate::B2000000).expect("open the pty");
-    let mut cubes =
-        QbmoveBus::connect(bus, &[1, 2, 3], QbmoveBusConfig::default()).expect("connect");
-    cubes.fit_to_period(Duration::from_millis(1));
-    cubes.set_enabled(true).expect("motors on");
-    let mut states = [JointState::default(); 3];
     let hold = [JointCommand::EquilibriumPreset {
         equilibrium_rad: 0.0,
         preset_rad: 0.2,
     }; 3];
-    let mut tick = |cubes: &mut QbmoveBus| -> bool {
-        cubes.read(&mut states).is_ok() && cubes.command(&hold).is_ok()
+    let connect = |busy_poll: bool| -> (VirtualBusServer, QbmoveBus) {
+        let server = serve(ServeConfig {
+            busy_poll,
+            ..ServeConfig::with_ids(&[1, 2, 3])
+        })
+        .expect("virtual bus");
+        let bus = Bus::open(server.path(), BaudRate::B2000000).expect("open the pty");
+        let mut cubes =
+            QbmoveBus::connect(bus, &[1, 2, 3], QbmoveBusConfig::default()).expect("connect");
+        cubes.fit_to_period(Duration::from_millis(1));
+        cubes.set_enabled(true).expect("motors on");
+        cubes.bus_mut().reset_stats();
+        (server, cubes)
+    };
+    let tick = |cubes: &mut QbmoveBus, states: &mut [JointState; 3]| -> bool {
+        let read = cubes.read(states).is_ok();
+        cubes.command(&hold).is_ok() && read
+    };
+    let us = |v: &mut Vec<u64>, p: f64| {
+        v.sort_unstable();
+        v[((v.len() - 1) as f64 * p) as usize] as f64 * 1e-3
     };
 
-    // A sustained, paced 1 kHz run first: achieved rate, period jitter, errors.
-    let n = 5000u64;
-    let mut jitter = Vec::with_capacity(n as usize);
-    let mut errors = 0u64;
-    let mut overruns = 0u64;
-    let t0 = cubes.now_ns();
-    let wall = std::time::Instant::now();
-    for k in 0..n {
-        let deadline = t0 + k * 1_000_000;
-        cubes.wait_until_ns(deadline);
-        jitter.push(cubes.now_ns().saturating_sub(deadline));
-        if !tick(&mut cubes) {
-            errors += 1;
+    let mut states = [JointState::default(); 3];
+    let mut kept = None;
+    for busy_poll in [false, true] {
+        let (server, mut cubes) = connect(busy_poll);
+        let n = 5000u64;
+        let (mut jitter, mut took) = (Vec::new(), Vec::new());
+        let (mut errors, mut overruns) = (0u64, 0u64);
+        let t0 = cubes.now_ns();
+        let wall = std::time::Instant::now();
+        for k in 0..n {
+            let deadline = t0 + k * 1_000_000;
+            cubes.wait_until_ns(deadline);
+            let start = cubes.now_ns();
+            jitter.push(start.saturating_sub(deadline));
+            errors += u64::from(!tick(&mut cubes, &mut states));
+            let end = cubes.now_ns();
+            took.push(end - start);
+            overruns += u64::from(end > deadline + 1_000_000);
         }
-        if cubes.now_ns() > deadline + 1_000_000 {
-            overruns += 1;
+        let rate = n as f64 / wall.elapsed().as_secs_f64();
+        let long = took.iter().filter(|&&t| t > 1_000_000).count();
+        let st = *cubes.bus().stats();
+        let mode = if busy_poll {
+            "busy-polling"
+        } else {
+            "sleeping"
+        };
+        eprintln!(
+            "control_loop/3_cubes, {mode} server, paced at 1 kHz for {n} ticks: achieved \
+             {rate:.1} Hz; tick p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({long} ticks over 1 ms); \
+             start jitter p50 {:.1} \
+             µs, p99 {:.1} µs, max {:.1} µs; {errors} failed ticks ({} timeouts, {} bad replies), \
+             {overruns} overruns (ticks ending after the next one was due, catching up \
+             included); mean exchange {:.1} µs, longest {:.1} µs; server writes late \
+             by {:.1} µs on average, {:.1} µs at most",
+            us(&mut took, 0.5),
+            us(&mut took, 0.99),
+            us(&mut took, 1.0),
+            us(&mut jitter, 0.5),
+            us(&mut jitter, 0.99),
+            us(&mut jitter, 1.0),
+            st.timeouts,
+            st.failures - st.timeouts,
+            st.total_elapsed.as_secs_f64() * 1e6 / st.requests.max(1) as f64,
+            st.max_elapsed.as_secs_f64() * 1e6,
+            server.counters().mean_write_late_ns() as f64 * 1e-3,
+            server.counters().write_late_max_ns as f64 * 1e-3,
+        );
+        if busy_poll {
+            kept = Some((server, cubes));
+        } else {
+            cubes.set_enabled(false).expect("motors off");
         }
     }
-    let rate = n as f64 / wall.elapsed().as_secs_f64();
-    let st = *cubes.bus().stats();
-    eprintln!(
-        "bus: {} requests, mean exchange {:.1} µs, longest {:.1} µs, {} timeouts",
-        st.requests,
-        st.total_elapsed.as_secs_f64() * 1e6 / st.requests.max(1) as f64,
-        st.max_elapsed.as_secs_f64() * 1e6,
-        st.timeouts
-    );
-    jitter.sort_unstable();
-    let pct = |p: f64| jitter[((jitter.len() - 1) as f64 * p) as usize] as f64 * 1e-3;
-    eprintln!(
-        "control_loop/3_cubes paced at 1 kHz for {n} ticks: achieved {rate:.1} Hz, start jitter \
-         p50 {:.1} µs, p99 {:.1} µs, {errors} failed ticks, {overruns} overruns",
-        pct(0.5),
-        pct(0.99)
-    );
 
+    let (_server, mut cubes) = kept.expect("the busy-polling bus");
     let mut g = c.benchmark_group("control_loop");
     g.throughput(Throughput::Elements(1));
     g.bench_function("3_cubes_read_and_command", |b| {
-        b.iter(|| black_box(tick(&mut cubes)))
+        b.iter(|| black_box(tick(&mut cubes, &mut states)))
     });
     g.finish();
     cubes.set_enabled(false).expect("motors off");

@@ -155,6 +155,10 @@ enum Command {
         /// Baud rate the bytes are paced at.
         #[arg(long, value_name = "BAUD", default_value_t = 2_000_000)]
         baud: u32,
+        /// Never sleep between requests (as the firmware polls its UART): one core busy, but
+        /// no wake-up delays; use it when measuring loop rates.
+        #[arg(long)]
+        busy_poll: bool,
         /// Print the path as one JSON object (`{"port": …}`).
         #[arg(long)]
         json: bool,
@@ -577,14 +581,14 @@ fn run(command: &Command) -> Result<u8, Failure> {
             impact,
             latency_us,
             baud,
+            busy_poll,
             json,
         } => {
             return serve_cmd(
                 ids,
                 faults.as_deref(),
                 impact.as_deref(),
-                *latency_us,
-                *baud,
+                (*latency_us, *baud, *busy_poll),
                 *json,
             );
         }
@@ -597,8 +601,7 @@ fn serve_cmd(
     ids: &str,
     faults: Option<&str>,
     impact: Option<&str>,
-    latency_us: u64,
-    baud: u32,
+    (latency_us, baud, busy_poll): (u64, u32, bool),
     json: bool,
 ) -> Result<u8, Failure> {
     use vsa_sim::qbmove::{FaultConfig, ServeConfig};
@@ -618,6 +621,7 @@ fn serve_cmd(
     }
     config.bus.baud_rate = baud;
     config.bus.latency_ns = latency_us.saturating_mul(1000);
+    config.busy_poll = busy_poll;
     let server = vsa_sim::qbmove::serve(config).map_err(failure)?;
     if json {
         println!(

@@ -405,7 +405,7 @@ fn the_damping_experiment_runs_through_the_wire() {
 fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
     use std::io::{BufRead, BufReader};
     let mut child = Command::new(env!("CARGO_BIN_EXE_vsa"))
-        .args(["serve", "--ids", "4,5", "--json"])
+        .args(["serve", "--ids", "4,5", "--busy-poll", "--json"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -446,4 +446,50 @@ fn ports_lists_serial_ports_as_json() {
     let o = vsa(&["ping", "--port", "/dev/no-such-port"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/dev/no-such-port"), "{}", stderr(&o));
+}
+
+/// The effective user ID, from `/proc/self/status` (`Uid: real effective saved fs`).
+fn euid() -> u32 {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Uid:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|u| u.parse().ok())
+        .expect("a Uid line")
+}
+
+#[test]
+fn a_port_the_user_may_not_open_is_a_typed_permission_error() {
+    // A virtual bus's pty belongs to the user who started it and is not readable by others
+    // (`crw--w----` or `crw-------`). As root (who may open anything), run `vsa` as `nobody`
+    // with setpriv(1); as anyone else, take our own read/write permission away.
+    let bus = server(&[1], "");
+    let port = bus.path().to_owned();
+    let o = if euid() == 0 {
+        Command::new("setpriv")
+            .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+            .arg(env!("CARGO_BIN_EXE_vsa"))
+            .args(["ping", "--port", &port, "--id", "1"])
+            .output()
+            .expect("setpriv (util-linux) runs vsa as nobody")
+    } else {
+        let status = Command::new("chmod")
+            .args(["000", &port])
+            .status()
+            .expect("chmod");
+        assert!(status.success());
+        vsa(&["ping", "--port", &port, "--id", "1"])
+    };
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&port) && err.contains("permission denied") && err.contains("dialout"),
+        "{err}"
+    );
+    // The bus itself is fine: a user who may open it gets an answer.
+    if euid() == 0 {
+        let v = json(&vsa(&["ping", "--port", &port, "--id", "1", "--json"]));
+        assert!(v.is_object(), "{v}");
+    }
 }

@@ -257,14 +257,18 @@ impl<T: Transport> QbmoveBus<T> {
         self.cubes.len() * if self.config.read_currents { 2 } else { 1 }
     }
 
-    /// Set the reply deadline from a control period: 80 % of the period shared among the
-    /// requests of one read and their retries, at least 0.5 ms. Returns the deadline set.
-    /// (With an FTDI adapter, the latency timer must be below it: see
-    /// [`crate::transport`].)
+    /// Set the reply deadline from a control period: 80 % of the period per request, shared
+    /// among its retries, at least 0.5 ms. Returns the deadline set.
+    ///
+    /// The deadline says when a reply is *lost*, not when the tick is over: a reply that comes
+    /// late but within it makes the tick overrun (the loop's schedule catches up; overruns are
+    /// counted) and keeps the measurement, where a per-tick share (period / cubes) turned every
+    /// bit of scheduling jitter into a missed measurement. A cube that stops answering costs
+    /// at most one deadline per read. (With an FTDI adapter, the latency timer must be below
+    /// it: see [`crate::transport`].)
     pub fn fit_to_period(&mut self, period: Duration) -> Duration {
-        let n = (self.requests_per_read().max(1) as u32)
-            .saturating_mul(self.bus.config().max_repeats.saturating_add(1));
-        let t = (period.mul_f64(0.8) / n).max(Duration::from_micros(500));
+        let tries = self.bus.config().max_repeats.saturating_add(1);
+        let t = (period.mul_f64(0.8) / tries).max(Duration::from_micros(500));
         self.bus.set_reply_timeout(t);
         t
     }

@@ -25,7 +25,9 @@
 //! # Deadlines
 //! [`BusConfig::reply_timeout`] (default 4 ms, qbAPI's `READ_TIMEOUT`) is the deadline of each
 //! attempt, counted from the end of the write. A fast loop sets it from its period
-//! ([`crate::actuator::QbmoveBus::fit_to_period`]). ACK-type commands wait up to
+//! ([`crate::actuator::QbmoveBus::fit_to_period`]). Before giving up, the bus makes one last
+//! read that does not wait, so a reply that arrived while the calling thread was descheduled
+//! past its deadline is taken, not counted as a timeout. ACK-type commands wait up to
 //! [`BusConfig::ack_timeout`] (EEPROM writes take up to a second; qbAPI sleeps 1 s before it
 //! reads). Unframed or mis-framed long replies (GET_INFO's ASCII text, GET_PARAM_LIST's 1151-byte
 //! body whose LEN byte is wrong) are read until the line goes quiet: the first byte must come
@@ -70,7 +72,9 @@ pub trait Transport {
     /// Write one whole frame (one write call where the platform allows).
     fn write_frame(&mut self, frame: &[u8]) -> io::Result<()>;
     /// Read what is available into `buf`, waiting at most until `deadline`; `Ok(0)` when the
-    /// deadline passed with nothing to read.
+    /// deadline passed with nothing to read. Called past the deadline, it should still return
+    /// bytes already received (without waiting): the bus makes one such call before it gives
+    /// up, so a reply that arrived while the caller was descheduled is not lost.
     fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize>;
     /// Change the host side's baud rate (after the cubes were told with `SET_BAUDRATE`).
     fn set_baud_rate(&mut self, baud: u32) -> io::Result<()> {
@@ -178,13 +182,11 @@ impl Transport for SerialTransport {
 
     fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
         loop {
-            let now = Instant::now();
-            if now >= deadline {
-                return Ok(0);
-            }
-            self.port
-                .set_timeout(deadline - now)
-                .map_err(io::Error::from)?;
+            // Past the deadline, one non-blocking read still collects bytes that arrived in
+            // time while this thread was not running (a preempted control loop must not turn
+            // a reply already in the buffer into a timeout).
+            let wait = deadline.saturating_duration_since(Instant::now());
+            self.port.set_timeout(wait).map_err(io::Error::from)?;
             match io::Read::read(&mut self.port, buf) {
                 Ok(n) => return Ok(n),
                 Err(e) if e.kind() == io::ErrorKind::TimedOut => return Ok(0),
@@ -610,6 +612,9 @@ impl<T: Transport> Bus<T> {
         let mut buf = [0u8; 256];
         let mut problem = None;
         loop {
+            // A read that starts past the deadline is the last one (the transport still hands
+            // over bytes that arrived in time; a flood of bytes cannot keep us here).
+            let last = Instant::now() >= deadline;
             let n = self
                 .transport
                 .read_until(&mut buf, deadline)
@@ -653,6 +658,9 @@ impl<T: Transport> Bus<T> {
                         }
                     },
                 }
+            }
+            if last {
+                return Ok(Attempt::Failed(problem));
             }
         }
     }

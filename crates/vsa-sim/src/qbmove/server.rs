@@ -12,7 +12,8 @@
 //!
 //! Waiting is `ppoll` on the master with a timeout (no busy loop) down to
 //! [`ServeConfig::spin_threshold`] before a deadline, then a short spin for precision; bytes that
-//! arrive during that spin are read right after it. The pty's slave is kept open by the server so
+//! arrive during that spin are read right after it. With [`ServeConfig::busy_poll`] the thread
+//! never sleeps: it polls the master without waiting, in a loop, as the firmware polls its UART. The pty's slave is kept open by the server so
 //! the master never sees a hang-up while no client is connected; clients may come and go.
 //! A client that stops reading fills the pty buffer: bytes that cannot be written within 1 ms are
 //! dropped and counted ([`Counters::bytes_lost`]), as a UART overrun would lose them.
@@ -51,6 +52,12 @@ pub struct ServeConfig {
     pub idle_tick: Duration,
     /// Largest write (bytes). Default 32 (160 µs at 2 Mbaud).
     pub chunk_bytes: usize,
+    /// Never sleep: poll the pty without waiting, as the firmware polls its UART. Costs one
+    /// core for as long as the server runs; keeps its thread (and CPU) awake, so a request is
+    /// seen as soon as the kernel delivers it instead of after a wake-up, which on a virtual
+    /// machine can take milliseconds. Default off; use it for loop-rate measurements
+    /// (`vsa serve --busy-poll`, the `qbmove` benchmark).
+    pub busy_poll: bool,
 }
 
 impl ServeConfig {
@@ -62,6 +69,7 @@ impl ServeConfig {
             spin_threshold: Duration::from_micros(80),
             idle_tick: Duration::from_millis(1),
             chunk_bytes: 32,
+            busy_poll: false,
         }
     }
 
@@ -484,7 +492,7 @@ impl Worker {
                 .unwrap_or(u64::MAX)
                 .min(now.saturating_add(tick_ns));
             let wait = deadline.saturating_sub(now);
-            let timeout = if wait > spin_ns {
+            let timeout = if wait > spin_ns && !self.config.busy_poll {
                 Duration::from_nanos(wait - spin_ns)
             } else {
                 Duration::ZERO
@@ -504,7 +512,7 @@ impl Worker {
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
                 Err(e) => return Err(ServeError::Io(e)),
             }
-            if wait <= spin_ns && next_due.is_some() {
+            if wait <= spin_ns && next_due.is_some() && !self.config.busy_poll {
                 while now_ns() < deadline {
                     std::hint::spin_loop();
                 }
