@@ -493,3 +493,43 @@ fn a_port_the_user_may_not_open_is_a_typed_permission_error() {
         assert!(v.is_object(), "{v}");
     }
 }
+
+#[test]
+fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
+    let s = server(&[1], "");
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("int.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_vsa"))
+        .args(["damp", "--port", s.path(), "--law", "switching"])
+        .args(["--duration", "100", "--rate", "500", "--json", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn vsa damp");
+    let t0 = Instant::now();
+    while !s.snapshot()[0].motors_on {
+        assert!(t0.elapsed() < Duration::from_secs(20), "the run never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let o = child.wait_with_output().expect("exit");
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).expect("JSON even when interrupted");
+    assert_eq!(v["interrupted"], true, "{v}");
+    // Motors off, by the run's own shutdown (not by the cube's watchdog).
+    std::thread::sleep(Duration::from_millis(20));
+    let cube = s.snapshot()[0];
+    assert!(!cube.motors_on && cube.activation == 0, "{cube:?}");
+    assert_eq!(cube.watchdog_offs, 0, "{cube:?}");
+    let bytes = std::fs::read(&out).expect("log");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("finalized");
+    assert!(summary.stats.expect("stats").message_count > 10);
+}

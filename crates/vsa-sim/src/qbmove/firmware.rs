@@ -441,6 +441,7 @@ pub struct VirtualCube {
     rng: SplitMix64,
     counts: [u16; 20],
     cycles: u64,
+    watchdog_offs: u64,
 }
 
 impl VirtualCube {
@@ -488,6 +489,7 @@ impl VirtualCube {
             rng: SplitMix64::new(config.seed ^ 0x5153_4D4F_5645_0000),
             counts: [0; 20],
             cycles: 0,
+            watchdog_offs: 0,
         })
     }
 
@@ -564,6 +566,12 @@ impl VirtualCube {
         self.cycles
     }
 
+    /// Times the watchdog switched powered motors off (not something the real firmware
+    /// reports: it tells a test whether a client switched its motors off itself).
+    pub fn watchdog_offs(&self) -> u64 {
+        self.watchdog_offs
+    }
+
     fn watchdog_ns(&self) -> Option<u64> {
         (self.g.watchdog_period > 0).then(|| u64::from(self.g.watchdog_period) * WATCHDOG_UNIT_NS)
     }
@@ -596,6 +604,9 @@ impl VirtualCube {
             && t_ns.saturating_sub(self.last_rx_ns) >= period
         {
             // The watchdog ran out: motors off (ADV main.c); it is refreshed when it fires.
+            if self.ref_new.onoff != 0 || self.motor_on_off != 0 {
+                self.watchdog_offs += 1;
+            }
             self.ref_new.onoff = 0;
             self.motor_on_off = 0;
             self.last_rx_ns = t_ns;
@@ -2052,10 +2063,15 @@ mod tests {
         assert!(b.cube(1).expect("cube").motors_on());
         b.advance_to(450 * MS + 199 * MS);
         assert!(b.cube(1).expect("cube").motors_on());
+        assert_eq!(b.cube(1).expect("cube").watchdog_offs(), 0);
         b.advance_to(450 * MS + 201 * MS);
         let c1 = b.cube(1).expect("cube");
         assert!(!c1.motors_on());
         assert_eq!(c1.activation(), 0);
+        assert_eq!(c1.watchdog_offs(), 1);
+        // It keeps firing while nothing comes, but counts only the time it switched motors off.
+        b.advance_to(450 * MS + 1001 * MS);
+        assert_eq!(b.cube(1).expect("cube").watchdog_offs(), 1);
         // Cube 2 still has the power-on watchdog (250 → 5 s).
         assert!(b.cube(2).expect("cube").motors_on());
         b.advance_to(450 * MS + 5001 * MS);

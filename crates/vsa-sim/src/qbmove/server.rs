@@ -305,6 +305,8 @@ pub struct CubeSnapshot {
     pub calibrating: bool,
     /// max_stiffness (wire ticks).
     pub max_stiffness_ticks: i32,
+    /// Times the watchdog switched powered motors off.
+    pub watchdog_offs: u64,
 }
 
 #[derive(Default)]
@@ -435,6 +437,7 @@ fn snapshot(bus: &VirtualBus) -> Vec<CubeSnapshot> {
                 motors_on: c.motors_on(),
                 calibrating: c.is_calibrating(),
                 max_stiffness_ticks: c.max_stiffness_ticks(),
+                watchdog_offs: c.watchdog_offs(),
             }
         })
         .collect()
