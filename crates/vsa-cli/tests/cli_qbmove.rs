@@ -509,7 +509,10 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
         .expect("spawn vsa damp");
     let t0 = Instant::now();
     while !s.snapshot()[0].motors_on {
-        assert!(t0.elapsed() < Duration::from_secs(20), "the run never started");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the run never started"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(300));
