@@ -41,6 +41,15 @@ fn server(ids: &[u8], faults: &str) -> VirtualBusServer {
 /// A pty under a loaded CI machine misses qbAPI's 4 ms now and then: allow 20 ms.
 const TIMEOUT: &[&str] = &["--timeout-ms", "20"];
 
+/// Send SIGINT (what Ctrl-C sends) to a child process.
+fn ctrl_c(child: &std::process::Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+}
+
 fn with_port<'a>(port: &'a str, args: &[&'a str]) -> Vec<&'a str> {
     let mut v = args.to_vec();
     v.extend(["--port", port]);
@@ -418,11 +427,7 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
     let port = v["port"].as_str().expect("port").to_owned();
     let scan = json(&vsa(&with_port(&port, &["scan", "--ids", "1-8", "--json"])));
     assert_eq!(scan["ids"], serde_json::json!([4, 5]));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
+    ctrl_c(&child);
     let out = child.wait_with_output().expect("exit");
     assert_eq!(
         out.status.code(),
@@ -516,11 +521,7 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(300));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
+    ctrl_c(&child);
     let o = child.wait_with_output().expect("exit");
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let v: Value = serde_json::from_slice(&o.stdout).expect("JSON even when interrupted");
