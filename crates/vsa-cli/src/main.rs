@@ -42,25 +42,9 @@ enum Command {
         json: bool,
     },
     /// Ping one cube and report the round trip.
-    Ping {
-        #[command(flatten)]
-        bus: BusArgs,
-        #[command(flatten)]
-        id: IdArg,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    Ping(CubeArgs),
     /// Show a cube's GET_INFO text, its limits and parameters.
-    Info {
-        #[command(flatten)]
-        bus: BusArgs,
-        #[command(flatten)]
-        id: IdArg,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    Info(CubeArgs),
     /// Stream the cubes' states (motors, shaft, currents) to the terminal or an MCAP file.
     #[command(
         after_help = "Examples:\n  vsa read --port /dev/ttyUSB0 --ids 1,2,3 --rate 500 --samples 5000 --out read.mcap\n  vsa read --port /dev/pts/3 --samples 10 --json"
@@ -95,9 +79,7 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Set {
         #[command(flatten)]
-        bus: BusArgs,
-        #[command(flatten)]
-        id: IdArg,
+        cube: CubeArgs,
         /// Shaft equilibrium (rad).
         #[arg(
             long,
@@ -121,20 +103,9 @@ enum Command {
         /// Do not ask for confirmation.
         #[arg(long)]
         yes: bool,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
     },
     /// Switch a cube's motors on (references first set to the measured positions).
-    Activate {
-        #[command(flatten)]
-        bus: BusArgs,
-        #[command(flatten)]
-        id: IdArg,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    Activate(CubeArgs),
     /// Serve a virtual qbmove bus on a pseudo-terminal (prints its path; Ctrl-C stops it).
     #[command(
         after_help = "Examples:\n  vsa serve --ids 1,2,3\n  vsa serve --faults drop=0.05,corrupt=0.01,seed=7\n  vsa serve --impact id=1,at=2s,impulse=0.0683\n\nThen point any qbmove client at the printed path, e.g. vsa read --port PATH --ids 1,2,3."
@@ -164,15 +135,7 @@ enum Command {
         json: bool,
     },
     /// Switch a cube's motors off.
-    Deactivate {
-        #[command(flatten)]
-        bus: BusArgs,
-        #[command(flatten)]
-        id: IdArg,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    Deactivate(CubeArgs),
     /// Oscillation damping by stiffness switching (D3.2.2 §2): hit a link, compare the laws.
     #[command(
         allow_negative_numbers = true,
@@ -210,12 +173,17 @@ impl BusArgs {
     }
 }
 
-/// One cube's ID.
+/// One cube on a bus, and how to print the answer.
 #[derive(Args, Clone)]
-struct IdArg {
+struct CubeArgs {
+    #[command(flatten)]
+    bus: BusArgs,
     /// Cube ID (1-254).
     #[arg(long, value_name = "ID", default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=254))]
     id: u8,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Flags of `vsa damp`; each overrides the same key of `--config`.
@@ -484,12 +452,8 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 &hw::scan(&bus.options()?, ids.as_deref()).map_err(failure)?,
             );
         }
-        Command::Ping { bus, id, json } => {
-            emit(*json, &hw::ping(&bus.options()?, id.id).map_err(failure)?)
-        }
-        Command::Info { bus, id, json } => {
-            emit(*json, &hw::info(&bus.options()?, id.id).map_err(failure)?)
-        }
+        Command::Ping(c) => emit(c.json, &hw::ping(&c.bus.options()?, c.id).map_err(failure)?),
+        Command::Info(c) => emit(c.json, &hw::info(&c.bus.options()?, c.id).map_err(failure)?),
         Command::Read {
             bus,
             ids,
@@ -533,13 +497,11 @@ fn run(command: &Command) -> Result<u8, Failure> {
             }
         }
         Command::Set {
-            bus,
-            id,
+            cube,
             position,
             stiffness,
             motors,
             yes,
-            json,
         } => {
             let target = match (position, stiffness, motors) {
                 (Some(p), Some(s), None) => hw::SetTarget::PositionStiffness {
@@ -559,21 +521,21 @@ fn run(command: &Command) -> Result<u8, Failure> {
             if !*yes {
                 confirm(&format!(
                     "Move cube {} on {} to {target:?}?",
-                    id.id, bus.port
+                    cube.id, cube.bus.port
                 ))?;
             }
             emit(
-                *json,
-                &hw::set(&bus.options()?, id.id, target).map_err(failure)?,
+                cube.json,
+                &hw::set(&cube.bus.options()?, cube.id, target).map_err(failure)?,
             );
         }
-        Command::Activate { bus, id, json } => emit(
-            *json,
-            &hw::activate(&bus.options()?, id.id, true).map_err(failure)?,
+        Command::Activate(c) => emit(
+            c.json,
+            &hw::activate(&c.bus.options()?, c.id, true).map_err(failure)?,
         ),
-        Command::Deactivate { bus, id, json } => emit(
-            *json,
-            &hw::activate(&bus.options()?, id.id, false).map_err(failure)?,
+        Command::Deactivate(c) => emit(
+            c.json,
+            &hw::activate(&c.bus.options()?, c.id, false).map_err(failure)?,
         ),
         Command::Serve {
             ids,

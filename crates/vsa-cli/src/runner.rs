@@ -225,8 +225,7 @@ mod tests {
     use super::*;
     use vsa_core::control::damping::DampingLaw;
     use vsa_core::disturbance::Impact;
-    use vsa_core::model::actuation::Actuation;
-    use vsa_core::model::joint::{JointParams, JointPlant};
+    use vsa_core::model::joint::JointPlant;
     use vsa_sim::{Sim, SimConfig};
 
     struct Count(u64, u64);
@@ -242,25 +241,24 @@ mod tests {
     }
 
     fn sim() -> Sim<JointPlant<vsa_core::model::spring::LinearSpring>> {
-        let plant = JointPlant::at_rest(
-            JointParams::PAPER_2_4_1,
-            Actuation::INSTANT,
-            Actuation::INSTANT,
-            0.0,
-            0.3,
-        );
+        let plant = JointPlant::paper_2_4_1();
         Sim::joint(plant, SimConfig::default(), Impact::PAPER_IMPULSE).expect("valid")
+    }
+
+    /// 1 kHz for `duration_ns`, the first read error ends the run.
+    fn spec_1khz(duration_ns: u64) -> RunSpec {
+        RunSpec {
+            period_ns: 1_000_000,
+            duration_ns,
+            tolerated_read_errors: 0,
+        }
     }
 
     #[test]
     fn n_periods_give_n_plus_one_samples_and_leave_the_motors_off() {
         let mut dev = sim();
         let mut law = [DampingLaw::new(0.3, 1.0, 0.0).expect("valid")];
-        let spec = RunSpec {
-            period_ns: 1_000_000,
-            duration_ns: 100_000_000,
-            tolerated_read_errors: 0,
-        };
+        let spec = spec_1khz(100_000_000);
         let mut obs = Count(0, 0);
         let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(false), &mut obs).expect("ok");
         assert!(out.completed());
@@ -273,11 +271,7 @@ mod tests {
     fn a_stop_flag_ends_the_run_as_interrupted() {
         let mut dev = sim();
         let mut law = [DampingLaw::new(0.3, 1.0, 0.0).expect("valid")];
-        let spec = RunSpec {
-            period_ns: 1_000_000,
-            duration_ns: 100_000_000,
-            tolerated_read_errors: 0,
-        };
+        let spec = spec_1khz(100_000_000);
         let out = run(
             &mut dev,
             &mut law,
@@ -295,11 +289,7 @@ mod tests {
         let mut dev = sim();
         // k_max above the plant's range: the device refuses the first stiff command.
         let mut law = [DampingLaw::new(0.3, 2.0, 0.0).expect("valid")];
-        let spec = RunSpec {
-            period_ns: 1_000_000,
-            duration_ns: 1_000_000_000,
-            tolerated_read_errors: 0,
-        };
+        let spec = spec_1khz(1_000_000_000);
         let mut obs = Count(0, 0);
         let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(false), &mut obs).expect("ok");
         match out.stop {

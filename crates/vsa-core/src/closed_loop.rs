@@ -10,7 +10,6 @@ use crate::error::{ConfigError, positive};
 use crate::hal::{JointCommand, JointState};
 use crate::math::Fnv1a;
 use crate::metrics::{PeakMeter, SettlingMeter, SwitchCounter};
-use crate::model::actuation::Actuation;
 use crate::model::joint::{CommandError, JointParams, JointPlant, target_for};
 use crate::model::spring::{LinearSpring, Spring};
 
@@ -149,17 +148,10 @@ pub fn run_joint<S: Spring, C: JointController>(
 /// stiffness), an ideal impulse of `impulse_nms` at 0.2 s, 1 ms steps for 5 s. The firmware
 /// example and the host run exactly this, and must agree bit for bit.
 pub fn damping_reference(impulse_nms: f64) -> Result<RunSummary, CommandError> {
-    let params = JointParams::<LinearSpring>::PAPER_2_4_1;
-    let k = params.spring;
+    let k = JointParams::<LinearSpring>::PAPER_2_4_1.spring;
     let mut law = DampingLaw::new(k.k_min_nm_per_rad, k.k_max_nm_per_rad, 0.0)
         .map_err(CommandError::OutOfRange)?;
-    let mut plant = JointPlant::at_rest(
-        params,
-        Actuation::INSTANT,
-        Actuation::INSTANT,
-        0.0,
-        k.k_min_nm_per_rad,
-    );
+    let mut plant = JointPlant::paper_2_4_1();
     let mut cfg = RunConfig::PAPER_2_4_1;
     cfg.impact.kind = crate::disturbance::DisturbanceKind::Impulse { impulse_nms };
     run_joint(&mut plant, &mut law, &cfg, |_, _| {})

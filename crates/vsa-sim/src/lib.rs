@@ -482,13 +482,7 @@ mod tests {
     use vsa_core::model::spring::{LinearSpring, QbmoveSpring};
 
     fn paper_sim() -> Sim<JointPlant<LinearSpring>> {
-        let plant = JointPlant::at_rest(
-            JointParams::PAPER_2_4_1,
-            Actuation::INSTANT,
-            Actuation::INSTANT,
-            0.0,
-            0.3,
-        );
+        let plant = JointPlant::paper_2_4_1();
         Sim::joint(plant, SimConfig::default(), Impact::PAPER_IMPULSE).expect("valid")
     }
 
@@ -506,13 +500,7 @@ mod tests {
             sim.command(&[cmd]).expect("command");
         }
         sim.wait_until_ns(5_000_000_000);
-        let mut plant = JointPlant::at_rest(
-            JointParams::PAPER_2_4_1,
-            Actuation::INSTANT,
-            Actuation::INSTANT,
-            0.0,
-            0.3,
-        );
+        let mut plant = JointPlant::paper_2_4_1();
         let mut law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
         run_joint(&mut plant, &mut law, &RunConfig::PAPER_2_4_1, |_, _| {}).expect("run");
         assert_eq!(sim.plant().x, plant.x);
@@ -580,13 +568,7 @@ mod tests {
 
     #[test]
     fn quantized_encoder_reports_grid_positions_and_differenced_velocity() {
-        let plant = JointPlant::at_rest(
-            JointParams::PAPER_2_4_1,
-            Actuation::INSTANT,
-            Actuation::INSTANT,
-            0.0,
-            0.3,
-        );
+        let plant = JointPlant::paper_2_4_1();
         let cfg = SimConfig {
             counts_per_turn: Some(4096),
             ..SimConfig::default()
@@ -609,13 +591,7 @@ mod tests {
 
     #[test]
     fn a_too_coarse_step_is_refused_and_divergence_is_reported() {
-        let plant = JointPlant::at_rest(
-            JointParams::PAPER_2_4_1,
-            Actuation::INSTANT,
-            Actuation::INSTANT,
-            0.0,
-            0.3,
-        );
+        let plant = JointPlant::paper_2_4_1();
         let cfg = SimConfig {
             dt_secs: 0.2,
             ..SimConfig::default()

@@ -448,6 +448,16 @@ impl<S: Spring> JointPlant<S> {
     }
 }
 
+impl JointPlant<LinearSpring> {
+    /// The start of D3.2.2 §2.4.1's damping experiment: [`JointParams::PAPER_2_4_1`] at rest
+    /// at `q = r = 0` with `k = k_min`, both actuators instant.
+    pub fn paper_2_4_1() -> Self {
+        let params = JointParams::PAPER_2_4_1;
+        let k_min = params.spring.k_min_nm_per_rad;
+        Self::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, 0.0, k_min)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
