@@ -431,12 +431,19 @@ impl<T: Transport> Bus<T> {
             .map_err(|e| Error::io("changing the baud rate", e))
     }
 
-    fn record(&mut self, stats: RequestStats, failed: bool, timeout: bool) {
-        self.stats.add(&stats, failed, timeout);
-        self.last = Some(stats);
+    /// End an exchange that started at `start`: its time into `stats`, `stats` into the totals
+    /// and [`Bus::last_request`].
+    fn record(&mut self, stats: &mut RequestStats, start: Instant, failed: bool, timeout: bool) {
+        stats.elapsed = start.elapsed();
+        self.stats.add(stats, failed, timeout);
+        self.last = Some(*stats);
     }
 
-    fn encode(id: u8, request: &Request<'_>) -> Result<([u8; MAX_FRAME], usize), Error> {
+    /// Start an exchange: the request's frame (and its length), the start time, empty stats.
+    fn begin(
+        id: u8,
+        request: &Request<'_>,
+    ) -> Result<([u8; MAX_FRAME], usize, Instant, RequestStats), Error> {
         let mut frame = [0u8; MAX_FRAME];
         // The only encode failure is a payload over 126 bytes, which no request the driver
         // builds has; report it as a bad ID/command combination rather than panic.
@@ -445,7 +452,24 @@ impl<T: Transport> Bus<T> {
             command: Command(request.command()),
             reason: "the request does not fit one frame",
         })?;
-        Ok((frame, n))
+        let stats = RequestStats {
+            id,
+            command: request.command(),
+            ..RequestStats::default()
+        };
+        Ok((frame, n, Instant::now(), stats))
+    }
+
+    /// A request every cube would answer at once cannot be read back.
+    fn refuse_broadcast(id: u8, command: Command) -> Result<(), Error> {
+        if id == BROADCAST_ID {
+            return Err(Error::BadId {
+                id,
+                command,
+                reason: "every cube would answer a broadcast at once",
+            });
+        }
+        Ok(())
     }
 
     fn write_attempt(&mut self, frame: &[u8], stats: &mut RequestStats) -> Result<(), Error> {
@@ -466,16 +490,9 @@ impl<T: Transport> Bus<T> {
     /// Send a request that has no reply (set inputs, activate, watchdog, ...). Stale input is
     /// flushed first; nothing is read.
     pub fn send(&mut self, id: u8, request: &Request<'_>) -> Result<RequestStats, Error> {
-        let (frame, n) = Self::encode(id, request)?;
-        let start = Instant::now();
-        let mut stats = RequestStats {
-            id,
-            command: request.command(),
-            ..RequestStats::default()
-        };
+        let (frame, n, start, mut stats) = Self::begin(id, request)?;
         let r = self.write_attempt(&frame[..n], &mut stats);
-        stats.elapsed = start.elapsed();
-        self.record(stats, r.is_err(), false);
+        self.record(&mut stats, start, r.is_err(), false);
         r.map(|()| stats)
     }
 
@@ -507,13 +524,7 @@ impl<T: Transport> Bus<T> {
                 });
             }
         }
-        if id == BROADCAST_ID {
-            return Err(Error::BadId {
-                id,
-                command,
-                reason: "every cube would answer a broadcast at once",
-            });
-        }
+        Self::refuse_broadcast(id, command)?;
         let (timeout, repeats) = match kind {
             ReplyKind::Ack => (self.config.ack_timeout, 0),
             _ => (self.config.reply_timeout, self.config.max_repeats),
@@ -530,37 +541,28 @@ impl<T: Transport> Bus<T> {
         repeats: u32,
     ) -> Result<(Reply, RequestStats), Error> {
         let command = Command(request.command());
-        let (frame, n) = Self::encode(id, request)?;
-        let start = Instant::now();
-        let mut stats = RequestStats {
-            id,
-            command: command.0,
-            ..RequestStats::default()
-        };
+        let (frame, n, start, mut stats) = Self::begin(id, request)?;
         let mut problem = None;
         for attempt in 0..=repeats {
             if attempt > 0 {
                 stats.retries += 1;
             }
             if let Err(e) = self.write_attempt(&frame[..n], &mut stats) {
-                stats.elapsed = start.elapsed();
-                self.record(stats, true, false);
+                self.record(&mut stats, start, true, false);
                 return Err(e);
             }
             let deadline = Instant::now() + timeout;
             match self.read_frame(id, request, firmware, deadline, &mut stats) {
                 Err(e) => {
-                    stats.elapsed = start.elapsed();
-                    self.record(stats, true, false);
+                    self.record(&mut stats, start, true, false);
                     return Err(e);
                 }
                 Ok(Attempt::Done(reply)) => {
-                    stats.elapsed = start.elapsed();
-                    if reply == Reply::Ack(false) {
-                        self.record(stats, true, false);
+                    let nack = reply == Reply::Ack(false);
+                    self.record(&mut stats, start, nack, false);
+                    if nack {
                         return Err(Error::Nack { id, command });
                     }
-                    self.record(stats, false, false);
                     return Ok((reply, stats));
                 }
                 Ok(Attempt::Failed(p)) => {
@@ -570,8 +572,7 @@ impl<T: Transport> Bus<T> {
                 }
             }
         }
-        stats.elapsed = start.elapsed();
-        Err(self.give_up(id, command, timeout, problem, stats))
+        Err(self.give_up(id, command, timeout, problem, stats, start))
     }
 
     /// Every attempt failed: a timeout if nothing usable arrived, else the last problem seen.
@@ -582,9 +583,10 @@ impl<T: Transport> Bus<T> {
         command: Command,
         timeout: Duration,
         problem: Option<ReplyProblem>,
-        stats: RequestStats,
+        mut stats: RequestStats,
+        start: Instant,
     ) -> Error {
-        self.record(stats, true, problem.is_none());
+        self.record(&mut stats, start, true, problem.is_none());
         match problem {
             None => Error::Timeout {
                 id,
@@ -737,20 +739,8 @@ impl<T: Transport> Bus<T> {
         complete: impl Fn(&[u8]) -> Option<Result<(), ReplyProblem>>,
     ) -> Result<(Vec<u8>, RequestStats), Error> {
         let command = Command(request.command());
-        if id == BROADCAST_ID {
-            return Err(Error::BadId {
-                id,
-                command,
-                reason: "every cube would answer a broadcast at once",
-            });
-        }
-        let (frame, n) = Self::encode(id, request)?;
-        let start = Instant::now();
-        let mut stats = RequestStats {
-            id,
-            command: command.0,
-            ..RequestStats::default()
-        };
+        Self::refuse_broadcast(id, command)?;
+        let (frame, n, start, mut stats) = Self::begin(id, request)?;
         let mut problem = None;
         let framed = request.reply_kind() == ReplyKind::LongFrame;
         for attempt in 0..=self.config.max_repeats {
@@ -763,8 +753,7 @@ impl<T: Transport> Bus<T> {
             let bytes = match r {
                 Ok(b) => b,
                 Err(e) => {
-                    stats.elapsed = start.elapsed();
-                    self.record(stats, true, false);
+                    self.record(&mut stats, start, true, false);
                     return Err(e);
                 }
             };
@@ -783,13 +772,11 @@ impl<T: Transport> Bus<T> {
                 }
                 None => {}
             }
-            stats.elapsed = start.elapsed();
-            self.record(stats, false, false);
+            self.record(&mut stats, start, false, false);
             return Ok((bytes, stats));
         }
-        stats.elapsed = start.elapsed();
         let timeout = self.config.long_first_byte_timeout;
-        Err(self.give_up(id, command, timeout, problem, stats))
+        Err(self.give_up(id, command, timeout, problem, stats, start))
     }
 
     fn read_quiet(
