@@ -2,40 +2,13 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-fn vsa() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vsa"))
-}
-
-fn run(args: &[&str]) -> Output {
-    vsa().args(args).output().expect("the vsa binary runs")
-}
-
-fn tmp() -> tempfile::TempDir {
-    tempfile::tempdir().expect("temp dir")
-}
-
-fn out_arg(dir: &Path, name: &str) -> String {
-    dir.join(name).to_string_lossy().into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(o: &Output) -> Value {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        stderr(o)
-    );
-    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
-}
+mod common;
+use common::{ctrl_c, finalized_summary, json, out_arg, run, stderr, tmp, vsa};
 
 /// What a log holds: topic → (schema name, message count) from the summary, every message
 /// decoded, and the metadata record names.
@@ -47,9 +20,7 @@ struct Log {
 
 fn read_mcap(path: &Path) -> Log {
     let bytes = std::fs::read(path).expect("log exists");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("readable summary")
-        .expect("the log was finalized (it has a summary)");
+    let summary = finalized_summary(path);
     let stats = summary.stats.as_ref().expect("statistics");
     let mut topics = BTreeMap::new();
     for (id, ch) in &summary.channels {
@@ -194,9 +165,7 @@ fn a_toml_config_is_read_and_flags_override_it() {
     assert!(v["laws"]["kmax"]["paper_settling_time_secs"].is_null());
     // The resolved configuration is in the log.
     let bytes = std::fs::read(&out).expect("log");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("summary")
-        .expect("finalized");
+    let summary = finalized_summary(Path::new(&out));
     let idx = &summary.metadata_indexes[0];
     let meta = mcap::read::metadata(&bytes, idx).expect("metadata");
     assert!(
@@ -353,11 +322,7 @@ fn ctrl_c_stops_the_run_and_finalizes_the_log() {
         .spawn()
         .expect("spawn");
     std::thread::sleep(Duration::from_millis(1500));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
+    ctrl_c(&child);
     let t0 = Instant::now();
     let o = child.wait_with_output().expect("wait");
     assert!(t0.elapsed() < Duration::from_secs(30));

@@ -2,33 +2,14 @@
 //! virtual qbmove bus (vsa-sim), for every command, with fault injection.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use vsa_sim::qbmove::{FaultConfig, ServeConfig, VirtualBusServer, serve};
 
-fn vsa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vsa"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("the vsa binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(o: &Output) -> Value {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        stderr(o)
-    );
-    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
-}
+mod common;
+use common::{ctrl_c, finalized_summary, json, out_arg, run, stderr, tmp, vsa};
 
 fn server(ids: &[u8], faults: &str) -> VirtualBusServer {
     let mut config = ServeConfig::with_ids(ids);
@@ -41,15 +22,6 @@ fn server(ids: &[u8], faults: &str) -> VirtualBusServer {
 /// A pty under a loaded CI machine misses qbAPI's 4 ms now and then: allow 20 ms.
 const TIMEOUT: &[&str] = &["--timeout-ms", "20"];
 
-/// Send SIGINT (what Ctrl-C sends) to a child process.
-fn ctrl_c(child: &std::process::Child) {
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
-}
-
 fn with_port<'a>(port: &'a str, args: &[&'a str]) -> Vec<&'a str> {
     let mut v = args.to_vec();
     v.extend(["--port", port]);
@@ -61,12 +33,12 @@ fn with_port<'a>(port: &'a str, args: &[&'a str]) -> Vec<&'a str> {
 fn scan_ping_info_find_the_cubes() {
     let s = server(&[1, 2, 3], "");
     let p = s.path().to_owned();
-    let v = json(&vsa(&with_port(&p, &["scan", "--ids", "1-6", "--json"])));
+    let v = json(&run(&with_port(&p, &["scan", "--ids", "1-6", "--json"])));
     assert_eq!(v["ids"], serde_json::json!([1, 2, 3]));
-    let v = json(&vsa(&with_port(&p, &["ping", "--id", "2", "--json"])));
+    let v = json(&run(&with_port(&p, &["ping", "--id", "2", "--json"])));
     assert_eq!(v["id"], 2);
     assert!(v["round_trip_secs"].as_f64().expect("secs") < 0.02);
-    let v = json(&vsa(&with_port(&p, &["info", "--id", "3", "--json"])));
+    let v = json(&run(&with_port(&p, &["info", "--id", "3", "--json"])));
     assert_eq!(v["max_stiffness_ticks"], 3000);
     assert_eq!(v["resolutions"], serde_json::json!([1, 1, 1]));
     assert_eq!(
@@ -75,17 +47,17 @@ fn scan_ping_info_find_the_cubes() {
     );
     assert!(v["text"].as_str().expect("text").contains("Max stiffness"));
     // A wrong ID: a timeout naming the ID, and the bus is still usable afterwards.
-    let o = vsa(&with_port(&p, &["ping", "--id", "9"]));
+    let o = run(&with_port(&p, &["ping", "--id", "9"]));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains('9'), "{}", stderr(&o));
-    json(&vsa(&with_port(&p, &["ping", "--id", "1", "--json"])));
+    json(&run(&with_port(&p, &["ping", "--id", "1", "--json"])));
 }
 
 #[test]
 fn read_gives_si_values_per_sample_and_device() {
     let s = server(&[1, 2, 3], "");
     let p = s.path().to_owned();
-    let v = json(&vsa(&with_port(
+    let v = json(&run(&with_port(
         &p,
         &[
             "read",
@@ -118,9 +90,9 @@ fn read_gives_si_values_per_sample_and_device() {
 fn activate_set_and_deactivate_move_the_virtual_cube() {
     let s = server(&[1], "");
     let p = s.path().to_owned();
-    let v = json(&vsa(&with_port(&p, &["activate", "--id", "1", "--json"])));
+    let v = json(&run(&with_port(&p, &["activate", "--id", "1", "--json"])));
     assert_eq!(v["motors_on"], true);
-    let v = json(&vsa(&with_port(
+    let v = json(&run(&with_port(
         &p,
         &[
             "set",
@@ -136,7 +108,7 @@ fn activate_set_and_deactivate_move_the_virtual_cube() {
     )));
     assert_eq!(v["sent"], true);
     std::thread::sleep(Duration::from_millis(600));
-    let v = json(&vsa(&with_port(
+    let v = json(&run(&with_port(
         &p,
         &["read", "--ids", "1", "--samples", "1", "--json"],
     )));
@@ -155,14 +127,14 @@ fn activate_set_and_deactivate_move_the_virtual_cube() {
         "preset {m1} {m2}"
     );
     // SET_INPUTS through --motors.
-    json(&vsa(&with_port(
+    json(&run(&with_port(
         &p,
         &[
             "set", "--id", "1", "--motors", "0.1,-0.1", "--yes", "--json",
         ],
     )));
     std::thread::sleep(Duration::from_millis(600));
-    let v = json(&vsa(&with_port(
+    let v = json(&run(&with_port(
         &p,
         &["read", "--ids", "1", "--samples", "1", "--json"],
     )));
@@ -175,7 +147,7 @@ fn activate_set_and_deactivate_move_the_virtual_cube() {
         (d["motor_2_rad"].as_f64().expect("m2") + 0.1).abs() < 0.01,
         "{d}"
     );
-    let v = json(&vsa(&with_port(&p, &["deactivate", "--id", "1", "--json"])));
+    let v = json(&run(&with_port(&p, &["deactivate", "--id", "1", "--json"])));
     assert_eq!(v["motors_on"], false);
 }
 
@@ -185,7 +157,7 @@ fn set_refuses_out_of_range_and_unconfirmed_moves() {
     let p = s.path().to_owned();
     let requests_before = s.counters().requests;
     // No --yes and no terminal: refused before the port is even opened.
-    let o = vsa(&with_port(
+    let o = run(&with_port(
         &p,
         &[
             "set",
@@ -201,7 +173,7 @@ fn set_refuses_out_of_range_and_unconfirmed_moves() {
     assert!(stderr(&o).contains("--yes"));
     assert_eq!(s.counters().requests, requests_before);
     // Beyond the limits: refused with the field, value and range; nothing is sent to move.
-    let o = vsa(&with_port(
+    let o = run(&with_port(
         &p,
         &[
             "set",
@@ -217,7 +189,7 @@ fn set_refuses_out_of_range_and_unconfirmed_moves() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(e.contains('5') && e.contains("range"), "{e}");
-    let o = vsa(&with_port(
+    let o = run(&with_port(
         &p,
         &[
             "set",
@@ -239,10 +211,10 @@ fn read_under_dropped_and_corrupted_replies_attempts_every_sample_and_records_no
     // The case: 5 % dropped and 1 % corrupted replies, 5000 samples at 500 Hz.
     let s = server(&[1], "drop=0.05,corrupt=0.01,seed=11");
     let p = s.path().to_owned();
-    let dir = tempfile::tempdir().expect("tmp");
-    let out = dir.path().join("read.mcap");
-    let out_s = out.to_string_lossy().into_owned();
-    let v = json(&vsa(&with_port(
+    let dir = tmp();
+    let out_s = out_arg(dir.path(), "read.mcap");
+    let out = Path::new(&out_s);
+    let v = json(&run(&with_port(
         &p,
         &[
             "read",
@@ -284,10 +256,7 @@ fn read_under_dropped_and_corrupted_replies_attempts_every_sample_and_records_no
             }
         }
     }
-    let bytes = std::fs::read(Path::new(&out)).expect("log");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("summary")
-        .expect("finalized");
+    let summary = finalized_summary(out);
     let stats = summary.stats.expect("stats");
     let js = summary
         .channels
@@ -301,11 +270,11 @@ fn read_under_dropped_and_corrupted_replies_attempts_every_sample_and_records_no
 fn a_cube_that_stops_answering_ends_the_run_with_a_timeout_and_a_finalized_log() {
     let s = server(&[1], "drop=1.0,seed=3");
     let p = s.path().to_owned();
-    let dir = tempfile::tempdir().expect("tmp");
-    let out = dir.path().join("dead.mcap");
-    let out_s = out.to_string_lossy().into_owned();
+    let dir = tmp();
+    let out_s = out_arg(dir.path(), "dead.mcap");
+    let out = Path::new(&out_s);
     let t0 = Instant::now();
-    let o = vsa(&with_port(
+    let o = run(&with_port(
         &p,
         &[
             "read",
@@ -327,21 +296,18 @@ fn a_cube_that_stops_answering_ends_the_run_with_a_timeout_and_a_finalized_log()
         stderr(&o)
     );
     assert!(t0.elapsed() < Duration::from_secs(10));
-    let bytes = std::fs::read(&out).expect("log created before connecting");
-    assert!(
-        mcap::Summary::read(&bytes).expect("summary").is_some(),
-        "finalized"
-    );
+    // The log was created before connecting, and finalized.
+    finalized_summary(out);
 }
 
 #[test]
 fn a_disconnect_midway_ends_the_run_and_finalizes_the_log() {
     let s = server(&[1], "disconnect=after:300");
     let p = s.path().to_owned();
-    let dir = tempfile::tempdir().expect("tmp");
-    let out = dir.path().join("disc.mcap");
-    let out_s = out.to_string_lossy().into_owned();
-    let o = vsa(&with_port(
+    let dir = tmp();
+    let out_s = out_arg(dir.path(), "disc.mcap");
+    let out = Path::new(&out_s);
+    let o = run(&with_port(
         &p,
         &[
             "read",
@@ -359,10 +325,7 @@ fn a_disconnect_midway_ends_the_run_and_finalizes_the_log() {
     assert!(v["stopped_early"].as_str().is_some(), "{v}");
     let ok = v["ok"].as_u64().expect("ok");
     assert!(ok > 50 && ok < 2000, "{ok}");
-    let bytes = std::fs::read(&out).expect("log");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("summary")
-        .expect("finalized");
+    let summary = finalized_summary(out);
     assert!(summary.stats.expect("stats").message_count >= ok);
 }
 
@@ -374,10 +337,10 @@ fn the_damping_experiment_runs_through_the_wire() {
     let (id, impact) = ServeConfig::parse_impact("id=1,at=1s,impulse=0.02").expect("impact");
     config.set_impact(id, impact).expect("cube 1");
     let s = serve(config).expect("pty server");
-    let dir = tempfile::tempdir().expect("tmp");
-    let out = dir.path().join("bus.mcap");
-    let out_s = out.to_string_lossy().into_owned();
-    let v = json(&vsa(&[
+    let dir = tmp();
+    let out_s = out_arg(dir.path(), "bus.mcap");
+    let out = Path::new(&out_s);
+    let v = json(&run(&[
         "damp",
         "--port",
         s.path(),
@@ -406,14 +369,13 @@ fn the_damping_experiment_runs_through_the_wire() {
         "the law switched: {law}"
     );
     assert_eq!(s.snapshot()[0].activation, 0, "motors off after the run");
-    let bytes = std::fs::read(&out).expect("log");
-    assert!(mcap::Summary::read(&bytes).expect("summary").is_some());
+    finalized_summary(out);
 }
 
 #[test]
 fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
     use std::io::{BufRead, BufReader};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_vsa"))
+    let mut child = vsa()
         .args(["serve", "--ids", "4,5", "--busy-poll", "--json"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -425,7 +387,7 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
         .expect("the port line");
     let v: Value = serde_json::from_str(&line).expect("JSON");
     let port = v["port"].as_str().expect("port").to_owned();
-    let scan = json(&vsa(&with_port(&port, &["scan", "--ids", "1-8", "--json"])));
+    let scan = json(&run(&with_port(&port, &["scan", "--ids", "1-8", "--json"])));
     assert_eq!(scan["ids"], serde_json::json!([4, 5]));
     ctrl_c(&child);
     let out = child.wait_with_output().expect("exit");
@@ -436,19 +398,19 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
         String::from_utf8_lossy(&out.stderr)
     );
     // Bad flags name the field.
-    let o = vsa(&["serve", "--faults", "drop=1.5"]);
+    let o = run(&["serve", "--faults", "drop=1.5"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("drop=1.5"), "{}", stderr(&o));
-    let o = vsa(&["serve", "--ids", "0"]);
+    let o = run(&["serve", "--ids", "0"]);
     assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
 fn ports_lists_serial_ports_as_json() {
-    let v = json(&vsa(&["ports", "--json"]));
+    let v = json(&run(&["ports", "--json"]));
     assert!(v["ports"].is_array(), "{v}");
     // An unknown port is a typed error naming it.
-    let o = vsa(&["ping", "--port", "/dev/no-such-port"]);
+    let o = run(&["ping", "--port", "/dev/no-such-port"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/dev/no-such-port"), "{}", stderr(&o));
 }
@@ -484,7 +446,7 @@ fn a_port_the_user_may_not_open_is_a_typed_permission_error() {
             .status()
             .expect("chmod");
         assert!(status.success());
-        vsa(&["ping", "--port", &port, "--id", "1"])
+        run(&["ping", "--port", &port, "--id", "1"])
     };
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -494,7 +456,7 @@ fn a_port_the_user_may_not_open_is_a_typed_permission_error() {
     );
     // The bus itself is fine: a user who may open it gets an answer.
     if euid() == 0 {
-        let v = json(&vsa(&["ping", "--port", &port, "--id", "1", "--json"]));
+        let v = json(&run(&["ping", "--port", &port, "--id", "1", "--json"]));
         assert!(v.is_object(), "{v}");
     }
 }
@@ -502,9 +464,9 @@ fn a_port_the_user_may_not_open_is_a_typed_permission_error() {
 #[test]
 fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
     let s = server(&[1], "");
-    let dir = tempfile::tempdir().expect("tmp");
+    let dir = tmp();
     let out = dir.path().join("int.mcap");
-    let child = Command::new(env!("CARGO_BIN_EXE_vsa"))
+    let child = vsa()
         .args(["damp", "--port", s.path(), "--law", "switching"])
         .args(["--duration", "100", "--rate", "500", "--json", "--out"])
         .arg(&out)
@@ -531,9 +493,6 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
     let cube = s.snapshot()[0];
     assert!(!cube.motors_on && cube.activation == 0, "{cube:?}");
     assert_eq!(cube.watchdog_offs, 0, "{cube:?}");
-    let bytes = std::fs::read(&out).expect("log");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("summary")
-        .expect("finalized");
+    let summary = finalized_summary(&out);
     assert!(summary.stats.expect("stats").message_count > 10);
 }

@@ -1,0 +1,62 @@
+//! Helpers shared by the CLI's end-to-end tests: the real `vsa` binary, its output, its logs.
+#![allow(dead_code)] // each test binary uses its own subset
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+
+use serde_json::Value;
+
+/// The `vsa` binary Cargo built for these tests.
+pub fn vsa() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vsa"))
+}
+
+/// Run `vsa args…` to the end (stdin closed: nothing waits for an answer).
+pub fn run(args: &[&str]) -> Output {
+    vsa()
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the vsa binary runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The one JSON object a successful run printed.
+pub fn json(o: &Output) -> Value {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        stderr(o)
+    );
+    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
+}
+
+pub fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+/// `dir/name` as an argument.
+pub fn out_arg(dir: &Path, name: &str) -> String {
+    dir.join(name).to_string_lossy().into_owned()
+}
+
+/// The summary of the MCAP file at `path`, which must have been finalized.
+pub fn finalized_summary(path: &Path) -> mcap::Summary {
+    let bytes = std::fs::read(path).expect("log exists");
+    mcap::Summary::read(&bytes)
+        .expect("readable summary")
+        .expect("the log was finalized (it has a summary)")
+}
+
+/// Send SIGINT (what Ctrl-C sends) to a child process.
+pub fn ctrl_c(child: &Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+}
