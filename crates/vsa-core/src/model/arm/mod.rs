@@ -20,6 +20,12 @@
 //!
 //! # Gravity
 //! Gravity `g` acts along −y (angles from +x): `G_k = Σ_{j ≥ k} g cos φ_j Σ_{i ≥ j} m_i a_ij`.
+//!
+//! # Derivatives
+//! Exact `∂M/∂q`, `∂(C q̇)/∂(q, q̇)`, `∂G/∂q` and the partials of the inverse-dynamics bias
+//! `M a + C q̇ + G` (for forward-dynamics Jacobians):
+//! [`PlanarArm::mass_matrix_partials`], [`PlanarArm::coriolis_vector_jacobians`],
+//! [`PlanarArm::gravity_jacobian`], [`PlanarArm::inverse_dynamics_partials`].
 
 // Index loops mirror the formulas' subscripts (W_jk, H_jk, …); iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
@@ -33,6 +39,8 @@ use crate::model::actuation::{Actuation, ActuatorState};
 use crate::model::joint::JointTarget;
 use crate::model::spring::Spring;
 use nalgebra::{SMatrix, SVector};
+
+mod derivatives;
 
 /// One rigid link.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -155,8 +163,10 @@ struct Trig<const N: usize> {
     c: [[f64; N]; N],
     /// `sin(φ_j − φ_k)`.
     s: [[f64; N]; N],
-    /// `cos φ_j` (only when gravity is on).
+    /// `cos φ_j` (only when asked for: gravity is on).
     cos_abs: [f64; N],
+    /// `sin φ_j` (with `cos_abs`; only the gravity derivatives read it).
+    sin_abs: [f64; N],
 }
 
 impl<const N: usize, S: Spring> PlanarArm<N, S> {
@@ -216,6 +226,13 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
 
     #[inline]
     fn trig(&self, q: &SVector<f64, N>) -> Trig<N> {
+        self.trig_with(q, self.gravity_m_per_s2 != 0.0)
+    }
+
+    /// The `N(N − 1)/2` relative-angle `sin_cos` evaluations, plus `N` absolute ones if
+    /// `absolute`.
+    #[inline]
+    fn trig_with(&self, q: &SVector<f64, N>, absolute: bool) -> Trig<N> {
         let mut phi = [0.0; N];
         let mut acc = 0.0;
         for j in 0..N {
@@ -239,12 +256,18 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
             }
         }
         let mut cos_abs = [0.0; N];
-        if self.gravity_m_per_s2 != 0.0 {
+        let mut sin_abs = [0.0; N];
+        if absolute {
             for j in 0..N {
-                cos_abs[j] = sin_cos(phi[j]).1;
+                (sin_abs[j], cos_abs[j]) = sin_cos(phi[j]);
             }
         }
-        Trig { c, s, cos_abs }
+        Trig {
+            c,
+            s,
+            cos_abs,
+            sin_abs,
+        }
     }
 
     fn mass_matrix_from(&self, t: &Trig<N>) -> SMatrix<f64, N, N> {
