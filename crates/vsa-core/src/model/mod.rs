@@ -3,3 +3,4 @@ pub mod actuation;
 pub mod arm;
 pub mod joint;
 pub mod spring;
+pub mod torque;
