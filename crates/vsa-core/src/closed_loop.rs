@@ -82,14 +82,14 @@ pub struct RunSummary {
 fn hash_plant<S>(h: &mut Fnv1a, p: &JointPlant<S>) {
     for v in [
         p.t_secs,
-        p.x[0],
-        p.x[1],
-        p.equilibrium.reference,
-        p.equilibrium.value,
-        p.equilibrium.rate,
-        p.stiffness.reference,
-        p.stiffness.value,
-        p.stiffness.rate,
+        p.x.q[0],
+        p.x.qd[0],
+        p.equilibrium[0].reference,
+        p.equilibrium[0].value,
+        p.equilibrium[0].rate,
+        p.stiffness[0].reference,
+        p.stiffness[0].value,
+        p.stiffness[0].rate,
     ] {
         h.write_f64(v);
     }
@@ -113,7 +113,7 @@ pub fn run_joint<S: Spring, C: JointController>(
     for k in 0..n {
         let t_ns = k * period_ns;
         let t = t_ns as f64 * 1e-9;
-        let state = plant.measure(t_ns);
+        let state = plant.joint_state(0, t_ns);
         let e = state.shaft_rad - cfg.target_rad;
         settling.update(t, e);
         peak.update(t, e);
@@ -126,9 +126,9 @@ pub fn run_joint<S: Spring, C: JointController>(
             switches.update(stiffness_nm_per_rad);
         }
         observe(&state, &cmd);
-        let target = target_for(&plant.params.spring, &cmd)?;
+        let target = target_for(&plant.links.spring, &cmd)?;
         let t_next = ((k + 1) * period_ns) as f64 * 1e-9;
-        plant.advance_to(t_next, cfg.dt_secs, &target, &cfg.impact);
+        plant.advance_to(t_next, cfg.dt_secs, &[target], &cfg.impact);
         hash_plant(&mut hash, plant);
     }
     let e = plant.q_rad() - cfg.target_rad;

@@ -239,3 +239,12 @@ pub trait Clock {
     /// past returns at once. A simulator integrates its plant up to `deadline_ns` here.
     fn wait_until_ns(&mut self, deadline_ns: u64);
 }
+
+/// Trials: put a device back where a run starts, so that a learning law (ILC) can repeat it.
+///
+/// A plant-backed device ([`crate::device::PlantDevice`]) restores its initial state exactly;
+/// a bus of real cubes drives every joint home within its limits and waits until it settles.
+pub trait Reset: Actuator {
+    /// Return to the initial state, motors off. Errors are the device's own.
+    fn reset(&mut self) -> Result<(), Self::Error>;
+}

@@ -5,16 +5,21 @@
 //! from the `libm` crate, never from the platform's C library).
 //!
 //! # Layers
-//! - [`model`]: springs ([`model::spring`]), the 1-DoF compliant joint ([`model::joint`]), the
-//!   planar serial arm ([`model::arm`]) and the stiffness/equilibrium actuation dynamics
-//!   ([`model::actuation`]).
+//! - [`model`]: springs ([`model::spring`]), actuation dynamics ([`model::actuation`]), the link
+//!   side of a body ([`model::links`]: the 1-DoF joint [`model::joint`] and the planar arm
+//!   [`model::arm`]), state-dependent torques ([`model::torque`]), the one plant type
+//!   ([`model::plant::VsaPlant`]) and the discrete model with exact Jacobians
+//!   ([`model::discrete`]).
 //! - [`integrate`]: fixed-step RK4 over fixed-size state, with optional event location.
 //! - [`control`]: the bang-bang damping law of D3.2.2 §2 and its anticipated variant, a PID
 //!   baseline.
 //! - [`disturbance`], [`metrics`]: impacts to inject and the streaming measures of a response.
 //! - [`closed_loop`]: a plant and a law run together in core alone (used by the firmware, the
 //!   Lyapunov test and the host reference of the firmware runs).
-//! - [`hal`]: the [`hal::Actuator`] and [`hal::Clock`] traits every device implements.
+//! - [`hal`]: the [`hal::Actuator`], [`hal::Clock`] and [`hal::Reset`] traits every device
+//!   implements.
+//! - [`device`]: [`device::PlantDevice`], a plant behind those traits (no_std; the simulator
+//!   and the firmware run it).
 //!
 //! # Sign and unit conventions
 //! - `τ_e` is the spring's *restoring* torque on the link: `I q̈ = −τ_e(q − r, u) − b q̇ + τ_ext`,
@@ -28,6 +33,7 @@
 
 pub mod closed_loop;
 pub mod control;
+pub mod device;
 pub mod disturbance;
 pub mod error;
 pub mod hal;

@@ -1,35 +1,31 @@
-//! `vsa-sim`: simulated VSA plants that implement [`vsa_core::hal::Actuator`] and
-//! [`vsa_core::hal::Clock`], so the experiment runner drives them exactly as it drives real cubes.
+//! `vsa-sim`: simulated VSA plants that implement [`vsa_core::hal::Actuator`],
+//! [`vsa_core::hal::Clock`] and [`vsa_core::hal::Reset`], so the experiment runner drives them
+//! exactly as it drives real cubes.
 //!
-//! - [`Sim::joint`]: the 1-DoF compliant joint ([`vsa_core::model::joint::JointPlant`]).
-//! - [`Sim::arm`]: an N-link planar arm ([`vsa_core::model::arm::ArmPlant`]).
-//!
-//! Properties:
-//! - **Deterministic, stepped clock.** Time starts at 0 and moves only in
-//!   [`Clock::wait_until_ns`], which integrates the plant (RK4, steps of at most
-//!   [`SimConfig::dt_secs`], split at the impact's start and end) up to the deadline. Nothing reads
-//!   the wall clock; the same inputs give the same bits.
-//! - **Impact injection**: one [`Impact`] (impulse, torque pulse or release) at a given time.
+//! [`Sim`] wraps the core's plant-backed device ([`vsa_core::device::PlantDevice`]: the one plant
+//! type, a stepped clock, one impact, limits, reset) with what only a host needs:
 //! - **Encoder quantization** (optional): positions are reported on a grid of
 //!   `counts_per_turn`; the velocity is then the backward difference of quantized shaft positions
 //!   between reads, as a real cube (which measures no velocity) would give it.
-//! - **Limits**: commands outside [`JointLimits`] are refused with [`ErrorKind::Limit`] and
-//!   change nothing. While disabled the actuators hold where they are.
+//! - [`Sim::joint`] / [`Sim::arm`]: the 1-DoF joint and the N-link arm
+//!   ([`vsa_core::model::joint::JointPlant`], [`vsa_core::model::arm::ArmPlant`]).
+//! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server).
+//!
+//! Properties of the core device: deterministic stepped clock (time moves only in
+//! [`Clock::wait_until_ns`], which integrates the plant up to the deadline; nothing reads the wall
+//! clock); commands outside [`JointLimits`] are refused with [`ErrorKind::Limit`] and change
+//! nothing; while disabled the actuators hold where they are.
 
-use thiserror::Error;
-use vsa_core::ConfigError;
+use vsa_core::device::{DeviceConfig, PlantDevice};
 use vsa_core::disturbance::Impact;
-use vsa_core::hal::{
-    self, Actuator, Clock, ErrorKind, Interval, JointCommand, JointLimits, JointState,
-};
+use vsa_core::hal::{Actuator, Clock, Interval, JointCommand, JointLimits, JointState, Reset};
 use vsa_core::model::arm::ArmPlant;
-use vsa_core::model::joint::{CommandError, JointPlant, JointTarget, target_for};
+use vsa_core::model::joint::JointPlant;
 use vsa_core::model::spring::Spring;
 
-pub mod qbmove;
+pub use vsa_core::device::{Plant, QBMOVE_MOTOR_LIMIT_RAD, SimError};
 
-/// The qbmove's motor range: ±15000 wire ticks at resolution 1 (`15000·π/16384 = 2.876` rad).
-pub const QBMOVE_MOTOR_LIMIT_RAD: f64 = 15000.0 * core::f64::consts::PI / 16384.0;
+pub mod qbmove;
 
 /// How the simulator integrates and measures.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,202 +43,37 @@ pub struct SimConfig {
 
 impl Default for SimConfig {
     fn default() -> Self {
+        let d = DeviceConfig::default();
         Self {
-            dt_secs: 1e-3,
+            dt_secs: d.dt_secs,
             counts_per_turn: None,
-            max_deflection_rad: 0.5,
-            motor_range_rad: Interval::new(-QBMOVE_MOTOR_LIMIT_RAD, QBMOVE_MOTOR_LIMIT_RAD),
+            max_deflection_rad: d.max_deflection_rad,
+            motor_range_rad: d.motor_range_rad,
         }
     }
 }
 
-/// Errors of the simulated plant.
-#[derive(Debug, Error, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum SimError {
-    /// A command outside the joint's limits; nothing was applied.
-    #[error("joint {joint}: {source}")]
-    Limit {
-        /// Joint index.
-        joint: usize,
-        /// Which field, value and range.
-        source: ConfigError,
-    },
-    /// The plant's model cannot take this command.
-    #[error("joint {joint}: {command} commands are not supported by this plant's spring model")]
-    Unsupported {
-        /// Joint index.
-        joint: usize,
-        /// The command's name.
-        command: &'static str,
-    },
-    /// The slice passed had the wrong length.
-    #[error("expected {expected} joints, got {got}")]
-    WrongLength {
-        /// [`Actuator::joints`].
-        expected: usize,
-        /// What was passed.
-        got: usize,
-    },
-    /// The state stopped being finite (the step is too large, or the model blew up).
-    #[error("the simulated state diverged (non-finite) at t = {t_secs} s")]
-    Diverged {
-        /// When it was noticed (s).
-        t_secs: f64,
-    },
-    /// A configuration value out of range.
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-}
-
-impl hal::Error for SimError {
-    fn kind(&self) -> ErrorKind {
-        match self {
-            SimError::Limit { .. } | SimError::Config(_) => ErrorKind::Limit,
-            SimError::Unsupported { .. } | SimError::WrongLength { .. } => ErrorKind::Unsupported,
-            SimError::Diverged { .. } => ErrorKind::Diverged,
+impl SimConfig {
+    /// The part the core device takes.
+    pub fn device(&self) -> DeviceConfig {
+        DeviceConfig {
+            dt_secs: self.dt_secs,
+            max_deflection_rad: self.max_deflection_rad,
+            motor_range_rad: self.motor_range_rad,
         }
     }
 }
 
-/// What the simulator needs from a plant (implemented for the joint and the arm).
-pub trait Plant {
-    /// The spring type.
-    type Spring: Spring;
-    /// Number of joints.
-    fn joints(&self) -> usize;
-    /// Joint `i`'s spring.
-    fn spring(&self, i: usize) -> &Self::Spring;
-    /// Simulated time (s).
-    fn t_secs(&self) -> f64;
-    /// Integrate to `t_end_secs` (see `JointPlant::advance_to`).
-    fn advance_to(
-        &mut self,
-        t_end_secs: f64,
-        max_step_secs: f64,
-        targets: &[JointTarget],
-        impact: &Impact,
-    );
-    /// Measured states (exact).
-    fn measure(&self, stamp_ns: u64, out: &mut [JointState]);
-    /// The actuators' current values as targets (what "hold" means).
-    fn current_targets(&self, out: &mut [JointTarget]);
-    /// Whether the state is finite.
-    fn is_finite(&self) -> bool;
-    /// Time the stiffness actuation needs from minimum to maximum (s).
-    fn stiffness_change_time_secs(&self, i: usize) -> f64;
-    /// The fastest natural frequency the stability check must assume (rad/s).
-    fn max_natural_frequency(&self, max_deflection_rad: f64) -> f64;
-}
-
-impl<S: Spring> Plant for JointPlant<S> {
-    type Spring = S;
-    fn joints(&self) -> usize {
-        1
-    }
-    fn spring(&self, _i: usize) -> &S {
-        &self.params.spring
-    }
-    fn t_secs(&self) -> f64 {
-        self.t_secs
-    }
-    fn advance_to(
-        &mut self,
-        t_end_secs: f64,
-        max_step_secs: f64,
-        targets: &[JointTarget],
-        impact: &Impact,
-    ) {
-        JointPlant::advance_to(self, t_end_secs, max_step_secs, &targets[0], impact);
-    }
-    fn measure(&self, stamp_ns: u64, out: &mut [JointState]) {
-        out[0] = JointPlant::measure(self, stamp_ns);
-    }
-    fn current_targets(&self, out: &mut [JointTarget]) {
-        out[0] = JointTarget {
-            equilibrium_rad: self.equilibrium.value,
-            stiffness_input: self.stiffness.value,
-        };
-    }
-    fn is_finite(&self) -> bool {
-        self.x.iter().all(|v| v.is_finite())
-    }
-    fn stiffness_change_time_secs(&self, _i: usize) -> f64 {
-        self.stiffness_actuation
-            .transition_secs(self.params.spring.input_range().width())
-    }
-    fn max_natural_frequency(&self, max_deflection_rad: f64) -> f64 {
-        self.params.max_natural_frequency(max_deflection_rad)
-    }
-}
-
-impl<const N: usize, S: Spring> Plant for ArmPlant<N, S> {
-    type Spring = S;
-    fn joints(&self) -> usize {
-        N
-    }
-    fn spring(&self, i: usize) -> &S {
-        &self.arm.springs[i]
-    }
-    fn t_secs(&self) -> f64 {
-        self.t_secs
-    }
-    fn advance_to(
-        &mut self,
-        t_end_secs: f64,
-        max_step_secs: f64,
-        targets: &[JointTarget],
-        impact: &Impact,
-    ) {
-        let mut t = [JointTarget {
-            equilibrium_rad: 0.0,
-            stiffness_input: 0.0,
-        }; N];
-        t.copy_from_slice(&targets[..N]);
-        ArmPlant::advance_to(self, t_end_secs, max_step_secs, &t, impact);
-    }
-    fn measure(&self, stamp_ns: u64, out: &mut [JointState]) {
-        ArmPlant::measure(self, stamp_ns, out);
-    }
-    fn current_targets(&self, out: &mut [JointTarget]) {
-        for (i, o) in out.iter_mut().enumerate().take(N) {
-            *o = JointTarget {
-                equilibrium_rad: self.equilibrium[i].value,
-                stiffness_input: self.stiffness[i].value,
-            };
-        }
-    }
-    fn is_finite(&self) -> bool {
-        vsa_core::integrate::OdeState::is_finite(&self.x)
-    }
-    fn stiffness_change_time_secs(&self, i: usize) -> f64 {
-        self.stiffness_actuation
-            .transition_secs(self.arm.springs[i].input_range().width())
-    }
-    fn max_natural_frequency(&self, max_deflection_rad: f64) -> f64 {
-        self.arm
-            .max_natural_frequency(&self.x.q, max_deflection_rad)
-    }
-}
-
-/// A simulated plant behind [`Actuator`] + [`Clock`]. See the [crate docs](crate).
+/// A simulated plant of `N` joints behind [`Actuator`] + [`Clock`] + [`Reset`]. See the
+/// [crate docs](crate).
 #[derive(Clone, Debug)]
-pub struct Sim<P> {
-    plant: P,
-    config: SimConfig,
-    impact: Impact,
-    now_ns: u64,
-    enabled: bool,
-    targets: Vec<JointTarget>,
-    /// Scratch for the targets of a command being checked (no allocation per tick).
-    pending: Vec<JointTarget>,
-    /// Each joint's limits, computed once (the plant's model does not change).
-    limits: Vec<JointLimits>,
-    last_read: Vec<Option<(u64, f64)>>,
-    diverged: Option<f64>,
+pub struct Sim<P, const N: usize = 1> {
+    device: PlantDevice<P, N>,
+    counts_per_turn: Option<u32>,
+    last_read: [Option<(u64, f64)>; N],
 }
 
-impl<S: Spring> Sim<JointPlant<S>> {
+impl<S: Spring + Clone> Sim<JointPlant<S>, 1> {
     /// A simulated 1-DoF joint.
     pub fn joint(
         plant: JointPlant<S>,
@@ -253,68 +84,52 @@ impl<S: Spring> Sim<JointPlant<S>> {
     }
 }
 
-impl<const N: usize, S: Spring> Sim<ArmPlant<N, S>> {
+impl<const N: usize, S: Spring + Clone> Sim<ArmPlant<N, S>, N> {
     /// A simulated N-link arm.
     pub fn arm(plant: ArmPlant<N, S>, config: SimConfig, impact: Impact) -> Result<Self, SimError> {
         Self::new(plant, config, impact)
     }
 }
 
-impl<P: Plant> Sim<P> {
-    /// A simulator over any [`Plant`]; checks the step against the RK4 stability bound and the
-    /// impact's fields.
+impl<P: Plant<N> + Clone, const N: usize> Sim<P, N> {
+    /// A simulator over any [`Plant`]; checks the step against the RK4 stability bound, the
+    /// encoder resolution and the impact's fields.
     pub fn new(plant: P, config: SimConfig, impact: Impact) -> Result<Self, SimError> {
-        vsa_core::integrate::check_step(
-            "dt_secs",
-            config.dt_secs,
-            plant.max_natural_frequency(config.max_deflection_rad),
-        )?;
-        vsa_core::error::non_negative("max_deflection_rad", config.max_deflection_rad)?;
+        let device = PlantDevice::new(plant, config.device(), impact)?;
         if let Some(c) = config.counts_per_turn {
             vsa_core::error::positive("counts_per_turn", f64::from(c))?;
         }
-        impact.validate(plant.joints())?;
-        let n = plant.joints();
-        let mut targets = vec![
-            JointTarget {
-                equilibrium_rad: 0.0,
-                stiffness_input: 0.0
-            };
-            n
-        ];
-        plant.current_targets(&mut targets);
-        let limits = (0..n).map(|j| joint_limits(&plant, &config, j)).collect();
         Ok(Self {
-            plant,
-            config,
-            impact,
-            now_ns: 0,
-            enabled: false,
-            pending: targets.clone(),
-            targets,
-            limits,
-            last_read: vec![None; n],
-            diverged: None,
+            device,
+            counts_per_turn: config.counts_per_turn,
+            last_read: [None; N],
         })
     }
+}
 
+impl<P: Plant<N>, const N: usize> Sim<P, N> {
     /// The plant (for inspection: energy, exact state).
     pub fn plant(&self) -> &P {
-        &self.plant
+        self.device.plant()
     }
 
     /// The configured impact.
     pub fn impact(&self) -> &Impact {
-        &self.impact
+        self.device.impact()
     }
 
     /// Whether the motors are on.
     pub fn is_enabled(&self) -> bool {
-        self.enabled
+        self.device.is_enabled()
+    }
+
+    /// The core device this simulator wraps.
+    pub fn device(&self) -> &PlantDevice<P, N> {
+        &self.device
     }
 
     fn quantize(&self, x: f64) -> f64 {
-        match self.config.counts_per_turn {
+        match self.counts_per_turn {
             None => x,
             Some(c) => {
                 let res = core::f64::consts::TAU / f64::from(c);
@@ -322,151 +137,63 @@ impl<P: Plant> Sim<P> {
             }
         }
     }
-
-    fn check_len(&self, got: usize) -> Result<(), SimError> {
-        let expected = self.plant.joints();
-        if got == expected {
-            Ok(())
-        } else {
-            Err(SimError::WrongLength { expected, got })
-        }
-    }
 }
 
-impl<P: Plant> Actuator for Sim<P> {
+impl<P: Plant<N>, const N: usize> Actuator for Sim<P, N> {
     type Error = SimError;
 
     fn joints(&self) -> usize {
-        self.plant.joints()
+        N
     }
 
     fn limits(&self, joint: usize) -> JointLimits {
-        self.limits[joint]
+        self.device.limits(joint)
     }
 
     fn set_enabled(&mut self, on: bool) -> Result<(), SimError> {
-        if !on {
-            // Motors off: the actuators hold where they are.
-            self.plant.current_targets(&mut self.targets);
-        }
-        self.enabled = on;
-        Ok(())
+        self.device.set_enabled(on)
     }
 
     fn read(&mut self, out: &mut [JointState]) -> Result<(), SimError> {
-        self.check_len(out.len())?;
-        if let Some(t_secs) = self.diverged {
-            return Err(SimError::Diverged { t_secs });
-        }
-        self.plant.measure(self.now_ns, out);
-        if self.config.counts_per_turn.is_some() {
+        self.device.read(out)?;
+        if self.counts_per_turn.is_some() {
+            let now = self.device.now_ns();
             for (i, s) in out.iter_mut().enumerate() {
                 s.shaft_rad = self.quantize(s.shaft_rad);
                 s.motor_1_rad = self.quantize(s.motor_1_rad);
                 s.motor_2_rad = self.quantize(s.motor_2_rad);
                 s.shaft_rad_per_sec = match self.last_read[i] {
-                    Some((t0, q0)) if self.now_ns > t0 => {
-                        (s.shaft_rad - q0) / ((self.now_ns - t0) as f64 * 1e-9)
-                    }
+                    Some((t0, q0)) if now > t0 => (s.shaft_rad - q0) / ((now - t0) as f64 * 1e-9),
                     Some((_, _)) | None => 0.0,
                 };
-                self.last_read[i] = Some((self.now_ns, s.shaft_rad));
+                self.last_read[i] = Some((now, s.shaft_rad));
             }
         }
         Ok(())
     }
 
     fn command(&mut self, cmds: &[JointCommand]) -> Result<(), SimError> {
-        self.check_len(cmds.len())?;
-        // Check every command before applying any.
-        for (joint, cmd) in cmds.iter().enumerate() {
-            let limits = &self.limits[joint];
-            if let JointCommand::Motors {
-                motor_1_rad,
-                motor_2_rad,
-            } = *cmd
-            {
-                check_in(joint, "motor_1_rad", motor_1_rad, limits.motor_rad)?;
-                check_in(joint, "motor_2_rad", motor_2_rad, limits.motor_rad)?;
-            }
-            check_in(
-                joint,
-                "equilibrium_rad",
-                cmd.equilibrium_rad(),
-                limits.equilibrium_rad,
-            )?;
-            self.pending[joint] =
-                target_for(self.plant.spring(joint), cmd).map_err(|e| match e {
-                    CommandError::Unsupported { command } => {
-                        SimError::Unsupported { joint, command }
-                    }
-                    CommandError::OutOfRange(source) => SimError::Limit { joint, source },
-                })?;
-        }
-        if self.enabled {
-            std::mem::swap(&mut self.targets, &mut self.pending);
-        }
-        Ok(())
+        self.device.command(cmds)
     }
 }
 
-/// The limits of joint `joint` of `plant` under `config`.
-fn joint_limits<P: Plant>(plant: &P, config: &SimConfig, joint: usize) -> JointLimits {
-    let s = plant.spring(joint);
-    let m = config.motor_range_rad;
-    let preset_max = s.preset_rad(s.input_range().max);
-    JointLimits {
-        motor_rad: m,
-        equilibrium_rad: Interval::new(m.min + preset_max, m.max - preset_max),
-        preset_rad: Interval::new(s.preset_rad(s.input_range().min), preset_max),
-        stiffness_nm_per_rad: s.stiffness_range(),
-        stiffness_change_time_secs: plant.stiffness_change_time_secs(joint),
-    }
-}
-
-/// `Ok` if `value` is in `range`, else a limit error naming the joint, field, value and range.
-fn check_in(
-    joint: usize,
-    field: &'static str,
-    value: f64,
-    range: Interval,
-) -> Result<(), SimError> {
-    if range.contains(value) {
-        Ok(())
-    } else {
-        Err(SimError::Limit {
-            joint,
-            source: ConfigError::new(
-                field,
-                value,
-                vsa_core::error::Allowed::Range {
-                    min: range.min,
-                    max: range.max,
-                },
-            ),
-        })
-    }
-}
-
-impl<P: Plant> Clock for Sim<P> {
+impl<P: Plant<N>, const N: usize> Clock for Sim<P, N> {
     fn now_ns(&self) -> u64 {
-        self.now_ns
+        self.device.now_ns()
     }
 
     fn wait_until_ns(&mut self, deadline_ns: u64) {
-        if deadline_ns <= self.now_ns || self.diverged.is_some() {
-            return;
-        }
-        self.plant.advance_to(
-            deadline_ns as f64 * 1e-9,
-            self.config.dt_secs,
-            &self.targets,
-            &self.impact,
-        );
-        self.now_ns = deadline_ns;
-        if !self.plant.is_finite() {
-            self.diverged = Some(self.plant.t_secs());
-        }
+        self.device.wait_until_ns(deadline_ns);
+    }
+}
+
+impl<P: Plant<N> + Clone, const N: usize> Reset for Sim<P, N> {
+    /// The core device's reset (the initial plant, exactly), and the encoder's velocity
+    /// estimate forgets its last reading.
+    fn reset(&mut self) -> Result<(), SimError> {
+        self.device.reset()?;
+        self.last_read = [None; N];
+        Ok(())
     }
 }
 

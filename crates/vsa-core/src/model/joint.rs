@@ -5,17 +5,20 @@
 //! (eq. (1) writes `f(q − θ, σ) = −τ_e`). With the linear spring of eq. (2) and `r = θ` fixed this
 //! is the oscillator of eq. (3) plus viscous friction, the §2.4.1 simulation.
 //!
-//! [`JointPlant`] is the joint with its actuators ([`crate::model::actuation`]): the state the
-//! simulator, the firmware and the closed-loop helpers step.
+//! [`JointParams`] is the joint's body: it implements [`LinkDynamics`] with `N = 1` (a constant
+//! inertia, no Coriolis or gravity terms), so [`JointPlant`] is the one plant type
+//! ([`VsaPlant`]) with one joint: the state the simulator, the firmware and the closed-loop
+//! helpers step.
 
-use crate::disturbance::{DisturbanceKind, Impact};
 use crate::error::{Allowed, ConfigError, non_negative, positive};
-use crate::hal::{JointCommand, JointState};
-use crate::integrate::{Dynamics, Located, check_step, rk4_step, rk4_step_located};
+use crate::hal::JointCommand;
+use crate::integrate::{Dynamics, check_step};
 use crate::math::sqrt;
-use crate::model::actuation::{Actuation, ActuatorState};
+use crate::model::actuation::Actuation;
+use crate::model::links::{LinkDynamics, LinkInput, LinkState, link_derivative};
+use crate::model::plant::VsaPlant;
 use crate::model::spring::{LinearSpring, Spring};
-use nalgebra::Vector2;
+use nalgebra::{SMatrix, SVector, Vector1};
 
 /// Parameters of the 1-DoF joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,32 +79,62 @@ impl<S: Spring> JointParams<S> {
     }
 }
 
-/// What the link dynamics see over a step: equilibrium, stiffness input, external torque.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct JointInput {
-    /// Equilibrium `r` (rad).
-    pub equilibrium_rad: f64,
-    /// Stiffness input `u` (the spring's; see [`crate::model::spring`]).
-    pub stiffness_input: f64,
-    /// External torque on the link (N m).
-    pub external_torque_nm: f64,
+impl<S: Spring> LinkDynamics<1> for JointParams<S> {
+    type Spring = S;
+    #[inline]
+    fn spring(&self, _i: usize) -> &S {
+        &self.spring
+    }
+    #[inline]
+    fn damping_nm_s_per_rad(&self, _i: usize) -> f64 {
+        self.damping_nm_s_per_rad
+    }
+    /// `q̈ = τ / I`.
+    #[inline]
+    fn acceleration(&self, _x: &LinkState<1>, tau: &[f64; 1]) -> SVector<f64, 1> {
+        Vector1::new(tau[0] * (1.0 / self.inertia_kg_m2))
+    }
+    fn mass_matrix(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 1, 1> {
+        SMatrix::<f64, 1, 1>::new(self.inertia_kg_m2)
+    }
+    /// `b = I a` does not depend on `q` or `q̇`: both partials are zero.
+    fn inverse_dynamics_partials(
+        &self,
+        _x: &LinkState<1>,
+        _qdd: &SVector<f64, 1>,
+    ) -> (SMatrix<f64, 1, 1>, SMatrix<f64, 1, 1>) {
+        (SMatrix::zeros(), SMatrix::zeros())
+    }
+    /// `Δq̇ = J / I`.
+    fn velocity_jump(&self, _q: &SVector<f64, 1>, _joint: usize, impulse_nms: f64) -> SVector<f64, 1> {
+        Vector1::new(impulse_nms / self.inertia_kg_m2)
+    }
+    fn kinetic_energy(&self, x: &LinkState<1>) -> f64 {
+        0.5 * self.inertia_kg_m2 * x.qd[0] * x.qd[0]
+    }
+    fn potential_energy(&self, _q: &SVector<f64, 1>) -> f64 {
+        0.0
+    }
+    fn max_natural_frequency(&self, _q: &SVector<f64, 1>, max_deflection_rad: f64) -> f64 {
+        JointParams::max_natural_frequency(self, max_deflection_rad)
+    }
+    fn is_linear(&self) -> bool {
+        true
+    }
 }
 
 impl<S: Spring> Dynamics for JointParams<S> {
-    type State = Vector2<f64>;
-    type Input = JointInput;
+    type State = LinkState<1>;
+    type Input = LinkInput<1>;
     /// `[q̇, (−τ_e(q − r, u) − b q̇ + τ_ext)/I]`.
     #[inline]
-    fn derivative(&self, _t_secs: f64, x: &Vector2<f64>, u: &JointInput) -> Vector2<f64> {
-        let tau = self
-            .spring
-            .torque(x[0] - u.equilibrium_rad, u.stiffness_input);
-        Vector2::new(
-            x[1],
-            (u.external_torque_nm - tau - self.damping_nm_s_per_rad * x[1]) / self.inertia_kg_m2,
-        )
+    fn derivative(&self, _t_secs: f64, x: &LinkState<1>, u: &LinkInput<1>) -> LinkState<1> {
+        link_derivative(self, x, u)
     }
 }
+
+/// The joint with its two actuated coordinates: the one plant type with `N = 1`.
+pub type JointPlant<S> = VsaPlant<JointParams<S>, 1>;
 
 /// What the plant is told to do over a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -189,272 +222,13 @@ pub fn target_for<S: Spring>(spring: &S, cmd: &JointCommand) -> Result<JointTarg
     }
 }
 
-/// The joint with its two actuated coordinates: the plant that simulators step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct JointPlant<S> {
-    /// The joint's parameters.
-    pub params: JointParams<S>,
-    /// How the equilibrium follows its command.
-    pub equilibrium_actuation: Actuation,
-    /// How the stiffness input follows its command.
-    pub stiffness_actuation: Actuation,
-    /// Simulated time (s).
-    pub t_secs: f64,
-    /// `[q, q̇]` (rad, rad/s).
-    pub x: Vector2<f64>,
-    /// The equilibrium actuator.
-    pub equilibrium: ActuatorState,
-    /// The stiffness actuator.
-    pub stiffness: ActuatorState,
-    /// The last affine step map (linear spring, held inputs), reused while its key holds.
-    affine: Option<AffineStep>,
-}
-
-/// The joint's equations with what depends only on the inputs computed once per step: the
-/// spring's torque coefficient and `1/I`. This is what [`JointPlant::step`] integrates; it is the
-/// same function as `JointParams`' [`Dynamics`] impl, rearranged.
-struct Prepared<'a, S> {
-    spring: &'a S,
-    inv_inertia: f64,
-    damping: f64,
-}
-
-#[derive(Clone, Copy)]
-struct PreparedInput {
-    r: f64,
-    c: f64,
-    tau: f64,
-}
-
-impl<S: Spring> Dynamics for Prepared<'_, S> {
-    type State = Vector2<f64>;
-    type Input = PreparedInput;
-    #[inline]
-    fn derivative(&self, _t_secs: f64, x: &Vector2<f64>, u: &PreparedInput) -> Vector2<f64> {
-        let tau_e = self.spring.torque_with(x[0] - u.r, u.c);
-        Vector2::new(
-            x[1],
-            (u.tau - tau_e - self.damping * x[1]) * self.inv_inertia,
-        )
-    }
-}
-
-/// One RK4 step of a *linear* system `ẋ = Ax + b` is an affine map `x ↦ Φx + γ` (Φ the
-/// fourth-order Taylor polynomial of `e^{Ah}`). With a linear spring and held inputs the map is
-/// computed once (from three RK4 steps: `γ = RK4(0)`, `Φe_j = RK4(e_j) − γ`) and then applied
-/// with four multiplies: the same RK4 step, without re-evaluating its four stages every time.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct AffineStep {
-    /// `(h, c, r, τ_ext)` the map was built for.
-    key: [f64; 4],
-    phi: [[f64; 2]; 2],
-    gamma: [f64; 2],
-}
-
-impl<S: Spring> JointPlant<S> {
-    /// At rest at `q = r = equilibrium_rad`, stiffness input `stiffness_input`, time 0.
-    pub fn at_rest(
-        params: JointParams<S>,
-        equilibrium_actuation: Actuation,
-        stiffness_actuation: Actuation,
-        equilibrium_rad: f64,
-        stiffness_input: f64,
-    ) -> Self {
-        let u = params.spring.input_range().clamp(stiffness_input);
-        Self {
-            params,
-            equilibrium_actuation,
-            stiffness_actuation,
-            t_secs: 0.0,
-            x: Vector2::new(equilibrium_rad, 0.0),
-            equilibrium: ActuatorState::at_rest(equilibrium_rad),
-            stiffness: ActuatorState::at_rest(u),
-            affine: None,
-        }
-    }
-
-    /// Link angle `q` (rad).
-    pub fn q_rad(&self) -> f64 {
-        self.x[0]
-    }
-    /// Link velocity `q̇` (rad/s).
-    pub fn qd_rad_per_sec(&self) -> f64 {
-        self.x[1]
-    }
-    /// Deflection `q − r` (rad).
-    pub fn deflection_rad(&self) -> f64 {
-        self.x[0] - self.equilibrium.value
-    }
-    /// Current stiffness `∂τ_e/∂q` at the current deflection (N m/rad).
-    pub fn stiffness_nm_per_rad(&self) -> f64 {
-        self.params
-            .spring
-            .stiffness(self.deflection_rad(), self.stiffness.value)
-    }
-    /// Mechanical energy `½ I q̇² + U(q − r, u)` (J).
-    pub fn energy_j(&self) -> f64 {
-        0.5 * self.params.inertia_kg_m2 * self.x[1] * self.x[1]
-            + self
-                .params
-                .spring
-                .energy(self.deflection_rad(), self.stiffness.value)
-    }
-
-    /// The measured state at `stamp_ns`: shaft, motors (`m1,2 = r ± d`, with `d = 0` for a
-    /// spring set by stiffness), no currents, the stiffness at the current deflection.
-    pub fn measure(&self, stamp_ns: u64) -> JointState {
-        let r = self.equilibrium.value;
-        let d = self.params.spring.preset_rad(self.stiffness.value);
-        JointState {
-            stamp_ns,
-            shaft_rad: self.x[0],
-            shaft_rad_per_sec: self.x[1],
-            motor_1_rad: r + d,
-            motor_2_rad: r - d,
-            currents_a: [0.0; 2],
-            stiffness_nm_per_rad: self.stiffness_nm_per_rad(),
-        }
-    }
-
-    /// Apply the instantaneous part of `impact` (an impulse: `q̇ += J/I`; a release:
-    /// `q = r + q0`, `q̇ = 0`).
-    pub fn apply_jump(&mut self, impact: &Impact) {
-        match impact.kind {
-            DisturbanceKind::Impulse { impulse_nms } => {
-                self.x[1] += impulse_nms / self.params.inertia_kg_m2;
-            }
-            DisturbanceKind::Release { deflection_rad } => {
-                self.x[0] = self.equilibrium.value + deflection_rad;
-                self.x[1] = 0.0;
-            }
-            DisturbanceKind::None | DisturbanceKind::Pulse { .. } => {}
-        }
-    }
-
-    /// Integrate from the current time to `t_end_secs` in steps of at most `max_step_secs`,
-    /// splitting steps where `impact` starts or ends and applying its jumps there. Commands hold
-    /// (zero-order) over the whole interval.
-    pub fn advance_to(
-        &mut self,
-        t_end_secs: f64,
-        max_step_secs: f64,
-        target: &JointTarget,
-        impact: &Impact,
-    ) {
-        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, jump| {
-            if jump {
-                self.apply_jump(impact);
-            }
-            self.step(t1 - t0, target, impact.torque_nm(0, t0));
-            self.t_secs = t1;
-        });
-    }
-
-    /// Advance by `h_secs` with RK4, the actuators following `target`, under a constant external
-    /// torque.
-    #[inline]
-    pub fn step(&mut self, h_secs: f64, target: &JointTarget, external_torque_nm: f64) {
-        let spring = &self.params.spring;
-        let range = spring.input_range();
-        let r =
-            self.equilibrium
-                .advance(&self.equilibrium_actuation, target.equilibrium_rad, h_secs);
-        let u = self.stiffness.advance(
-            &self.stiffness_actuation,
-            range.clamp(target.stiffness_input),
-            h_secs,
-        );
-        // The torque coefficient once per distinct input sample (a held input: once).
-        let c0 = spring.torque_coefficient(range.clamp(u[0]));
-        let c1 = if u[1] == u[0] {
-            c0
-        } else {
-            spring.torque_coefficient(range.clamp(u[1]))
-        };
-        let c2 = if u[2] == u[1] {
-            c1
-        } else {
-            spring.torque_coefficient(range.clamp(u[2]))
-        };
-        let sys = Prepared {
-            spring,
-            inv_inertia: 1.0 / self.params.inertia_kg_m2,
-            damping: self.params.damping_nm_s_per_rad,
-        };
-        let input = |r: f64, c: f64| PreparedInput {
-            r,
-            c,
-            tau: external_torque_nm,
-        };
-        let inputs = [input(r[0], c0), input(r[1], c1), input(r[2], c2)];
-        let held = r[0] == r[1] && r[1] == r[2] && c0 == c1 && c1 == c2;
-        self.x = if held && spring.is_linear() {
-            let key = [h_secs, c0, r[0], external_torque_nm];
-            let map = match self.affine {
-                Some(a) if a.key == key => a,
-                _ => {
-                    let t = self.t_secs;
-                    let g = rk4_step(&sys, t, &Vector2::zeros(), h_secs, &inputs);
-                    let p0 = rk4_step(&sys, t, &Vector2::new(1.0, 0.0), h_secs, &inputs) - g;
-                    let p1 = rk4_step(&sys, t, &Vector2::new(0.0, 1.0), h_secs, &inputs) - g;
-                    let a = AffineStep {
-                        key,
-                        phi: [[p0[0], p1[0]], [p0[1], p1[1]]],
-                        gamma: [g[0], g[1]],
-                    };
-                    self.affine = Some(a);
-                    a
-                }
-            };
-            let (x0, x1) = (self.x[0], self.x[1]);
-            Vector2::new(
-                map.phi[0][0] * x0 + map.phi[0][1] * x1 + map.gamma[0],
-                map.phi[1][0] * x0 + map.phi[1][1] * x1 + map.gamma[1],
-            )
-        } else {
-            rk4_step(&sys, self.t_secs, &self.x, h_secs, &inputs)
-        };
-        self.t_secs += h_secs;
-    }
-
-    /// Like [`step`](Self::step) with instantaneous actuation (the actuator states are set to the
-    /// target, whatever the configured actuation), but stopping just past
-    /// the first instant `mode(q, q̇)` changes ([`crate::integrate::rk4_step_located`]). Returns
-    /// the time taken (s) and whether a mode change ended it.
-    pub fn step_located<M: PartialEq>(
-        &mut self,
-        h_secs: f64,
-        target: &JointTarget,
-        external_torque_nm: f64,
-        mode: impl Fn(&Vector2<f64>) -> M,
-    ) -> (f64, bool) {
-        let range = self.params.spring.input_range();
-        let u = range.clamp(target.stiffness_input);
-        self.equilibrium = ActuatorState::at_rest(target.equilibrium_rad);
-        self.stiffness = ActuatorState::at_rest(u);
-        let input = JointInput {
-            equilibrium_rad: target.equilibrium_rad,
-            stiffness_input: u,
-            external_torque_nm,
-        };
-        let Located {
-            state,
-            taken_secs,
-            event,
-        } = rk4_step_located(&self.params, self.t_secs, &self.x, h_secs, &input, mode);
-        self.x = state;
-        self.t_secs += taken_secs;
-        (taken_secs, event)
-    }
-}
-
 impl JointPlant<LinearSpring> {
     /// The start of D3.2.2 §2.4.1's damping experiment: [`JointParams::PAPER_2_4_1`] at rest
     /// at `q = r = 0` with `k = k_min`, both actuators instant.
     pub fn paper_2_4_1() -> Self {
         let params = JointParams::PAPER_2_4_1;
         let k_min = params.spring.k_min_nm_per_rad;
-        Self::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, 0.0, k_min)
+        Self::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, [0.0], [k_min])
     }
 }
 

@@ -218,7 +218,7 @@ impl CubePlant {
         let act = Actuation::new(servo.kappa_per_sec, config.motor_rate_limit_rad_per_sec)?;
         config.impact.validate(1)?;
         Ok(Self {
-            joint: JointPlant::at_rest(params, act, act, 0.0, 0.0),
+            joint: JointPlant::at_rest(params, act, act, [0.0], [0.0]),
             config,
             torque_constant_nm_per_a: kt,
             target: JointTarget {
@@ -247,8 +247,8 @@ impl CubePlant {
 
     /// Motor angles `[m1, m2] = [r + d, r − d]` (rad, host sign).
     pub fn motors_rad(&self) -> [f64; 2] {
-        let r = self.joint.equilibrium.value;
-        let d = self.joint.stiffness.value;
+        let r = self.joint.equilibrium[0].value;
+        let d = self.joint.stiffness[0].value;
         [r + d, r - d]
     }
 
@@ -270,13 +270,13 @@ impl CubePlant {
     /// Power the motors on or off. Off: the actuators stop where they are and hold.
     pub fn set_powered(&mut self, on: bool) {
         if self.powered && !on {
-            self.joint.equilibrium = ActuatorState::at_rest(self.joint.equilibrium.value);
-            self.joint.stiffness = ActuatorState::at_rest(self.joint.stiffness.value);
+            self.joint.equilibrium[0] = ActuatorState::at_rest(self.joint.equilibrium[0].value);
+            self.joint.stiffness[0] = ActuatorState::at_rest(self.joint.stiffness[0].value);
         }
         if !on {
             self.target = JointTarget {
-                equilibrium_rad: self.joint.equilibrium.value,
-                stiffness_input: self.joint.stiffness.value,
+                equilibrium_rad: self.joint.equilibrium[0].value,
+                stiffness_input: self.joint.stiffness[0].value,
             };
         }
         self.powered = on;
@@ -299,12 +299,12 @@ impl CubePlant {
         }
         let impact = self.config.impact;
         self.joint
-            .advance_to(t_secs, self.config.max_step_secs, &self.target, &impact);
-        if !self.joint.x.iter().all(|v| v.is_finite()) {
+            .advance_to(t_secs, self.config.max_step_secs, &[self.target], &impact);
+        if !self.joint.is_finite() {
             // Blown up (an absurd impact): restart at rest where the motors are.
             self.diverged += 1;
-            self.joint.x[0] = self.joint.equilibrium.value;
-            self.joint.x[1] = 0.0;
+            self.joint.x.q[0] = self.joint.equilibrium[0].value;
+            self.joint.x.qd[0] = 0.0;
         }
     }
 
@@ -313,9 +313,9 @@ impl CubePlant {
         if !self.powered {
             return [0.0; 2];
         }
-        let s = &self.joint.params.spring.qbmove;
+        let s = &self.joint.links.spring.qbmove;
         let q = self.joint.q_rad();
-        let r = self.joint.equilibrium.value;
+        let r = self.joint.equilibrium[0].value;
         let m = self.motors_rad();
         let mut out = [0.0; 2];
         for (o, th) in out.iter_mut().zip(m) {
@@ -370,7 +370,7 @@ mod tests {
     #[test]
     fn cube_spring_is_even_in_the_preset_and_stalls_at_the_current_limit() {
         let p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
-        let s = p.joint().params.spring;
+        let s = p.joint().links.spring;
         assert_eq!(s.torque(0.1, 0.3), s.torque(0.1, -0.3));
         // 1500 mA: sinh(a·d) = 1.5·sinh(a·0.5752) → d ≈ 0.6354 rad.
         assert!(

@@ -30,13 +30,11 @@
 // Index loops mirror the formulas' subscripts (W_jk, H_jk, …); iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
 
-use crate::disturbance::{DisturbanceKind, Impact};
 use crate::error::{ConfigError, non_negative, positive};
-use crate::hal::JointState;
-use crate::integrate::{Dynamics, Located, OdeState, rk4_step, rk4_step_located};
+use crate::integrate::Dynamics;
 use crate::math::sin_cos;
-use crate::model::actuation::{Actuation, ActuatorState};
-use crate::model::joint::JointTarget;
+use crate::model::links::{LinkDynamics, LinkInput, LinkState, link_derivative, max_stiffness};
+use crate::model::plant::VsaPlant;
 use crate::model::spring::Spring;
 use nalgebra::{SMatrix, SVector};
 
@@ -107,39 +105,6 @@ impl Link {
         inertia_kg_m2: 0.001,
         length_m: 0.1,
     };
-}
-
-/// Joint-space state of an `N`-link arm.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmState<const N: usize> {
-    /// Joint angles `q` (rad).
-    pub q: SVector<f64, N>,
-    /// Joint velocities `q̇` (rad/s).
-    pub qd: SVector<f64, N>,
-}
-
-impl<const N: usize> OdeState for ArmState<N> {
-    #[inline]
-    fn add_scaled(&self, h: f64, d: &Self) -> Self {
-        Self {
-            q: self.q.add_scaled(h, &d.q),
-            qd: self.qd.add_scaled(h, &d.qd),
-        }
-    }
-    fn is_finite(&self) -> bool {
-        OdeState::is_finite(&self.q) && OdeState::is_finite(&self.qd)
-    }
-}
-
-/// What the link dynamics see over a step, per joint.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmInput<const N: usize> {
-    /// Equilibria `r` (rad).
-    pub equilibrium_rad: [f64; N],
-    /// Stiffness inputs `u`.
-    pub stiffness_input: [f64; N],
-    /// External joint torques (N m).
-    pub external_torque_nm: [f64; N],
 }
 
 /// A planar serial arm with a VSA per joint. See the [module docs](self).
@@ -351,13 +316,7 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
     /// RK4 stability check: `ω² ≤ σ_max / λ_min(M) ≤ σ_max · tr(M⁻¹)`, with `σ_max` the stiffest
     /// spring at the largest input and deflections up to `max_deflection_rad`.
     pub fn max_natural_frequency(&self, q: &SVector<f64, N>, max_deflection_rad: f64) -> f64 {
-        let mut sigma: f64 = 0.0;
-        for s in &self.springs {
-            let u = s.input_range().max;
-            sigma = sigma
-                .max(s.stiffness(max_deflection_rad, u))
-                .max(s.stiffness(0.0, u));
-        }
+        let sigma = max_stiffness(&self.springs, max_deflection_rad);
         let trace_inv = match self.mass_matrix(q).cholesky() {
             Some(ch) => ch.inverse().trace(),
             None => f64::INFINITY,
@@ -366,206 +325,8 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
     }
 
     /// Kinetic energy `½ q̇ᵀ M(q) q̇` (J).
-    pub fn kinetic_energy(&self, x: &ArmState<N>) -> f64 {
+    pub fn kinetic_energy(&self, x: &LinkState<N>) -> f64 {
         0.5 * (x.qd.transpose() * self.mass_matrix(&x.q) * x.qd)[(0, 0)]
-    }
-}
-
-/// An arm with its actuators: the plant simulators step (the N-joint twin of
-/// [`crate::model::joint::JointPlant`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmPlant<const N: usize, S> {
-    /// The arm.
-    pub arm: PlanarArm<N, S>,
-    /// How each equilibrium follows its command.
-    pub equilibrium_actuation: Actuation,
-    /// How each stiffness input follows its command.
-    pub stiffness_actuation: Actuation,
-    /// Simulated time (s).
-    pub t_secs: f64,
-    /// Joint state.
-    pub x: ArmState<N>,
-    /// Equilibrium actuators.
-    pub equilibrium: [ActuatorState; N],
-    /// Stiffness actuators.
-    pub stiffness: [ActuatorState; N],
-}
-
-impl<const N: usize, S: Spring> ArmPlant<N, S> {
-    /// At rest at `q = r = equilibrium_rad`, time 0.
-    pub fn at_rest(
-        arm: PlanarArm<N, S>,
-        equilibrium_actuation: Actuation,
-        stiffness_actuation: Actuation,
-        equilibrium_rad: [f64; N],
-        stiffness_input: [f64; N],
-    ) -> Self {
-        let mut stiffness = [ActuatorState::at_rest(0.0); N];
-        let mut equilibrium = [ActuatorState::at_rest(0.0); N];
-        for i in 0..N {
-            stiffness[i] =
-                ActuatorState::at_rest(arm.springs[i].input_range().clamp(stiffness_input[i]));
-            equilibrium[i] = ActuatorState::at_rest(equilibrium_rad[i]);
-        }
-        Self {
-            arm,
-            equilibrium_actuation,
-            stiffness_actuation,
-            t_secs: 0.0,
-            x: ArmState {
-                q: SVector::from(equilibrium_rad),
-                qd: SVector::zeros(),
-            },
-            equilibrium,
-            stiffness,
-        }
-    }
-
-    /// Deflection of joint `i`, `q_i − r_i` (rad).
-    pub fn deflection_rad(&self, i: usize) -> f64 {
-        self.x.q[i] - self.equilibrium[i].value
-    }
-
-    /// `T + U_g + Σ U_spring` (J).
-    pub fn energy_j(&self) -> f64 {
-        let mut e = self.arm.kinetic_energy(&self.x) + self.arm.gravity_energy(&self.x.q);
-        for i in 0..N {
-            e += self.arm.springs[i].energy(self.deflection_rad(i), self.stiffness[i].value);
-        }
-        e
-    }
-
-    /// Measured states at `stamp_ns` into `out` (length `N`).
-    pub fn measure(&self, stamp_ns: u64, out: &mut [JointState]) {
-        for (i, o) in out.iter_mut().enumerate().take(N) {
-            let r = self.equilibrium[i].value;
-            let u = self.stiffness[i].value;
-            let d = self.arm.springs[i].preset_rad(u);
-            *o = JointState {
-                stamp_ns,
-                shaft_rad: self.x.q[i],
-                shaft_rad_per_sec: self.x.qd[i],
-                motor_1_rad: r + d,
-                motor_2_rad: r - d,
-                currents_a: [0.0; 2],
-                stiffness_nm_per_rad: self.arm.springs[i].stiffness(self.deflection_rad(i), u),
-            };
-        }
-    }
-
-    /// Apply the instantaneous part of `impact` on its joint (an impulse: `Δq̇ = M⁻¹ e_j J`; a
-    /// release: `q_j = r_j + q0`, all velocities zero).
-    pub fn apply_jump(&mut self, impact: &Impact) {
-        let j = impact.joint.min(N - 1);
-        match impact.kind {
-            DisturbanceKind::Impulse { impulse_nms } => {
-                let mut e = SVector::<f64, N>::zeros();
-                e[j] = impulse_nms;
-                if let Some(ch) = self.arm.mass_matrix(&self.x.q).cholesky() {
-                    self.x.qd += ch.solve(&e);
-                }
-            }
-            DisturbanceKind::Release { deflection_rad } => {
-                self.x.q[j] = self.equilibrium[j].value + deflection_rad;
-                self.x.qd = SVector::zeros();
-            }
-            DisturbanceKind::None | DisturbanceKind::Pulse { .. } => {}
-        }
-    }
-
-    /// Advance by `h_secs` with RK4, the actuators following `targets`, under constant external
-    /// torques.
-    pub fn step(&mut self, h_secs: f64, targets: &[JointTarget; N], external_torque_nm: [f64; N]) {
-        let mut u = [PreparedArmInput {
-            r: [0.0; N],
-            c: [0.0; N],
-            tau: external_torque_nm,
-        }; 3];
-        for i in 0..N {
-            let spring = &self.arm.springs[i];
-            let range = spring.input_range();
-            let r = self.equilibrium[i].advance(
-                &self.equilibrium_actuation,
-                targets[i].equilibrium_rad,
-                h_secs,
-            );
-            let s = self.stiffness[i].advance(
-                &self.stiffness_actuation,
-                range.clamp(targets[i].stiffness_input),
-                h_secs,
-            );
-            let mut prev: Option<(f64, f64)> = None;
-            for k in 0..3 {
-                u[k].r[i] = r[k];
-                // The coefficient once per distinct input sample (a held input: once).
-                let c = match prev {
-                    Some((sp, cp)) if sp == s[k] => cp,
-                    _ => spring.torque_coefficient(range.clamp(s[k])),
-                };
-                prev = Some((s[k], c));
-                u[k].c[i] = c;
-            }
-        }
-        self.x = rk4_step(&PreparedArm(&self.arm), self.t_secs, &self.x, h_secs, &u);
-        self.t_secs += h_secs;
-    }
-
-    /// Integrate to `t_end_secs` in steps of at most `max_step_secs`, splitting at the impact's
-    /// breakpoints and applying its jumps (the twin of
-    /// [`JointPlant::advance_to`](crate::model::joint::JointPlant::advance_to)).
-    pub fn advance_to(
-        &mut self,
-        t_end_secs: f64,
-        max_step_secs: f64,
-        targets: &[JointTarget; N],
-        impact: &Impact,
-    ) {
-        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, jump| {
-            if jump {
-                self.apply_jump(impact);
-            }
-            let mut tau = [0.0; N];
-            for (i, t) in tau.iter_mut().enumerate() {
-                *t = impact.torque_nm(i, t0);
-            }
-            self.step(t1 - t0, targets, tau);
-            self.t_secs = t1;
-        });
-    }
-
-    /// One step with instantaneous actuation at `targets` (the actuator states are set to the
-    /// targets, whatever the configured actuation), no external torque, stopped just past the
-    /// first change of `mode(x)` ([`crate::integrate::rk4_step_located`]; see its notes on
-    /// sliding). Returns the time taken and whether
-    /// a mode change ended the step.
-    pub fn step_located<M: PartialEq>(
-        &mut self,
-        h_secs: f64,
-        targets: &[JointTarget; N],
-        mode: impl Fn(&ArmState<N>) -> M,
-    ) -> (f64, bool) {
-        let mut u = ArmInput {
-            equilibrium_rad: [0.0; N],
-            stiffness_input: [0.0; N],
-            external_torque_nm: [0.0; N],
-        };
-        for i in 0..N {
-            let s = self.arm.springs[i]
-                .input_range()
-                .clamp(targets[i].stiffness_input);
-            self.equilibrium[i] = ActuatorState::at_rest(targets[i].equilibrium_rad);
-            self.stiffness[i] = ActuatorState::at_rest(s);
-            u.equilibrium_rad[i] = targets[i].equilibrium_rad;
-            u.stiffness_input[i] = s;
-        }
-        let Located {
-            state,
-            taken_secs,
-            event,
-        } = rk4_step_located(&self.arm, self.t_secs, &self.x, h_secs, &u, mode);
-        self.x = state;
-        self.t_secs += taken_secs;
-        (taken_secs, event)
     }
 }
 
@@ -616,27 +377,6 @@ fn congruence_lower<const N: usize>(a: &[[f64; N]; N]) -> SMatrix<f64, N, N> {
     m
 }
 
-impl<const N: usize, S: Spring> PlanarArm<N, S> {
-    /// `q̈ = M⁻¹(−C q̇ − G − τ_e − B q̇ + τ_ext)` with each spring's torque coefficient given.
-    #[inline]
-    fn acceleration(
-        &self,
-        x: &ArmState<N>,
-        equilibrium_rad: &[f64; N],
-        coefficient: &[f64; N],
-        external_torque_nm: &[f64; N],
-    ) -> SVector<f64, N> {
-        let t = self.trig(&x.q);
-        let m = self.mass_matrix_from(&t);
-        let mut rhs = -self.coriolis_vector_from(&t, &x.qd) - self.gravity_from(&t);
-        for i in 0..N {
-            let tau = self.springs[i].torque_with(x.q[i] - equilibrium_rad[i], coefficient[i]);
-            rhs[i] += external_torque_nm[i] - tau - self.damping_nm_s_per_rad[i] * x.qd[i];
-        }
-        solve_spd(&m, &rhs)
-    }
-}
-
 /// Solve `M y = b` for symmetric positive definite `M` by an unrolled `LDLᵀ` factorization (no
 /// square roots; `M` is checked positive definite when the arm is built). A non-positive pivot
 /// gives NaN, which the simulator reports as divergence.
@@ -678,45 +418,69 @@ fn solve_spd<const N: usize>(m: &SMatrix<f64, N, N>, b: &SVector<f64, N>) -> SVe
     x
 }
 
+impl<const N: usize, S: Spring> LinkDynamics<N> for PlanarArm<N, S> {
+    type Spring = S;
+    #[inline]
+    fn spring(&self, i: usize) -> &S {
+        &self.springs[i]
+    }
+    #[inline]
+    fn damping_nm_s_per_rad(&self, i: usize) -> f64 {
+        self.damping_nm_s_per_rad[i]
+    }
+    /// `q̈ = M⁻¹(τ − C q̇ − G)`, with `M` factored by an unrolled `LDLᵀ`.
+    #[inline]
+    fn acceleration(&self, x: &LinkState<N>, tau: &[f64; N]) -> SVector<f64, N> {
+        let t = self.trig(&x.q);
+        let m = self.mass_matrix_from(&t);
+        let mut rhs = -self.coriolis_vector_from(&t, &x.qd) - self.gravity_from(&t);
+        for i in 0..N {
+            rhs[i] += tau[i];
+        }
+        solve_spd(&m, &rhs)
+    }
+    fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        PlanarArm::mass_matrix(self, q)
+    }
+    fn inverse_dynamics_partials(
+        &self,
+        x: &LinkState<N>,
+        qdd: &SVector<f64, N>,
+    ) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+        PlanarArm::inverse_dynamics_partials(self, &x.q, &x.qd, qdd)
+    }
+    /// `Δq̇ = M⁻¹ e_j J` (Cholesky; `M` is positive definite by construction).
+    fn velocity_jump(&self, q: &SVector<f64, N>, joint: usize, impulse_nms: f64) -> SVector<f64, N> {
+        let mut e = SVector::<f64, N>::zeros();
+        e[joint.min(N - 1)] = impulse_nms;
+        match PlanarArm::mass_matrix(self, q).cholesky() {
+            Some(ch) => ch.solve(&e),
+            None => SVector::from_element(f64::NAN),
+        }
+    }
+    fn kinetic_energy(&self, x: &LinkState<N>) -> f64 {
+        PlanarArm::kinetic_energy(self, x)
+    }
+    fn potential_energy(&self, q: &SVector<f64, N>) -> f64 {
+        self.gravity_energy(q)
+    }
+    fn max_natural_frequency(&self, q: &SVector<f64, N>, max_deflection_rad: f64) -> f64 {
+        PlanarArm::max_natural_frequency(self, q, max_deflection_rad)
+    }
+}
+
 impl<const N: usize, S: Spring> Dynamics for PlanarArm<N, S> {
-    type State = ArmState<N>;
-    type Input = ArmInput<N>;
+    type State = LinkState<N>;
+    type Input = LinkInput<N>;
     /// `q̈ = M⁻¹(−C q̇ − G − τ_e − B q̇ + τ_ext)`.
     #[inline]
-    fn derivative(&self, _t_secs: f64, x: &ArmState<N>, u: &ArmInput<N>) -> ArmState<N> {
-        let mut c = [0.0; N];
-        for i in 0..N {
-            c[i] = self.springs[i].torque_coefficient(u.stiffness_input[i]);
-        }
-        ArmState {
-            q: x.qd,
-            qd: self.acceleration(x, &u.equilibrium_rad, &c, &u.external_torque_nm),
-        }
+    fn derivative(&self, _t_secs: f64, x: &LinkState<N>, u: &LinkInput<N>) -> LinkState<N> {
+        link_derivative(self, x, u)
     }
 }
 
-/// The arm with the springs' torque coefficients computed once per step: what
-/// [`ArmPlant::step`] integrates (the same equations as `PlanarArm`'s [`Dynamics`] impl).
-struct PreparedArm<'a, const N: usize, S>(&'a PlanarArm<N, S>);
-
-#[derive(Clone, Copy)]
-struct PreparedArmInput<const N: usize> {
-    r: [f64; N],
-    c: [f64; N],
-    tau: [f64; N],
-}
-
-impl<const N: usize, S: Spring> Dynamics for PreparedArm<'_, N, S> {
-    type State = ArmState<N>;
-    type Input = PreparedArmInput<N>;
-    #[inline]
-    fn derivative(&self, _t_secs: f64, x: &ArmState<N>, u: &PreparedArmInput<N>) -> ArmState<N> {
-        ArmState {
-            q: x.qd,
-            qd: self.0.acceleration(x, &u.r, &u.c, &u.tau),
-        }
-    }
-}
+/// An arm with its actuators: the one plant type with the arm's body.
+pub type ArmPlant<const N: usize, S> = VsaPlant<PlanarArm<N, S>, N>;
 
 #[cfg(test)]
 mod tests {
