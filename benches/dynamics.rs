@@ -23,8 +23,9 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use vsa::core::closed_loop::damping_reference;
 use vsa::core::integrate::{Dynamics, OdeState, rk4_step};
 use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmInput, ArmPlant, ArmState, Link, PlanarArm};
-use vsa::core::model::joint::{JointInput, JointParams, JointPlant, JointTarget};
+use vsa::core::model::arm::{ArmPlant, Link, PlanarArm};
+use vsa::core::model::joint::{JointParams, JointPlant, JointTarget};
+use vsa::core::model::links::{LinkInput, LinkState};
 use vsa::core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 
 /// Control period and integration step (s): the 1 kHz of every experiment.
@@ -109,7 +110,7 @@ fn bench_plant<S: Spring + Copy>(
         b.iter_custom(|iters| {
             let h = black_box(DT_SECS);
             time_plant(iters, &plant0, |plant| {
-                plant.step(h, black_box(&target), black_box(0.0));
+                plant.step(h, black_box(&[target]), black_box([0.0]));
             })
         })
     });
@@ -121,21 +122,21 @@ fn joint_linear(c: &mut Criterion) {
     let p = JointParams::<LinearSpring>::PAPER_2_4_1;
     p.check_step(DT_SECS, 1.0)
         .expect("1 ms is inside the RK4 bound");
-    let input = JointInput {
-        equilibrium_rad: 0.0,
-        stiffness_input: 0.65,
-        external_torque_nm: 0.0,
+    let input = LinkInput {
+        equilibrium_rad: [0.0],
+        stiffness_input: [0.65],
+        external_torque_nm: [0.0],
     };
     bench_rk4(
         c,
         "joint_step",
         "linear_generic",
         p,
-        nalgebra::Vector2::new(0.5, 0.0),
+        LinkState::new([0.5], [0.0]),
         input,
     );
-    let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.65);
-    plant0.x[0] = 0.5;
+    let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, [0.0], [0.65]);
+    plant0.x.q[0] = 0.5;
     let target = JointTarget {
         equilibrium_rad: 0.0,
         stiffness_input: 0.65,
@@ -155,21 +156,21 @@ fn joint_qbmove(c: &mut Criterion) {
     .expect("valid joint");
     p.check_step(DT_SECS, 0.5)
         .expect("1 ms is inside the RK4 bound");
-    let input = JointInput {
-        equilibrium_rad: 0.0,
-        stiffness_input: 0.3,
-        external_torque_nm: 0.0,
+    let input = LinkInput {
+        equilibrium_rad: [0.0],
+        stiffness_input: [0.3],
+        external_torque_nm: [0.0],
     };
     bench_rk4(
         c,
         "joint_step",
         "qbmove_generic",
         p,
-        nalgebra::Vector2::new(0.3, 0.0),
+        LinkState::new([0.3], [0.0]),
         input,
     );
-    let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.3);
-    plant0.x[0] = 0.3;
+    let mut plant0 = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, [0.0], [0.3]);
+    plant0.x.q[0] = 0.3;
     let target = JointTarget {
         equilibrium_rad: 0.0,
         stiffness_input: 0.3,
@@ -191,8 +192,8 @@ fn damping_run(c: &mut Criterion) {
     g.finish();
 }
 
-fn arm_state<const N: usize>(q: [f64; N], qd: [f64; N]) -> ArmState<N> {
-    ArmState {
+fn arm_state<const N: usize>(q: [f64; N], qd: [f64; N]) -> LinkState<N> {
+    LinkState {
         q: q.into(),
         qd: qd.into(),
     }
@@ -201,8 +202,8 @@ fn arm_state<const N: usize>(q: [f64; N], qd: [f64; N]) -> ArmState<N> {
 fn held<const N: usize, S: Spring>(
     arm: &PlanarArm<N, S>,
     stiffness_input: [f64; N],
-) -> ArmInput<N> {
-    let mut u = ArmInput {
+) -> LinkInput<N> {
+    let mut u = LinkInput {
         equilibrium_rad: [0.0; N],
         stiffness_input,
         external_torque_nm: [0.0; N],
@@ -245,7 +246,7 @@ fn bench_arm_plant<const N: usize, S: Spring + Copy>(
     c: &mut Criterion,
     name: &str,
     arm: PlanarArm<N, S>,
-    x0: ArmState<N>,
+    x0: LinkState<N>,
     stiffness_input: [f64; N],
 ) {
     let mut plant0 = ArmPlant::at_rest(

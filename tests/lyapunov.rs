@@ -41,11 +41,12 @@ use std::sync::OnceLock;
 
 use nalgebra::{Matrix2, Vector2};
 use vsa::core::control::damping::DampingLaw;
-use vsa::core::integrate::Dynamics;
+use vsa::core::integrate::{Dynamics, Filippov, rk4_step_sliding};
 use vsa::core::metrics::SettlingMeter;
 use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmInput, ArmPlant, ArmState, Link, PlanarArm};
+use vsa::core::model::arm::{ArmPlant, Link, PlanarArm};
 use vsa::core::model::joint::JointTarget;
+use vsa::core::model::links::{LinkInput, LinkState};
 use vsa::core::model::spring::LinearSpring;
 
 type Plant = ArmPlant<2, LinearSpring>;
@@ -103,7 +104,7 @@ fn arm() -> PlanarArm<2, LinearSpring> {
     .expect("valid arm")
 }
 
-fn plant(x0: ArmState<2>) -> Plant {
+fn plant(x0: LinkState<2>) -> Plant {
     let mut p = ArmPlant::at_rest(
         arm(),
         Actuation::INSTANT,
@@ -116,12 +117,12 @@ fn plant(x0: ArmState<2>) -> Plant {
 }
 
 /// `V(x) = ½ q̇ᵀ M(q) q̇ + ½ qᵀ K_min q` (θ = 0, U_g = 0).
-fn lyapunov(arm: &PlanarArm<2, LinearSpring>, x: &ArmState<2>) -> f64 {
+fn lyapunov(arm: &PlanarArm<2, LinearSpring>, x: &LinkState<2>) -> f64 {
     arm.kinetic_energy(x) + 0.5 * K_MIN * x.q.norm_squared()
 }
 
 /// `max_i |q_i − θ_i|` with `θ = 0`.
-fn max_error(x: &ArmState<2>) -> f64 {
+fn max_error(x: &LinkState<2>) -> f64 {
     x.q.amax()
 }
 
@@ -137,7 +138,7 @@ enum Law {
 }
 
 impl Law {
-    fn decisions(self, x: &ArmState<2>) -> [bool; 2] {
+    fn decisions(self, x: &LinkState<2>) -> [bool; 2] {
         let mut d = [false; 2];
         for (i, s) in d.iter_mut().enumerate() {
             // θ_i = 0: the deflection is q_i − 0.
@@ -167,14 +168,14 @@ fn stiffness(decisions: [bool; 2]) -> [f64; 2] {
 /// in `k_i`, so two evaluations give it exactly.
 fn qdd_at(
     arm: &PlanarArm<2, LinearSpring>,
-    x: &ArmState<2>,
+    x: &LinkState<2>,
     i: usize,
     k_i: f64,
     k_other: f64,
 ) -> f64 {
     let mut k = [k_other; 2];
     k[i] = k_i;
-    let u = ArmInput {
+    let u = LinkInput {
         equilibrium_rad: [0.0; 2],
         stiffness_input: k,
         external_torque_nm: [0.0; 2],
@@ -182,55 +183,30 @@ fn qdd_at(
     arm.derivative(0.0, x, &u).qd[i]
 }
 
-/// The stiffness of joint `i` that keeps `q̈_i = 0` (Filippov's equivalent control on the
-/// switching surface `q̇_i = 0`), unclamped; NaN where `k_i` has no effect (`q_i = 0`).
-fn equivalent_stiffness(
-    arm: &PlanarArm<2, LinearSpring>,
-    x: &ArmState<2>,
-    i: usize,
-    k_other: f64,
-) -> f64 {
-    let a_min = qdd_at(arm, x, i, K_MIN, k_other);
-    let a_max = qdd_at(arm, x, i, K_MAX, k_other);
-    K_MIN + (K_MAX - K_MIN) * a_min / (a_min - a_max)
-}
-
 /// Whether the surface `q̇_i = 0` attracts from both sides under eq. (23): on the stiff side
 /// (`q_i q̇_i > 0`) `k_max` drives `q̇_i` back to 0 and on the soft side `k_min` does too, i.e.
 /// `q_i q̈_i(k_min) > 0 > q_i q̈_i(k_max)`. With one joint this cannot happen
 /// (`q̈ = −k q / I`); in the arm the inertial coupling with the other joint can produce it.
-fn attracts(arm: &PlanarArm<2, LinearSpring>, x: &ArmState<2>, i: usize, k_other: f64) -> bool {
+fn attracts(arm: &PlanarArm<2, LinearSpring>, x: &LinkState<2>, i: usize, k_other: f64) -> bool {
     let s = x.q[i];
     s * qdd_at(arm, x, i, K_MIN, k_other) > 0.0 && s * qdd_at(arm, x, i, K_MAX, k_other) < 0.0
 }
 
-/// The arm sliding on `q̇_i = 0`: joint `i` gets the equivalent stiffness at every RK4 stage
-/// (clamped into the spring's range), the other joint `k_other`.
-struct Sliding<'a> {
-    arm: &'a PlanarArm<2, LinearSpring>,
-    joint: usize,
-    k_other: f64,
-}
-
-impl Sliding<'_> {
-    fn k_eq(&self, x: &ArmState<2>) -> f64 {
-        equivalent_stiffness(self.arm, x, self.joint, self.k_other)
-    }
-}
-
-impl Dynamics for Sliding<'_> {
-    type State = ArmState<2>;
-    type Input = ();
-    fn derivative(&self, t_secs: f64, x: &ArmState<2>, _u: &()) -> ArmState<2> {
-        let mut k = [self.k_other; 2];
-        k[self.joint] = self.k_eq(x).clamp(K_MIN, K_MAX);
-        let u = ArmInput {
+/// The arm sliding on `q̇_i = 0`: the core's Filippov combination
+/// ([`vsa::core::integrate::Filippov`]) of joint `i` at `k_min` and at `k_max`, the other joint
+/// at `k_other`. The arm with linear springs is affine in `k_i`, so the combination is the arm
+/// under the equivalent stiffness that keeps `q̈_i = 0`.
+fn sliding_inputs(i: usize, k_other: f64) -> (LinkInput<2>, LinkInput<2>) {
+    let at = |k_i: f64| {
+        let mut k = [k_other; 2];
+        k[i] = k_i;
+        LinkInput {
             equilibrium_rad: [0.0; 2],
             stiffness_input: k,
             external_torque_nm: [0.0; 2],
-        };
-        self.arm.derivative(t_secs, x, &u)
-    }
+        }
+    };
+    (at(K_MIN), at(K_MAX))
 }
 
 /// What a located run did, over all its periods.
@@ -245,7 +221,7 @@ struct LocatedStats {
     /// Total time spent sliding (s).
     sliding_secs: f64,
     /// Time and state at the start of the period in which the first slide began.
-    first_slide_period: Option<(f64, ArmState<2>)>,
+    first_slide_period: Option<(f64, LinkState<2>)>,
 }
 
 /// Event-located integration of one run: which joint, if any, is sliding.
@@ -264,12 +240,12 @@ impl Located {
     /// Where a switching surface `q̇_i = 0` attracts from both sides (see [`attracts`]),
     /// re-evaluating the law just past each crossing would switch back and forth at the
     /// bisection's resolution without advancing (a Zeno chatter); there the run follows
-    /// Filippov's sliding solution instead ([`Sliding`]) until the equivalent stiffness leaves
+    /// Filippov's sliding solution instead ([`sliding_inputs`]) until the equivalent stiffness leaves
     /// `[k_min, k_max]` or the other joint's decision changes. On the surface `q̇_i = 0` the
     /// term of joint `i` in eq. (25) vanishes whatever `k_i`, so the Lyapunov argument holds
     /// there too.
     fn period(&mut self, plant: &mut Plant, law: Law, mut after: impl FnMut(&Plant)) {
-        let arm = plant.arm;
+        let arm = plant.links;
         let start = (plant.t_secs, plant.x);
         let mut remaining = PERIOD;
         let mut events = 0;
@@ -277,28 +253,16 @@ impl Located {
             let before = law.decisions(&plant.x);
             let (taken, event) = match self.sliding {
                 None => {
-                    let mode = |x: &ArmState<2>| law.decisions(x);
-                    plant.step_located(remaining, &targets(before), mode)
+                    let mode = |x: &LinkState<2>| law.decisions(x);
+                    plant.step_located(remaining, &targets(before), [0.0; 2], mode)
                 }
                 Some(i) => {
                     let j = 1 - i;
-                    let sys = Sliding {
-                        arm: &arm,
-                        joint: i,
-                        k_other: stiffness(before)[j],
-                    };
-                    let mode = |x: &ArmState<2>| {
-                        let k = sys.k_eq(x);
-                        ((K_MIN..=K_MAX).contains(&k), law.decisions(x)[j])
-                    };
-                    let r = vsa::core::integrate::rk4_step_located(
-                        &sys,
-                        plant.t_secs,
-                        &plant.x,
-                        remaining,
-                        &(),
-                        mode,
-                    );
+                    let (lo, hi) = sliding_inputs(i, stiffness(before)[j]);
+                    let sys =
+                        Filippov::new(&arm, lo, hi, |_x: &LinkState<2>, f: &LinkState<2>| f.qd[i]);
+                    let mode = |x: &LinkState<2>| law.decisions(x)[j];
+                    let r = rk4_step_sliding(&sys, plant.t_secs, &plant.x, remaining, mode);
                     plant.x = r.state;
                     plant.t_secs += r.taken_secs;
                     self.stats.sliding_secs += r.taken_secs;
@@ -383,13 +347,13 @@ impl SplitMix64 {
 }
 
 /// `q_i ~ U(±1 rad)`, `q̇_i ~ U(±5 rad/s)`, fixed seed.
-fn initial_states() -> Vec<ArmState<2>> {
+fn initial_states() -> Vec<LinkState<2>> {
     let mut rng = SplitMix64(0x5EED_D322_2024_0001);
     (0..state_count())
         .map(|_| {
             let q = Vector2::new(rng.symmetric(1.0), rng.symmetric(1.0));
             let qd = Vector2::new(rng.symmetric(5.0), rng.symmetric(5.0));
-            ArmState { q, qd }
+            LinkState { q, qd }
         })
         .collect()
 }
@@ -436,7 +400,7 @@ impl Increase {
 
 /// One event-located run of the switching law.
 struct SwitchingRun {
-    x0: ArmState<2>,
+    x0: LinkState<2>,
     v0: f64,
     /// `V` at `LYAPUNOV_SECS`.
     v_end: f64,
@@ -448,7 +412,7 @@ struct SwitchingRun {
     /// `SETTLE_MAX_SECS`.
     settling_secs: Option<f64>,
     /// States visited, every `SAMPLE_EVERY` periods, for check 4.
-    samples: Vec<ArmState<2>>,
+    samples: Vec<LinkState<2>>,
 }
 
 /// `|q_i| ≤ √(2V/k_min)` for every `i` (since `T ≥ 0`), and `V` never increases: once the bound
@@ -457,9 +421,9 @@ fn certified_by_v(v: f64) -> bool {
     libm::sqrt(2.0 * v / K_MIN) <= 0.99 * BAND
 }
 
-fn run_switching(x0: ArmState<2>) -> SwitchingRun {
+fn run_switching(x0: LinkState<2>) -> SwitchingRun {
     let mut p = plant(x0);
-    let arm = p.arm;
+    let arm = p.links;
     let v0 = lyapunov(&arm, &p.x);
     let mut increase = Increase::new();
     let mut v_prev = v0;
@@ -635,12 +599,12 @@ fn plain_reevaluation_chatters_on_a_sliding_surface() {
     let (_, x0) = run.stats.first_slide_period.expect("the first run slides");
     let mut p = plant(x0);
     let law = Law::Switching;
-    let mode = |x: &ArmState<2>| law.decisions(x);
+    let mode = |x: &LinkState<2>| law.decisions(x);
     let mut remaining = PERIOD;
     let mut events = 0;
     let mut advanced_in_last_100 = 0.0;
     while events < 200 && remaining > 0.0 {
-        let (taken, event) = p.step_located(remaining, &targets(mode(&p.x)), mode);
+        let (taken, event) = p.step_located(remaining, &targets(mode(&p.x)), [0.0; 2], mode);
         remaining -= taken;
         if !event {
             // The period ended without a chatter: go on with the next one.
@@ -673,7 +637,7 @@ fn v_increases_when_the_law_is_only_sampled_at_the_period() {
     let states: Vec<_> = initial_states().into_iter().take(SAMPLED_STATES).collect();
     for x0 in &states {
         let mut p = plant(*x0);
-        let arm = p.arm;
+        let arm = p.links;
         let v0 = lyapunov(&arm, &p.x);
         let mut inc = Increase::new();
         let mut v_prev = v0;
@@ -724,7 +688,7 @@ fn v_increases_under_the_inverted_law() {
     let mut least = f64::INFINITY;
     for x0 in states.iter().take(20) {
         let mut p = plant(*x0);
-        let arm = p.arm;
+        let arm = p.links;
         let v0 = lyapunov(&arm, &p.x);
         let mut inc = Increase::new();
         let mut v_prev = v0;
@@ -758,14 +722,14 @@ const STIFF_STEP_SECS: f64 = 4e-3;
 /// which certifies settling as `V` does for the switching law. A run not certified by
 /// `SETTLE_MAX_SECS` returns a lower bound of its settling time (the last exit seen, or
 /// `SETTLE_MAX_SECS` if still outside), which can only favour the stiff case.
-fn stiff_settling(x0: ArmState<2>, step_secs: f64) -> (f64, bool) {
+fn stiff_settling(x0: LinkState<2>, step_secs: f64) -> (f64, bool) {
     let mut p = plant(x0);
     let mut meter = SettlingMeter::new(BAND, 0.0);
     meter.update(0.0, max_error(&p.x));
     for _ in 0..(SETTLE_MAX_SECS / step_secs + 0.5) as usize {
         p.step(step_secs, &targets(Law::Stiff.decisions(&p.x)), [0.0; 2]);
         meter.update(p.t_secs, max_error(&p.x));
-        let e = p.arm.kinetic_energy(&p.x) + 0.5 * K_MAX * p.x.q.norm_squared();
+        let e = p.links.kinetic_energy(&p.x) + 0.5 * K_MAX * p.x.q.norm_squared();
         if libm::sqrt(2.0 * e / K_MAX) <= 0.99 * BAND
             && let Some(t) = meter.settling_time_secs()
         {
@@ -854,14 +818,14 @@ fn mdot_minus_2c_is_skew_and_vdot_is_eq_25_along_the_trajectories() {
             // against eq. (25): −q̇ᵀBq̇ − q̇ᵀ(K − K_min)(q − θ).
             let d = Law::Switching.decisions(x);
             let k = stiffness(d);
-            let u = ArmInput {
+            let u = LinkInput {
                 equilibrium_rad: [0.0; 2],
                 stiffness_input: k,
                 external_torque_nm: [0.0; 2],
             };
             let f = arm.derivative(0.0, x, &u);
             let h = 1e-7;
-            let shift = |s: f64| ArmState {
+            let shift = |s: f64| LinkState {
                 q: x.q + f.q * s,
                 qd: x.qd + f.qd * s,
             };

@@ -26,7 +26,13 @@ fn run(
 ) -> RunSummary {
     let mut params = JointParams::PAPER_2_4_1;
     params.inertia_kg_m2 *= inertia_scale;
-    let mut plant = JointPlant::at_rest(params, Actuation::INSTANT, stiffness_actuation, 0.0, 0.3);
+    let mut plant = JointPlant::at_rest(
+        params,
+        Actuation::INSTANT,
+        stiffness_actuation,
+        [0.0],
+        [0.3],
+    );
     let cfg = RunConfig {
         impact,
         duration_secs: 8.0,

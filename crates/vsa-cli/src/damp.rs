@@ -640,8 +640,8 @@ impl Resolved {
             self.params,
             Actuation::INSTANT,
             self.stiffness_actuation,
-            self.config.target_rad,
-            u0,
+            [self.config.target_rad],
+            [u0],
         );
         Sim::joint(plant, self.sim, self.impact)
     }

@@ -18,7 +18,9 @@ use core::fmt;
 use crate::ConfigError;
 use crate::disturbance::Impact;
 use crate::error::{Allowed, non_negative};
-use crate::hal::{self, Actuator, Clock, ErrorKind, Interval, JointCommand, JointLimits, JointState, Reset};
+use crate::hal::{
+    self, Actuator, Clock, ErrorKind, Interval, JointCommand, JointLimits, JointState, Reset,
+};
 use crate::integrate::check_step;
 use crate::model::joint::{CommandError, JointTarget, target_for};
 use crate::model::links::LinkDynamics;

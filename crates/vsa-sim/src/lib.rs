@@ -204,6 +204,7 @@ mod tests {
     use vsa_core::control::JointController;
     use vsa_core::control::damping::DampingLaw;
     use vsa_core::hal::Error as _;
+    use vsa_core::hal::ErrorKind;
     use vsa_core::model::actuation::Actuation;
     use vsa_core::model::joint::JointParams;
     use vsa_core::model::spring::{LinearSpring, QbmoveSpring};
@@ -267,7 +268,8 @@ mod tests {
     fn qbmove_plant_takes_presets_and_reports_motors() {
         let spring = QbmoveSpring::PAPER_EQ_87;
         let params = JointParams::new(0.00326, 0.01, spring).expect("valid");
-        let plant = JointPlant::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.0);
+        let plant =
+            JointPlant::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, [0.0], [0.0]);
         let mut sim = Sim::joint(plant, SimConfig::default(), Impact::NONE).expect("valid");
         sim.set_enabled(true).expect("on");
         sim.command(&[JointCommand::EquilibriumPreset {
@@ -327,7 +329,13 @@ mod tests {
         assert!(e.to_string().contains("dt_secs = 0.2"), "{e}");
         // A qbmove spring released far beyond the checked deflection stiffens past the bound.
         let params = JointParams::new(0.00326, 0.0, QbmoveSpring::PAPER_EQ_87).expect("valid");
-        let plant = JointPlant::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, 0.0, 0.575);
+        let plant = JointPlant::at_rest(
+            params,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [0.0],
+            [0.575],
+        );
         let release = Impact {
             at_secs: 0.0,
             joint: 0,

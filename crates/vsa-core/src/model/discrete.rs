@@ -238,7 +238,10 @@ where
     ) -> Result<Self, ModelError> {
         const {
             assert!(N > 0, "a model needs at least one joint");
-            assert!(NU == 2 * N, "NU must be 2N: (equilibrium, stiffness input) per joint");
+            assert!(
+                NU == 2 * N,
+                "NU must be 2N: (equilibrium, stiffness input) per joint"
+            );
             assert!(
                 NX == 2 * N || NX == 6 * N,
                 "NX must be 2N (instant actuation) or 6N (servo actuation)"
@@ -399,7 +402,12 @@ where
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
         h_secs: f64,
-    ) -> (LinkState<N>, [ActuatorState; N], [ActuatorState; N], [StageInput<N>; 3]) {
+    ) -> (
+        LinkState<N>,
+        [ActuatorState; N],
+        [ActuatorState; N],
+        [StageInput<N>; 3],
+    ) {
         let (links, mut eq, mut st) = self.unpack(x, Some(u));
         let stages = actuator_stages(
             &self.links,
@@ -516,11 +524,7 @@ where
         let mut u_samples = [[0.0; N]; 3];
         for i in 0..N {
             let range = self.links.spring(i).input_range();
-            let s = st[i].advance(
-                &self.stiffness_actuation,
-                range.clamp(u[2 * i + 1]),
-                h_secs,
-            );
+            let s = st[i].advance(&self.stiffness_actuation, range.clamp(u[2 * i + 1]), h_secs);
             for k in 0..3 {
                 u_samples[k][i] = s[k];
             }
@@ -616,10 +620,9 @@ where
             }
             if Self::SERVO {
                 let o = 2 * N + 4 * i;
-                for (row, s, col_state, col_cmd) in [
-                    (o, &eq_s, o, 2 * i),
-                    (o + 2, &st_s, o + 2, 2 * i + 1),
-                ] {
+                for (row, s, col_state, col_cmd) in
+                    [(o, &eq_s, o, 2 * i), (o + 2, &st_s, o + 2, 2 * i + 1)]
+                {
                     for r in 0..2 {
                         a[(row + r, col_state)] = s.next[r][0];
                         a[(row + r, col_state + 1)] = s.next[r][1];

@@ -106,7 +106,12 @@ impl<S: Spring> LinkDynamics<1> for JointParams<S> {
         (SMatrix::zeros(), SMatrix::zeros())
     }
     /// `Δq̇ = J / I`.
-    fn velocity_jump(&self, _q: &SVector<f64, 1>, _joint: usize, impulse_nms: f64) -> SVector<f64, 1> {
+    fn velocity_jump(
+        &self,
+        _q: &SVector<f64, 1>,
+        _joint: usize,
+        impulse_nms: f64,
+    ) -> SVector<f64, 1> {
         Vector1::new(impulse_nms / self.inertia_kg_m2)
     }
     fn kinetic_energy(&self, x: &LinkState<1>) -> f64 {
@@ -228,13 +233,21 @@ impl JointPlant<LinearSpring> {
     pub fn paper_2_4_1() -> Self {
         let params = JointParams::PAPER_2_4_1;
         let k_min = params.spring.k_min_nm_per_rad;
-        Self::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, [0.0], [k_min])
+        Self::at_rest(
+            params,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [0.0],
+            [k_min],
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::integrate::rk4_step;
+    use crate::model::joint::JointTarget as Target;
 
     #[test]
     fn paper_inertia_is_0_00326() {
@@ -246,14 +259,14 @@ mod tests {
         // q(t) = q0 e^{−ζωt}(cos ω_d t + ζω/ω_d sin ω_d t) for a release from rest.
         let p = JointParams::PAPER_2_4_1;
         let k = 0.3;
-        let mut plant = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, k);
-        plant.x[0] = 0.5;
-        let target = JointTarget {
+        let mut plant = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, [0.0], [k]);
+        plant.x.q[0] = 0.5;
+        let target = Target {
             equilibrium_rad: 0.0,
             stiffness_input: k,
         };
         for _ in 0..2000 {
-            plant.step(1e-3, &target, 0.0);
+            plant.step(1e-3, &[target], [0.0]);
         }
         let w = libm::sqrt(k / p.inertia_kg_m2);
         let zw = p.damping_nm_s_per_rad / (2.0 * p.inertia_kg_m2);
@@ -267,9 +280,10 @@ mod tests {
     fn energy_decays_at_the_viscous_rate() {
         // dE/dt = −b q̇² with the equilibrium and stiffness held.
         let p = JointParams::PAPER_2_4_1;
-        let mut plant = JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.0, 1.0);
-        plant.x[1] = 3.0;
-        let target = JointTarget {
+        let mut plant =
+            JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, [0.0], [1.0]);
+        plant.x.qd[0] = 3.0;
+        let target = Target {
             equilibrium_rad: 0.0,
             stiffness_input: 1.0,
         };
@@ -278,7 +292,7 @@ mod tests {
         let h = 1e-4;
         for _ in 0..10_000 {
             let v0 = plant.qd_rad_per_sec();
-            plant.step(h, &target, 0.0);
+            plant.step(h, &[target], [0.0]);
             let v1 = plant.qd_rad_per_sec();
             dissipated += p.damping_nm_s_per_rad * 0.5 * (v0 * v0 + v1 * v1) * h;
         }
@@ -297,26 +311,32 @@ mod tests {
         ];
         for (spring, inputs) in springs {
             let p = JointParams::new(0.00326, 0.01, spring).expect("valid");
-            let mut plant =
-                JointPlant::at_rest(p, Actuation::INSTANT, Actuation::INSTANT, 0.1, inputs[0]);
-            plant.x[1] = 5.0;
+            let mut plant = JointPlant::at_rest(
+                p,
+                Actuation::INSTANT,
+                Actuation::INSTANT,
+                [0.1],
+                [inputs[0]],
+            );
+            plant.x.qd[0] = 5.0;
             let mut x = plant.x;
             for k in 0..1000 {
                 let u = inputs[(k / 50) % 2];
-                let target = JointTarget {
+                let target = Target {
                     equilibrium_rad: 0.1,
                     stiffness_input: u,
                 };
-                plant.step(1e-3, &target, 0.02);
-                let i = JointInput {
-                    equilibrium_rad: 0.1,
-                    stiffness_input: u,
-                    external_torque_nm: 0.02,
+                plant.step(1e-3, &[target], [0.02]);
+                let i = LinkInput {
+                    equilibrium_rad: [0.1],
+                    stiffness_input: [u],
+                    external_torque_nm: [0.02],
                 };
                 x = rk4_step(&p, 0.0, &x, 1e-3, &[i, i, i]);
+                let scale = x.q.amax().max(x.qd.amax()).max(1.0);
                 assert!(
-                    (plant.x - x).amax() < 1e-10 * x.amax().max(1.0),
-                    "{spring:?} step {k}: {} vs {}",
+                    (plant.x.q - x.q).amax().max((plant.x.qd - x.qd).amax()) < 1e-10 * scale,
+                    "{spring:?} step {k}: {:?} vs {:?}",
                     plant.x,
                     x
                 );

@@ -204,7 +204,8 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
 mod tests {
     use super::*;
     use crate::integrate::Dynamics;
-    use crate::model::arm::{ArmInput, ArmState, Link};
+    use crate::model::arm::Link;
+    use crate::model::links::{LinkInput as ArmInput, LinkState as ArmState};
     use crate::model::spring::{LinearSpring, QbmoveSpring};
 
     const H: f64 = 1e-6;

@@ -450,7 +450,12 @@ impl<const N: usize, S: Spring> LinkDynamics<N> for PlanarArm<N, S> {
         PlanarArm::inverse_dynamics_partials(self, &x.q, &x.qd, qdd)
     }
     /// `Δq̇ = M⁻¹ e_j J` (Cholesky; `M` is positive definite by construction).
-    fn velocity_jump(&self, q: &SVector<f64, N>, joint: usize, impulse_nms: f64) -> SVector<f64, N> {
+    fn velocity_jump(
+        &self,
+        q: &SVector<f64, N>,
+        joint: usize,
+        impulse_nms: f64,
+    ) -> SVector<f64, N> {
         let mut e = SVector::<f64, N>::zeros();
         e[joint.min(N - 1)] = impulse_nms;
         match PlanarArm::mass_matrix(self, q).cholesky() {
@@ -486,6 +491,7 @@ pub type ArmPlant<const N: usize, S> = VsaPlant<PlanarArm<N, S>, N>;
 mod tests {
     use super::*;
     use crate::model::actuation::Actuation;
+    use crate::model::joint::JointTarget;
     use crate::model::spring::LinearSpring;
     use nalgebra::{Vector1, Vector2, Vector3};
 
@@ -595,7 +601,7 @@ mod tests {
             [0.0; 3],
             [0.3; 3],
         );
-        let u = ArmInput {
+        let u = LinkInput {
             equilibrium_rad: [0.2; 3],
             stiffness_input: [0.3; 3],
             external_torque_nm: [0.0; 3],
@@ -637,17 +643,17 @@ mod tests {
             9.81,
         )
         .expect("valid");
-        let u = ArmInput {
+        let u = LinkInput {
             equilibrium_rad: [0.0; 2],
             stiffness_input: [1.0, 0.3],
             external_torque_nm: [0.0; 2],
         };
-        let energy = |x: &ArmState<2>| {
+        let energy = |x: &LinkState<2>| {
             arm.kinetic_energy(x)
                 + arm.gravity_energy(&x.q)
                 + 0.5 * (x.q[0] * x.q[0] * 1.0 + x.q[1] * x.q[1] * 0.3)
         };
-        let mut x = ArmState {
+        let mut x = LinkState {
             q: Vector2::new(0.5, -0.8),
             qd: Vector2::new(0.0, 2.0),
         };

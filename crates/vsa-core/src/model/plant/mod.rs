@@ -79,12 +79,7 @@ pub(crate) struct Stages<'a, L, H, const N: usize> {
 impl<L: LinkDynamics<N>, H: StateTorque<N>, const N: usize> Stages<'_, L, H, N> {
     /// The net joint torque `τ_ext + τ_hook − τ_e − B q̇`.
     #[inline]
-    pub(crate) fn net_torque(
-        &self,
-        t_secs: f64,
-        x: &LinkState<N>,
-        u: &StageInput<N>,
-    ) -> [f64; N] {
+    pub(crate) fn net_torque(&self, t_secs: f64, x: &LinkState<N>, u: &StageInput<N>) -> [f64; N] {
         let mut ext = u.tau;
         if !H::NONE {
             self.torques.add_torque(t_secs, &x.q, &x.qd, &mut ext);
@@ -335,7 +330,10 @@ impl<L: LinkDynamics<N>, const N: usize, H: StateTorque<N>> VsaPlant<L, N, H> {
             links: &self.links,
             torques: &self.torques,
         };
-        self.x = if H::NONE && self.links.is_linear() && affine::held(&stages) && self.linear_springs()
+        self.x = if H::NONE
+            && self.links.is_linear()
+            && affine::held(&stages)
+            && self.linear_springs()
         {
             let key = affine::Key::new(h_secs, &stages[0]);
             let map = match self.affine {
