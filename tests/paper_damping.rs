@@ -46,7 +46,7 @@ fn run(
     };
     struct Dyn<'a>(&'a mut dyn JointController);
     impl JointController for Dyn<'_> {
-        fn step(&mut self, t: f64, s: &vsa::core::hal::JointState) -> vsa::core::hal::JointCommand {
+        fn step(&mut self, t: u64, s: &vsa::core::hal::JointState) -> vsa::core::hal::JointCommand {
             self.0.step(t, s)
         }
     }

@@ -22,13 +22,13 @@ use std::sync::atomic::AtomicBool;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use vsa_core::ConfigError;
-use vsa_core::control::JointController;
 use vsa_core::control::damping::{AnticipatedDamping, ConstantStiffness, DampingLaw};
 use vsa_core::control::pid::{Pid, PidGains};
+use vsa_core::control::{JointController, PerJoint};
 use vsa_core::disturbance::{DisturbanceKind, Impact};
 use vsa_core::error::{Allowed, positive};
 use vsa_core::hal::{Actuator, Clock, JointCommand, JointState};
-use vsa_core::metrics::{PeakMeter, SettlingMeter, SwitchCounter};
+use vsa_core::metrics::ResponseMeters;
 use vsa_core::model::actuation::Actuation;
 use vsa_core::model::joint::{JointParams, JointPlant};
 use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring, SpringModel};
@@ -38,7 +38,7 @@ use crate::recorder::{
     ChannelId, JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, RecorderError,
     Timestamp,
 };
-use crate::runner::{self, Observer, RunOutcome, RunSpec, StopReason, Tick};
+use crate::runner::{HOLD, Observer, RunOutcome, RunSpec, StopReason, Tick};
 
 /// A damping law, by its command-line name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -544,11 +544,7 @@ impl DampConfig {
             pid_gains,
             pid_stiffness_nm_per_rad: pid_stiffness,
             pid_omega_rad_per_sec: omega,
-            spec: RunSpec {
-                period_ns,
-                duration_ns: periods * period_ns,
-                tolerated_read_errors: 0,
-            },
+            spec: RunSpec::new(period_ns, periods * period_ns),
             sim,
             impact,
         })
@@ -581,12 +577,12 @@ pub enum DampController {
 }
 
 impl JointController for DampController {
-    fn step(&mut self, t_secs: f64, state: &JointState) -> JointCommand {
+    fn step(&mut self, t_ns: u64, state: &JointState) -> JointCommand {
         match self {
-            DampController::Constant(c) => c.step(t_secs, state),
-            DampController::Switching(c) => c.step(t_secs, state),
-            DampController::Anticipated(c) => c.step(t_secs, state),
-            DampController::Pid(c) => c.step(t_secs, state),
+            DampController::Constant(c) => c.step(t_ns, state),
+            DampController::Switching(c) => c.step(t_ns, state),
+            DampController::Anticipated(c) => c.step(t_ns, state),
+            DampController::Pid(c) => c.step(t_ns, state),
         }
     }
     fn reset(&mut self) {
@@ -813,24 +809,22 @@ struct Channels {
     impact: ChannelId,
 }
 
-/// Records one law's run and measures it.
+/// Records one law's run and moves the progress bar; a [`ResponseMeters`] observing the same
+/// ticks beside it does the measuring.
 struct DampObserver<'a> {
     rec: &'a mut Recorder,
     ch: Channels,
     res: &'a Resolved,
-    settling: SettlingMeter,
-    peak_error: PeakMeter,
-    peak_deflection: PeakMeter,
-    switches: SwitchCounter,
     last_cmd_k: Option<f64>,
     impact_written: bool,
-    last_state: Option<JointState>,
     progress: Option<&'a indicatif::ProgressBar>,
 }
 
-impl DampObserver<'_> {
+impl Resolved {
+    /// The spring's stiffness input `u` in state `s`: the stiffness itself for the linear
+    /// spring, the preset for the qbmove's.
     fn stiffness_input(&self, s: &JointState) -> f64 {
-        match self.res.spring {
+        match self.spring {
             SpringModel::Linear(_) => s.stiffness_nm_per_rad,
             SpringModel::Qbmove(_) => s.preset_rad(),
         }
@@ -844,11 +838,7 @@ impl Observer for DampObserver<'_> {
         let s = tick.states[0];
         let t_secs = tick.t_ns as f64 * 1e-9;
         let ts = Timestamp::from_ns(tick.t_ns);
-        let e = s.shaft_rad - self.res.config.target_rad;
-        self.settling.update(t_secs, e);
-        self.peak_error.update(t_secs, e);
-        self.peak_deflection.update(t_secs, s.deflection_rad());
-        let u = self.stiffness_input(&s);
+        let u = self.res.stiffness_input(&s);
         let range = self.res.spring.input_range();
         let fraction = if range.width() > 0.0 {
             ((u - range.min) / range.width()).clamp(0.0, 1.0)
@@ -890,7 +880,8 @@ impl Observer for DampObserver<'_> {
             }),
         )?;
         if let Some(k) = cmd_k {
-            if self.switches.update(k) {
+            // A switch is a change of the commanded stiffness (what the meters count).
+            if self.last_cmd_k.is_some_and(|last| last != k) {
                 self.rec.write(
                     self.ch.switches,
                     tick.t_ns,
@@ -940,7 +931,6 @@ impl Observer for DampObserver<'_> {
             )?;
             self.impact_written = true;
         }
-        self.last_state = Some(s);
         if let Some(p) = self.progress {
             p.inc(1);
         }
@@ -959,7 +949,7 @@ pub fn run_law<D: Actuator + Clock>(
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<(LawSummary, RunOutcome), RunLawError> {
     let limits = device.limits(0);
-    let mut controller = [res.controller(law, &limits)?];
+    let controller = PerJoint::new([res.controller(law, &limits)?]);
     let [js, st, sw, im] = topics(law);
     let ch = Channels {
         joint_states: rec.joint_states_channel(&js)?,
@@ -967,26 +957,37 @@ pub fn run_law<D: Actuator + Clock>(
         switches: rec.channel(&sw, "vsa.StiffnessSwitch", &switch_schema())?,
         impact: rec.channel(&im, "vsa.Impact", &impact_schema())?,
     };
-    let from = res.impact.at_secs;
+    let mut meters = ResponseMeters::new(
+        0,
+        res.config.target_rad,
+        res.config.band_rad,
+        res.impact.at_secs,
+    );
     let mut obs = DampObserver {
         rec,
         ch,
         res,
-        settling: SettlingMeter::new(res.config.band_rad, from),
-        peak_error: PeakMeter::new(from),
-        peak_deflection: PeakMeter::new(from),
-        switches: SwitchCounter::default(),
         last_cmd_k: None,
         impact_written: false,
-        last_state: None,
         progress,
     };
-    let outcome = runner::run(device, &mut controller, &res.spec, stop, &mut obs)?;
-    let residual = obs.last_state.map_or(f64::NAN, |s| {
+    let (mut states, mut commands) = ([JointState::default()], [HOLD]);
+    let outcome: RunOutcome = vsa_core::run::run(
+        device,
+        controller,
+        &res.spec,
+        stop,
+        &mut states,
+        &mut commands,
+        (&mut meters, &mut obs),
+    )
+    .map_err(vsa_core::run::Either::into_second)?
+    .into();
+    let residual = meters.last_state().map_or(f64::NAN, |s| {
         0.5 * res.params.inertia_kg_m2 * s.shaft_rad_per_sec * s.shaft_rad_per_sec
             + res
                 .spring
-                .energy(s.deflection_rad(), obs.stiffness_input(&s))
+                .energy(s.deflection_rad(), res.stiffness_input(s))
     });
     let paper = if res.config.is_paper_case() {
         law.paper_settling_secs()
@@ -994,7 +995,7 @@ pub fn run_law<D: Actuator + Clock>(
         None
     };
     let settling = if outcome.completed() {
-        obs.settling.settling_time_secs()
+        meters.settling_time_secs()
     } else {
         None
     };
@@ -1002,10 +1003,10 @@ pub fn run_law<D: Actuator + Clock>(
         settling_time_secs: settling,
         settled: settling.is_some(),
         paper_settling_time_secs: paper,
-        peak_error_rad: obs.peak_error.peak(),
-        peak_deflection_rad: obs.peak_deflection.peak(),
+        peak_error_rad: meters.peak_error_rad(),
+        peak_deflection_rad: meters.peak_deflection_rad(),
         residual_energy_j: residual,
-        stiffness_switches: obs.switches.count(),
+        stiffness_switches: meters.stiffness_switches(),
         ticks: outcome.ticks,
         missed_ticks: outcome.missed,
         completed: outcome.completed(),

@@ -7,18 +7,22 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use serde_json::json;
-use vsa_core::hal::{Actuator, Clock, JointState};
+use vsa_core::hal::{Actuator, JointState};
+use vsa_core::run::{FailedRead, Observer, RunError, RunSpec, StopReason, Tick, Tolerate};
 use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 use vsa_qbmove::device::Device;
 use vsa_qbmove::error::Error as QbError;
 use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, BusStats, SerialTransport};
 
-use crate::recorder::{JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, Timestamp};
+use crate::recorder::{
+    ChannelId, JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, RecorderError,
+    Timestamp,
+};
 
 /// How to reach the bus.
 #[derive(Clone, Debug, PartialEq)]
@@ -239,8 +243,102 @@ pub enum ReadError {
     Bus(#[from] QbError),
 }
 
+/// `vsa read`'s observer: counts, jitter, the samples and the MCAP messages of every tick.
+struct ReadObserver<'a> {
+    ids: &'a [u8],
+    rec: Option<&'a mut Recorder>,
+    channels: &'a [ChannelId],
+    log: Option<ChannelId>,
+    keep_samples: bool,
+    report: ReadReport,
+    jitter: Vec<f64>,
+    /// Failed reads in a row.
+    consecutive: u64,
+}
+
+impl ReadObserver<'_> {
+    /// The start jitter of a tick, |actual − scheduled| (s); a tick never starts early.
+    fn attempt(&mut self, t_ns: u64, started_ns: u64) -> ReadSample {
+        self.jitter
+            .push(started_ns.saturating_sub(t_ns) as f64 * 1e-9);
+        self.report.attempted += 1;
+        ReadSample {
+            t_secs: t_ns as f64 * 1e-9,
+            devices: BTreeMap::new(),
+            error: None,
+        }
+    }
+}
+
+impl Observer for ReadObserver<'_> {
+    type Error = RecorderError;
+
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), RecorderError> {
+        let mut sample = self.attempt(tick.t_ns, tick.started_ns);
+        self.consecutive = 0;
+        self.report.ok += 1;
+        for (i, (id, s)) in self.ids.iter().zip(tick.states).enumerate() {
+            sample.devices.insert(
+                id.to_string(),
+                DeviceSample {
+                    motor_1_rad: s.motor_1_rad,
+                    motor_2_rad: s.motor_2_rad,
+                    shaft_rad: s.shaft_rad,
+                    shaft_rad_per_sec: s.shaft_rad_per_sec,
+                    currents_a: s.currents_a,
+                },
+            );
+            if let Some(r) = self.rec.as_deref_mut() {
+                let msg = JointStatesMsg {
+                    timestamp: Timestamp::from_ns(tick.t_ns),
+                    joints: vec![
+                        JointStateEntry::new("shaft", s.shaft_rad, s.shaft_rad_per_sec, f64::NAN),
+                        JointStateEntry::new("motor_1", s.motor_1_rad, f64::NAN, s.currents_a[0]),
+                        JointStateEntry::new("motor_2", s.motor_2_rad, f64::NAN, s.currents_a[1]),
+                    ],
+                };
+                r.write(self.channels[i], tick.t_ns, &msg)?;
+            }
+        }
+        if self.keep_samples {
+            self.report.samples.push(sample);
+        }
+        Ok(())
+    }
+
+    fn on_failed_read(&mut self, read: &FailedRead<'_>) -> Result<(), RecorderError> {
+        let mut sample = self.attempt(read.t_ns, read.started_ns);
+        self.consecutive += 1;
+        self.report.errors += 1;
+        let text = read.error.to_string();
+        if let (Some(r), Some(ch)) = (self.rec.as_deref_mut(), self.log) {
+            r.write(
+                ch,
+                read.t_ns,
+                &LogMsg {
+                    timestamp: Timestamp::from_ns(read.t_ns),
+                    level: LogLevel::Warning,
+                    message: format!("read failed: {text}"),
+                    name: "vsa read".into(),
+                    file: file!().into(),
+                    line: line!(),
+                },
+            )?;
+        }
+        sample.error = Some(text);
+        if self.keep_samples {
+            self.report.samples.push(sample);
+        }
+        Ok(())
+    }
+}
+
 /// `vsa read`: stream states at a rate, to the report and optionally an MCAP file. Every
 /// sample is attempted; a failed read is counted (and logged), never recorded as a value.
+///
+/// It runs the core's tick loop read-only ([`vsa_core::run::read_only`]: nothing enabled,
+/// nothing commanded), tolerating any failed read but a disconnect up to
+/// `max_consecutive_errors − 1` in a row.
 pub fn read(
     bus: &BusOptions,
     opts: &ReadOptions,
@@ -248,6 +346,19 @@ pub fn read(
     stop: &AtomicBool,
 ) -> Result<ReadReport, ReadError> {
     vsa_core::error::positive("rate_hz", opts.rate_hz)?;
+    let period = Duration::from_secs_f64(1.0 / opts.rate_hz);
+    let period_ns = period.as_nanos() as u64;
+    if period_ns == 0 {
+        return Err(vsa_core::ConfigError::new(
+            "rate_hz",
+            opts.rate_hz,
+            vsa_core::error::Allowed::AtMost {
+                max: 1e9,
+                reason: "the sample period must be at least 1 ns",
+            },
+        )
+        .into());
+    }
     let mut rec = match out {
         Some(p) => Some(Recorder::create(p)?),
         None => None,
@@ -258,8 +369,6 @@ pub fn read(
         ..QbmoveBusConfig::default()
     };
     let mut cubes = QbmoveBus::connect(b, &opts.ids, config)?;
-    let period = Duration::from_secs_f64(1.0 / opts.rate_hz);
-    let period_ns = period.as_nanos() as u64;
     let mut channels = Vec::new();
     let mut log = None;
     if let Some(r) = rec.as_mut() {
@@ -275,132 +384,76 @@ pub fn read(
         }
         log = Some(r.log_channel("/log")?);
     }
-    let mut states = vec![JointState::default(); opts.ids.len()];
-    let mut report = ReadReport {
-        port: bus.port.clone(),
-        attempted: 0,
-        ok: 0,
-        errors: 0,
-        retries: 0,
-        bad_checksums: 0,
-        timeouts: 0,
-        overruns: 0,
-        jitter_p50_secs: 0.0,
-        jitter_p99_secs: 0.0,
-        achieved_rate_hz: 0.0,
-        stopped_early: None,
-        samples: Vec::new(),
+    let mut states = vec![JointState::default(); cubes.joints()];
+    let mut obs = ReadObserver {
+        ids: &opts.ids,
+        rec: rec.as_mut(),
+        channels: &channels,
+        log,
+        keep_samples: opts.keep_samples,
+        report: ReadReport {
+            port: bus.port.clone(),
+            attempted: 0,
+            ok: 0,
+            errors: 0,
+            retries: 0,
+            bad_checksums: 0,
+            timeouts: 0,
+            overruns: 0,
+            jitter_p50_secs: 0.0,
+            jitter_p99_secs: 0.0,
+            achieved_rate_hz: 0.0,
+            stopped_early: None,
+            samples: Vec::new(),
+        },
+        jitter: Vec::new(),
+        consecutive: 0,
     };
-    let mut jitter = Vec::new();
-    let mut consecutive = 0u64;
-    let start_ns = cubes.now_ns();
+    // N samples are the ticks k = 0 … N − 1 of N − 1 periods; none: until Ctrl-C.
+    let mut spec = match opts.samples {
+        Some(n) => RunSpec::new(period_ns, n.saturating_sub(1).saturating_mul(period_ns)),
+        None => RunSpec::until_stopped(period_ns),
+    };
+    spec.tolerate = Tolerate::AllButDisconnected;
+    spec.tolerated_read_errors =
+        u32::try_from(opts.max_consecutive_errors.saturating_sub(1)).unwrap_or(u32::MAX);
     let wall = Instant::now();
-    let mut k: u64 = 0;
-    loop {
-        if opts.samples.is_some_and(|n| k >= n) {
-            break;
-        }
-        if stop.load(Ordering::Relaxed) {
-            report.stopped_early = Some("interrupted".into());
-            break;
-        }
-        let deadline = start_ns + k * period_ns;
-        cubes.wait_until_ns(deadline);
-        let began = cubes.now_ns();
-        jitter.push(began.saturating_sub(deadline) as f64 * 1e-9);
-        report.attempted += 1;
-        let t_secs = (deadline - start_ns) as f64 * 1e-9;
-        let mut sample = ReadSample {
-            t_secs,
-            devices: BTreeMap::new(),
-            error: None,
-        };
-        match cubes.read(&mut states) {
-            Ok(()) => {
-                consecutive = 0;
-                report.ok += 1;
-                for (i, (id, s)) in opts.ids.iter().zip(&states).enumerate() {
-                    sample.devices.insert(
-                        id.to_string(),
-                        DeviceSample {
-                            motor_1_rad: s.motor_1_rad,
-                            motor_2_rad: s.motor_2_rad,
-                            shaft_rad: s.shaft_rad,
-                            shaft_rad_per_sec: s.shaft_rad_per_sec,
-                            currents_a: s.currents_a,
-                        },
-                    );
-                    if let Some(r) = rec.as_mut() {
-                        let msg = JointStatesMsg {
-                            timestamp: Timestamp::from_ns(deadline - start_ns),
-                            joints: vec![
-                                JointStateEntry::new(
-                                    "shaft",
-                                    s.shaft_rad,
-                                    s.shaft_rad_per_sec,
-                                    f64::NAN,
-                                ),
-                                JointStateEntry::new(
-                                    "motor_1",
-                                    s.motor_1_rad,
-                                    f64::NAN,
-                                    s.currents_a[0],
-                                ),
-                                JointStateEntry::new(
-                                    "motor_2",
-                                    s.motor_2_rad,
-                                    f64::NAN,
-                                    s.currents_a[1],
-                                ),
-                            ],
-                        };
-                        r.write(channels[i], deadline - start_ns, &msg)?;
-                    }
-                }
-            }
-            Err(e) => {
-                consecutive += 1;
-                report.errors += 1;
-                let text = e.to_string();
-                if let (Some(r), Some(ch)) = (rec.as_mut(), log) {
-                    r.write(
-                        ch,
-                        deadline - start_ns,
-                        &LogMsg {
-                            timestamp: Timestamp::from_ns(deadline - start_ns),
-                            level: LogLevel::Warning,
-                            message: format!("read failed: {text}"),
-                            name: "vsa read".into(),
-                            file: file!().into(),
-                            line: line!(),
-                        },
-                    )?;
-                }
-                let disconnected =
-                    vsa_core::hal::Error::kind(&e) == vsa_core::hal::ErrorKind::Disconnected;
-                sample.error = Some(text.clone());
-                if disconnected || consecutive >= opts.max_consecutive_errors {
-                    report.stopped_early = Some(if disconnected {
+    let outcome = if opts.samples == Some(0) {
+        None
+    } else {
+        Some(vsa_core::run::read_only(
+            &mut cubes,
+            &spec,
+            stop,
+            &mut states,
+            &mut obs,
+        )?)
+    };
+    let elapsed = wall.elapsed().as_secs_f64();
+    let ReadObserver {
+        mut report,
+        mut jitter,
+        consecutive,
+        ..
+    } = obs;
+    if let Some(o) = &outcome {
+        report.overruns = o.overruns;
+        report.stopped_early = match &o.stop {
+            StopReason::Completed => None,
+            StopReason::Interrupted => Some("interrupted".into()),
+            StopReason::Failed(RunError::Device { error, .. }) => {
+                let text = error.to_string();
+                Some(
+                    if vsa_core::hal::Error::kind(error) == vsa_core::hal::ErrorKind::Disconnected {
                         format!("disconnected: {text}")
                     } else {
                         format!("{consecutive} failed reads in a row, the last: {text}")
-                    });
-                    if opts.keep_samples {
-                        report.samples.push(sample);
-                    }
-                    break;
-                }
+                    },
+                )
             }
-        }
-        if opts.keep_samples {
-            report.samples.push(sample);
-        }
-        if cubes.now_ns() > deadline + period_ns {
-            report.overruns += 1;
-        }
-        k += 1;
+            StopReason::Failed(other) => Some(other.to_string()),
+        };
     }
-    let elapsed = wall.elapsed().as_secs_f64();
     report.achieved_rate_hz = if elapsed > 0.0 {
         report.attempted as f64 / elapsed
     } else {

@@ -1,6 +1,8 @@
-//! The `vsa` experiment runner's library: the runner loop ([`runner`]), the MCAP recorder
-//! ([`recorder`]) and the experiments ([`damp`]). The binary `vsa` is a thin layer of argument
-//! parsing over these; vsa-py and the hardware commands reuse them, so there is one loop.
+//! The `vsa` experiment runner's library: the runner ([`runner`], a thin layer over the core's
+//! tick loop [`vsa_core::run`]), the MCAP recorder ([`recorder`]) and the experiments
+//! ([`damp`]). The binary `vsa` is a thin layer of argument parsing over these; vsa-py and the
+//! hardware commands ([`hw`], whose `read` runs the core loop read-only) reuse them, so there is
+//! one loop.
 pub mod damp;
 pub mod hw;
 pub mod interrupt;

@@ -1,65 +1,27 @@
-//! The experiment runner: one loop for every device, generic over
-//! [`Actuator`] + [`Clock`](vsa_core::hal::Clock).
+//! The experiment runner's CLI side: a thin layer over the core's tick loop
+//! ([`vsa_core::run`]), generic over [`Actuator`] + [`Clock`].
 //!
-//! Per tick `k` (period `T`, `k = 0 … n` with `n = duration / T`):
-//! wait until `t_k = k·T` → read every joint → step each joint's controller → command every
-//! joint → hand the tick to the [`Observer`] (the recorder, the summaries). The last tick
-//! (`k = n`) only reads and observes, so a run of `n` periods yields `n + 1` samples and
-//! `n` commands.
+//! The loop itself, its contract (`k = 0 … n`, the last tick only reads and observes; motors on
+//! before the first tick and off after the last, also on failure or Ctrl-C; tolerated read
+//! errors; overruns) and the [`Observer`] trait live in [`vsa_core::run`] and are re-exported
+//! here. What this module adds is what a CLI wants around it:
+//! - [`run`]: one-joint laws (one per joint, [`PerJoint`]) on any device, with the state and
+//!   command buffers allocated here;
+//! - [`RunOutcome`] / [`StopReason`]: the core's typed outcome with the device's and the
+//!   controller's errors turned into a kind and a message, so runs on different devices (the
+//!   simulator, a qbmove bus) report in one type, for summaries, logs and JSON.
 //!
-//! The motors are switched on before the first tick and off after the last, **also** when the
-//! device fails midway or the run is interrupted (the `stop` flag, set by Ctrl-C). A device
-//! error does not lose what was observed: the run ends with [`StopReason::Failed`] and the
-//! caller still finalizes its log. Observer errors (e.g. a full disk) end the run the same way
-//! and are returned as `Err` after the motors are off.
+//! As in the core, a device error does not lose what was observed: the run ends with
+//! [`StopReason::Failed`] and the caller still finalizes its log. Observer errors (e.g. a full
+//! disk) end the run the same way and are returned as `Err` after the motors are off.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::fmt::Display;
+use std::sync::atomic::AtomicBool;
 
-use vsa_core::control::JointController;
-use vsa_core::hal::{Actuator, Clock, Error as _, ErrorKind, JointCommand, JointState};
-
-/// Timing of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RunSpec {
-    /// Control period (ns).
-    pub period_ns: u64,
-    /// Run length (ns), a whole number of periods.
-    pub duration_ns: u64,
-    /// Reads that may fail in a row with a transient kind ([`ErrorKind::Timeout`],
-    /// [`ErrorKind::Protocol`]: a late or corrupted reply on a bus) before the run fails; such a
-    /// tick is skipped (no command, the previous one holds) and counted in
-    /// [`RunOutcome::missed`]. 0 (the default for simulators): the first error ends the run.
-    /// Any other kind of error always ends it.
-    pub tolerated_read_errors: u32,
-}
-
-impl RunSpec {
-    /// Number of control periods `n`.
-    pub fn periods(&self) -> u64 {
-        self.duration_ns / self.period_ns.max(1)
-    }
-}
-
-/// One tick as the observer sees it.
-#[derive(Debug)]
-pub struct Tick<'a> {
-    /// Tick index `k` (0-based).
-    pub index: u64,
-    /// Scheduled time `k·T` (ns since the run's start).
-    pub t_ns: u64,
-    /// Every joint's state read this tick.
-    pub states: &'a [JointState],
-    /// The commands sent this tick (`None` on the final, read-only tick).
-    pub commands: Option<&'a [JointCommand]>,
-}
-
-/// Receives every tick. The recorder and the summaries are observers.
-pub trait Observer {
-    /// What can go wrong while observing (I/O).
-    type Error;
-    /// Called once per tick, after the commands were sent.
-    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Self::Error>;
-}
+use vsa_core::control::{JointController, PerJoint};
+use vsa_core::hal::{Actuator, Clock, ErrorKind, JointCommand, JointState};
+use vsa_core::run::{DeviceOp, RunError};
+pub use vsa_core::run::{FailedRead, Observer, RunSpec, Tick, Tolerate};
 
 /// Why a run ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -68,7 +30,7 @@ pub enum StopReason {
     Completed,
     /// The stop flag was set (Ctrl-C).
     Interrupted,
-    /// The device failed.
+    /// The device (or the controller) failed, or the controller did not fit the device.
     Failed {
         /// When (ns since the run's start).
         t_ns: u64,
@@ -86,8 +48,8 @@ pub struct RunOutcome {
     pub ticks: u64,
     /// Why it ended.
     pub stop: StopReason,
-    /// Ticks that finished after the next tick's deadline (a real-time miss; always 0 on a
-    /// simulator, whose clock only moves when the runner waits).
+    /// Ticks that ended after the next tick was due (a real-time miss; always 0 on a
+    /// simulator, whose clock only moves when the loop waits).
     pub overruns: u64,
     /// Ticks skipped because a read failed transiently (see [`RunSpec::tolerated_read_errors`]).
     pub missed: u64,
@@ -100,7 +62,53 @@ impl RunOutcome {
     }
 }
 
-/// Run `controllers` (one per joint) on `device` for `spec`. See the [module docs](self).
+/// The message of a failed run: the device's (or controller's) own, with the operation named
+/// where it is not the tick's read or command.
+fn message<A: Display, C: Display>(e: &RunError<A, C>) -> String {
+    match e {
+        RunError::Device {
+            op: DeviceOp::Disable,
+            error,
+            ..
+        } => format!("switching the motors off: {error}"),
+        RunError::Device { error, .. } => error.to_string(),
+        RunError::Controller { error, .. } => error.to_string(),
+        RunError::JointCount { device, controller } => {
+            format!("{controller} controllers for {device} joints")
+        }
+        RunError::BufferLength { .. } => e.to_string(),
+    }
+}
+
+impl<A: vsa_core::hal::Error, C: Display> From<vsa_core::run::RunOutcome<A, C>> for RunOutcome {
+    fn from(o: vsa_core::run::RunOutcome<A, C>) -> Self {
+        let stop = match &o.stop {
+            vsa_core::run::StopReason::Completed => StopReason::Completed,
+            vsa_core::run::StopReason::Interrupted => StopReason::Interrupted,
+            vsa_core::run::StopReason::Failed(e) => StopReason::Failed {
+                t_ns: e.t_ns(),
+                kind: e.kind(),
+                message: message(e),
+            },
+        };
+        Self {
+            ticks: o.ticks,
+            stop,
+            overruns: o.overruns,
+            missed: o.missed,
+        }
+    }
+}
+
+/// A placeholder command for the command buffer (overwritten before anything is sent).
+pub const HOLD: JointCommand = JointCommand::EquilibriumStiffness {
+    equilibrium_rad: 0.0,
+    stiffness_nm_per_rad: 0.0,
+};
+
+/// Run `controllers` (one per joint) on `device` for `spec` through [`vsa_core::run::run`]. A
+/// number of controllers other than the device's joints fails the run before anything is
+/// enabled. See the [module docs](self).
 pub fn run<D, C, O>(
     device: &mut D,
     controllers: &mut [C],
@@ -114,110 +122,18 @@ where
     O: Observer,
 {
     let n = device.joints();
-    let failed = |t_ns: u64, kind: ErrorKind, message: String| RunOutcome {
-        ticks: 0,
-        stop: StopReason::Failed {
-            t_ns,
-            kind,
-            message,
-        },
-        overruns: 0,
-        missed: 0,
-    };
-    if controllers.len() != n {
-        return Ok(failed(
-            0,
-            ErrorKind::Unsupported,
-            format!("{} controllers for {n} joints", controllers.len()),
-        ));
-    }
-    for c in controllers.iter_mut() {
-        c.reset();
-    }
     let mut states = vec![JointState::default(); n];
-    let mut cmds = vec![
-        JointCommand::EquilibriumStiffness {
-            equilibrium_rad: 0.0,
-            stiffness_nm_per_rad: 0.0
-        };
-        n
-    ];
-    if let Err(e) = device.set_enabled(true) {
-        return Ok(failed(0, e.kind(), e.to_string()));
-    }
-    let start_ns = device.now_ns();
-    let periods = spec.periods();
-    let mut outcome = RunOutcome {
-        ticks: 0,
-        stop: StopReason::Completed,
-        overruns: 0,
-        missed: 0,
-    };
-    let mut failed_in_a_row = 0u32;
-    let mut result = Ok(());
-    for k in 0..=periods {
-        if stop.load(Ordering::Relaxed) {
-            outcome.stop = StopReason::Interrupted;
-            break;
-        }
-        let t_ns = k * spec.period_ns;
-        device.wait_until_ns(start_ns + t_ns);
-        if let Err(e) = device.read(&mut states) {
-            let transient = matches!(e.kind(), ErrorKind::Timeout | ErrorKind::Protocol);
-            if transient && failed_in_a_row < spec.tolerated_read_errors {
-                failed_in_a_row += 1;
-                outcome.missed += 1;
-                continue;
-            }
-            outcome.stop = StopReason::Failed {
-                t_ns,
-                kind: e.kind(),
-                message: e.to_string(),
-            };
-            break;
-        }
-        failed_in_a_row = 0;
-        let last = k == periods;
-        if !last {
-            let t_secs = t_ns as f64 * 1e-9;
-            for ((c, s), cmd) in controllers.iter_mut().zip(&states).zip(cmds.iter_mut()) {
-                *cmd = c.step(t_secs, s);
-            }
-            if let Err(e) = device.command(&cmds) {
-                outcome.stop = StopReason::Failed {
-                    t_ns,
-                    kind: e.kind(),
-                    message: e.to_string(),
-                };
-                break;
-            }
-        }
-        let tick = Tick {
-            index: k,
-            t_ns,
-            states: &states,
-            commands: if last { None } else { Some(&cmds) },
-        };
-        if let Err(e) = observer.on_tick(&tick) {
-            result = Err(e);
-            break;
-        }
-        outcome.ticks += 1;
-        if !last && device.now_ns() > start_ns + t_ns + spec.period_ns {
-            outcome.overruns += 1;
-        }
-    }
-    // Motors off whatever happened; a failure to switch off is reported if nothing else was.
-    if let Err(e) = device.set_enabled(false)
-        && outcome.stop == StopReason::Completed
-    {
-        outcome.stop = StopReason::Failed {
-            t_ns: device.now_ns().saturating_sub(start_ns),
-            kind: e.kind(),
-            message: format!("switching the motors off: {e}"),
-        };
-    }
-    result.map(|()| outcome)
+    let mut commands = vec![HOLD; n];
+    vsa_core::run::run(
+        device,
+        PerJoint::new(controllers),
+        spec,
+        stop,
+        &mut states,
+        &mut commands,
+        observer,
+    )
+    .map(RunOutcome::from)
 }
 
 #[cfg(test)]
@@ -247,11 +163,7 @@ mod tests {
 
     /// 1 kHz for `duration_ns`, the first read error ends the run.
     fn spec_1khz(duration_ns: u64) -> RunSpec {
-        RunSpec {
-            period_ns: 1_000_000,
-            duration_ns,
-            tolerated_read_errors: 0,
-        }
+        RunSpec::new(1_000_000, duration_ns)
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! A plant and a controller run together in vsa-core alone, with no I/O: what the firmware
 //! example runs on a Cortex-M, and the host reference its results are compared against bit for
-//! bit. (The experiment runner of vsa-cli drives any [`crate::hal::Actuator`] instead; both step
-//! the same plant types and the same controllers.)
+//! bit. (The tick loop, [`crate::run`], drives any [`crate::hal::Actuator`] instead; both step
+//! the same plant types and the same controllers, and measure with the same meters.)
 
 use crate::control::JointController;
 use crate::control::damping::DampingLaw;
@@ -9,7 +9,7 @@ use crate::disturbance::Impact;
 use crate::error::{ConfigError, positive};
 use crate::hal::{JointCommand, JointState};
 use crate::math::Fnv1a;
-use crate::metrics::{PeakMeter, SettlingMeter, SwitchCounter};
+use crate::metrics::ResponseMeters;
 use crate::model::joint::{CommandError, JointParams, JointPlant, target_for};
 use crate::model::spring::{LinearSpring, Spring};
 
@@ -95,8 +95,10 @@ fn hash_plant<S>(h: &mut Fnv1a, p: &JointPlant<S>) {
     }
 }
 
-/// Run `controller` on `plant` (starting at its time 0) for `cfg.duration_secs`, calling `observe(state, command)` once
-/// per period with the state the controller saw and the command it gave.
+/// Run `controller` on `plant` (starting at its time 0) for `cfg.duration_secs`, calling
+/// `observe(state, command)` once per period with the state the controller saw and the command
+/// it gave. The controller is given `t_ns = k · period_ns`; the response is measured by
+/// [`ResponseMeters`], the same meters the tick loop's callers use.
 pub fn run_joint<S: Spring, C: JointController>(
     plant: &mut JointPlant<S>,
     controller: &mut C,
@@ -104,9 +106,7 @@ pub fn run_joint<S: Spring, C: JointController>(
     mut observe: impl FnMut(&JointState, &JointCommand),
 ) -> Result<RunSummary, CommandError> {
     cfg.validate(1).map_err(CommandError::OutOfRange)?;
-    let mut settling = SettlingMeter::new(cfg.band_rad, cfg.impact.at_secs);
-    let mut peak = PeakMeter::new(cfg.impact.at_secs);
-    let mut switches = SwitchCounter::default();
+    let mut meters = ResponseMeters::new(0, cfg.target_rad, cfg.band_rad, cfg.impact.at_secs);
     let mut hash = Fnv1a::new();
     let n = cfg.steps();
     let period_ns = cfg.period_ns();
@@ -114,31 +114,20 @@ pub fn run_joint<S: Spring, C: JointController>(
         let t_ns = k * period_ns;
         let t = t_ns as f64 * 1e-9;
         let state = plant.measure(t_ns);
-        let e = state.shaft_rad - cfg.target_rad;
-        settling.update(t, e);
-        peak.update(t, e);
-        let cmd = controller.step(t, &state);
-        if let JointCommand::EquilibriumStiffness {
-            stiffness_nm_per_rad,
-            ..
-        } = cmd
-        {
-            switches.update(stiffness_nm_per_rad);
-        }
+        let cmd = controller.step(t_ns, &state);
+        meters.update(t, &state, Some(&cmd));
         observe(&state, &cmd);
         let target = target_for(&plant.params.spring, &cmd)?;
         let t_next = ((k + 1) * period_ns) as f64 * 1e-9;
         plant.advance_to(t_next, cfg.dt_secs, &target, &cfg.impact);
         hash_plant(&mut hash, plant);
     }
-    let e = plant.q_rad() - cfg.target_rad;
-    settling.update(plant.t_secs, e);
-    peak.update(plant.t_secs, e);
+    meters.update(plant.t_secs, &plant.measure(n * period_ns), None);
     Ok(RunSummary {
-        settling_time_secs: settling.settling_time_secs(),
-        peak_error_rad: peak.peak(),
+        settling_time_secs: meters.settling_time_secs(),
+        peak_error_rad: meters.peak_error_rad(),
         residual_energy_j: plant.energy_j(),
-        stiffness_switches: switches.count(),
+        stiffness_switches: meters.stiffness_switches(),
         steps: n,
         state_hash: hash.finish(),
     })

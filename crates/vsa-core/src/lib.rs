@@ -9,12 +9,20 @@
 //!   planar serial arm ([`model::arm`]) and the stiffness/equilibrium actuation dynamics
 //!   ([`model::actuation`]).
 //! - [`integrate`]: fixed-step RK4 over fixed-size state, with optional event location.
-//! - [`control`]: the bang-bang damping law of D3.2.2 §2 and its anticipated variant, a PID
-//!   baseline.
+//! - [`control`]: the whole-arm [`control::Controller`] trait and [`control::PerJoint`] (one
+//!   one-joint law per joint); the bang-bang damping law of D3.2.2 §2 and its anticipated
+//!   variant, a PID baseline.
 //! - [`disturbance`], [`metrics`]: impacts to inject and the streaming measures of a response.
 //! - [`closed_loop`]: a plant and a law run together in core alone (used by the firmware, the
 //!   Lyapunov test and the host reference of the firmware runs).
 //! - [`hal`]: the [`hal::Actuator`] and [`hal::Clock`] traits every device implements.
+//! - [`run`]: the one tick loop over any `Actuator + Clock` ([`run::run`], and
+//!   [`run::read_only`] for monitoring), with composable [`run::Observer`]s; the CLI's
+//!   experiments and `vsa read` run this loop.
+//!
+//! # Features
+//! - `alloc` (off by default): `Box<T>` as a [`control::Controller`] / [`control::JointController`]
+//!   and `Vec<J>` inside [`control::PerJoint`]. Without it nothing here allocates.
 //!
 //! # Sign and unit conventions
 //! - `τ_e` is the spring's *restoring* torque on the link: `I q̈ = −τ_e(q − r, u) − b q̇ + τ_ext`,
@@ -26,6 +34,9 @@
 #![no_std]
 #![deny(missing_docs)]
 
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
 pub mod closed_loop;
 pub mod control;
 pub mod disturbance;
@@ -35,5 +46,6 @@ pub mod integrate;
 pub mod math;
 pub mod metrics;
 pub mod model;
+pub mod run;
 
 pub use error::ConfigError;

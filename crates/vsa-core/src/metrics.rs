@@ -4,6 +4,16 @@
 //! error position that remains in a neighbourhood of the origin of radius 0.05 rad".
 //! [`SettlingMeter`] measures exactly that: the last instant the error is outside the band,
 //! located between samples by linear interpolation, minus the impact time.
+//!
+//! [`ResponseMeters`] bundles the measures of one joint's response to an impact (settling, peak
+//! error, peak deflection, stiffness switches) as an [`Observer`] of the tick loop
+//! ([`crate::run`]); the CLI's damping experiment and [`crate::closed_loop`] both use it, so the
+//! metering exists once.
+
+use core::convert::Infallible;
+
+use crate::hal::{JointCommand, JointState};
+use crate::run::{Observer, Tick};
 
 /// Settling time into a band `|e| ≤ band` that is never left again, measured from `from_secs`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,6 +123,97 @@ impl SwitchCounter {
     }
 }
 
+/// The measures of one joint's response to an impact, fed from the tick loop (as an
+/// [`Observer`]) or sample by sample ([`Self::update`]).
+///
+/// With `e = q − q̂` (the link's error from the target) and `t` the sample's time in seconds
+/// (`t_ns as f64 * 1e-9` for a tick):
+/// - the settling time into `|e| ≤ band` from the impact ([`SettlingMeter`]);
+/// - the peak `|e|` and the peak spring deflection `|q − r|` from the impact ([`PeakMeter`]);
+/// - the number of changes of the commanded stiffness ([`SwitchCounter`]; only
+///   [`JointCommand::EquilibriumStiffness`] commands carry one);
+/// - the last state seen (for a residual energy).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ResponseMeters {
+    joint: usize,
+    target_rad: f64,
+    settling: SettlingMeter,
+    peak_error: PeakMeter,
+    peak_deflection: PeakMeter,
+    switches: SwitchCounter,
+    last_state: Option<JointState>,
+}
+
+impl ResponseMeters {
+    /// Meters for joint `joint` (0-based) regulated to `target_rad`, settling band `band_rad`,
+    /// counting from the impact at `from_secs`.
+    pub const fn new(joint: usize, target_rad: f64, band_rad: f64, from_secs: f64) -> Self {
+        Self {
+            joint,
+            target_rad,
+            settling: SettlingMeter::new(band_rad, from_secs),
+            peak_error: PeakMeter::new(from_secs),
+            peak_deflection: PeakMeter::new(from_secs),
+            switches: SwitchCounter {
+                last: None,
+                count: 0,
+            },
+            last_state: None,
+        }
+    }
+
+    /// Feed the joint's `state` at `t_secs` and the command it was given (`None` when nothing
+    /// was commanded).
+    pub fn update(&mut self, t_secs: f64, state: &JointState, command: Option<&JointCommand>) {
+        let e = state.shaft_rad - self.target_rad;
+        self.settling.update(t_secs, e);
+        self.peak_error.update(t_secs, e);
+        self.peak_deflection.update(t_secs, state.deflection_rad());
+        if let Some(JointCommand::EquilibriumStiffness {
+            stiffness_nm_per_rad,
+            ..
+        }) = command
+        {
+            self.switches.update(*stiffness_nm_per_rad);
+        }
+        self.last_state = Some(*state);
+    }
+
+    /// The settling time (s from the impact), `None` while outside the band.
+    pub fn settling_time_secs(&self) -> Option<f64> {
+        self.settling.settling_time_secs()
+    }
+    /// The largest `|q − q̂|` from the impact (rad).
+    pub const fn peak_error_rad(&self) -> f64 {
+        self.peak_error.peak()
+    }
+    /// The largest spring deflection `|q − r|` from the impact (rad).
+    pub const fn peak_deflection_rad(&self) -> f64 {
+        self.peak_deflection.peak()
+    }
+    /// Changes of the commanded stiffness.
+    pub const fn stiffness_switches(&self) -> u32 {
+        self.switches.count()
+    }
+    /// The last state fed.
+    pub const fn last_state(&self) -> Option<&JointState> {
+        self.last_state.as_ref()
+    }
+}
+
+impl Observer for ResponseMeters {
+    type Error = Infallible;
+    /// Feeds the metered joint's state and command at `tick.t_ns as f64 * 1e-9`; a tick without
+    /// that joint is ignored.
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Infallible> {
+        if let Some(state) = tick.states.get(self.joint) {
+            let command = tick.commands.and_then(|c| c.get(self.joint));
+            self.update(tick.t_ns as f64 * 1e-9, state, command);
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -144,5 +245,35 @@ mod tests {
             s.update(v);
         }
         assert_eq!(s.count(), 3);
+    }
+
+    #[test]
+    fn response_meters_meter_one_joint_from_the_tick() {
+        let mut m = ResponseMeters::new(1, 0.0, 0.05, 0.0);
+        let stiff = |k| JointCommand::EquilibriumStiffness {
+            equilibrium_rad: 0.0,
+            stiffness_nm_per_rad: k,
+        };
+        let at = |q| JointState {
+            shaft_rad: q,
+            ..JointState::default()
+        };
+        for (k, q, cmd) in [(0u64, 0.3, 0.3), (1, -0.2, 1.0), (2, 0.01, 0.3)] {
+            let states = [at(9.0), at(q)];
+            let commands = [stiff(5.0), stiff(cmd)];
+            let tick = Tick {
+                index: k,
+                t_ns: k * 100_000_000,
+                started_ns: k * 100_000_000,
+                states: &states,
+                commands: Some(&commands),
+            };
+            m.on_tick(&tick).expect("infallible");
+        }
+        assert_eq!(m.peak_error_rad(), 0.3);
+        assert_eq!(m.peak_deflection_rad(), 0.3);
+        assert_eq!(m.stiffness_switches(), 2);
+        assert!(m.settling_time_secs().is_some());
+        assert_eq!(m.last_state().map(|s| s.shaft_rad), Some(0.01));
     }
 }

@@ -496,7 +496,7 @@ mod tests {
         for k in 0..5000u64 {
             sim.wait_until_ns(k * 1_000_000);
             sim.read(&mut st).expect("read");
-            let cmd = law.step(k as f64 * 1e-3, &st[0]);
+            let cmd = law.step(k * 1_000_000, &st[0]);
             sim.command(&[cmd]).expect("command");
         }
         sim.wait_until_ns(5_000_000_000);
@@ -659,7 +659,7 @@ mod tests {
                 }; 2];
                 if switching {
                     for i in 0..2 {
-                        cmds[i] = laws[i].step(k as f64 * 1e-3, &st[i]);
+                        cmds[i] = laws[i].step(k * 1_000_000, &st[i]);
                     }
                 }
                 sim.command(&cmds).expect("command");

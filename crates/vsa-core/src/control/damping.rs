@@ -85,7 +85,7 @@ impl DampingLaw {
 }
 
 impl JointController for DampingLaw {
-    fn step(&mut self, _t_secs: f64, state: &JointState) -> JointCommand {
+    fn step(&mut self, _t_ns: u64, state: &JointState) -> JointCommand {
         self.command(self.stiffness(state.deflection_rad(), state.shaft_rad_per_sec))
     }
 }
@@ -100,7 +100,7 @@ pub struct ConstantStiffness {
 }
 
 impl JointController for ConstantStiffness {
-    fn step(&mut self, _t_secs: f64, _state: &JointState) -> JointCommand {
+    fn step(&mut self, _t_ns: u64, _state: &JointState) -> JointCommand {
         JointCommand::EquilibriumStiffness {
             equilibrium_rad: self.equilibrium_rad,
             stiffness_nm_per_rad: self.stiffness_nm_per_rad,
@@ -144,7 +144,8 @@ impl AnticipatedDamping {
 }
 
 impl JointController for AnticipatedDamping {
-    fn step(&mut self, t_secs: f64, state: &JointState) -> JointCommand {
+    fn step(&mut self, t_ns: u64, state: &JointState) -> JointCommand {
+        let t_secs = t_ns as f64 * 1e-9;
         let v = state.shaft_rad_per_sec;
         if let Some((t0, v0)) = self.prev
             && t_secs > t0
@@ -180,7 +181,7 @@ mod tests {
     #[test]
     fn eq_23_truth_table() {
         let mut law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
-        let k = |law: &mut DampingLaw, q, qd| match law.step(0.0, &state(q, qd)) {
+        let k = |law: &mut DampingLaw, q, qd| match law.step(0, &state(q, qd)) {
             JointCommand::EquilibriumStiffness {
                 stiffness_nm_per_rad,
                 ..

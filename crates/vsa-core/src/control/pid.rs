@@ -100,7 +100,8 @@ impl Pid {
 }
 
 impl JointController for Pid {
-    fn step(&mut self, t_secs: f64, state: &JointState) -> JointCommand {
+    fn step(&mut self, t_ns: u64, state: &JointState) -> JointCommand {
+        let t_secs = t_ns as f64 * 1e-9;
         let e = state.shaft_rad - self.target_rad;
         let dt = self.prev_t.map_or(0.0, |t0| (t_secs - t0).max(0.0));
         self.prev_t = Some(t_secs);
