@@ -9,7 +9,7 @@
 //! switching law must still beat both constant stiffnesses (the robustness claim, Fig. 6).
 
 use vsa::core::closed_loop::{RunConfig, RunSummary, run_joint};
-use vsa::core::control::JointController;
+use vsa::core::control::{JointController, PerJoint};
 use vsa::core::control::damping::{AnticipatedDamping, ConstantStiffness, DampingLaw};
 use vsa::core::disturbance::Impact;
 use vsa::core::model::actuation::Actuation;
@@ -50,13 +50,7 @@ fn run(
         "anticipated" => Box::new(AnticipatedDamping::new(switching, horizon_secs).expect("valid")),
         other => panic!("unknown law {other}"),
     };
-    struct Dyn<'a>(&'a mut dyn JointController);
-    impl JointController for Dyn<'_> {
-        fn step(&mut self, t: f64, s: &vsa::core::hal::JointState) -> vsa::core::hal::JointCommand {
-            self.0.step(t, s)
-        }
-    }
-    run_joint(&mut plant, &mut Dyn(c.as_mut()), &cfg, |_, _| {}).expect("run")
+    run_joint(&mut plant, PerJoint([c.as_mut()]), &cfg, ()).expect("run")
 }
 
 fn settling(law: &str, impact: Impact, inertia_scale: f64) -> f64 {

@@ -1,17 +1,23 @@
-//! A plant and a controller run together in vsa-core alone, with no I/O: what the firmware
+//! A plant and a controller run together in vsa-core alone, with no I/O, through the one tick
+//! loop ([`crate::run::run`]) on the plant-backed device ([`PlantDevice`]): what the firmware
 //! example runs on a Cortex-M, and the host reference its results are compared against bit for
-//! bit. (The experiment runner of vsa-cli drives any [`crate::hal::Actuator`] instead; both step
-//! the same plant types and the same controllers.)
+//! bit. The CLI's experiments run the same loop on any device (the simulator, a qbmove bus) and
+//! measure with the same meters ([`ResponseMeters`]).
 
-use crate::control::JointController;
+use core::convert::Infallible;
+use core::sync::atomic::AtomicBool;
+
 use crate::control::damping::DampingLaw;
+use crate::control::{Controller, PerJoint};
+use crate::device::{DeviceConfig, PlantDevice, SimError};
 use crate::disturbance::Impact;
 use crate::error::{ConfigError, positive};
 use crate::hal::{JointCommand, JointState};
 use crate::math::Fnv1a;
-use crate::metrics::{PeakMeter, SettlingMeter, SwitchCounter};
-use crate::model::joint::{CommandError, JointParams, JointPlant, target_for};
+use crate::metrics::ResponseMeters;
+use crate::model::joint::{JointParams, JointPlant};
 use crate::model::spring::{LinearSpring, Spring};
+use crate::run::{Either, Observer, RunError, RunSpec, StopReason, Tick, run};
 
 /// How a closed-loop run is timed and measured.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,84 +81,143 @@ pub struct RunSummary {
     pub stiffness_switches: u32,
     /// Control periods run.
     pub steps: u64,
-    /// FNV-1a over the bits of every plant state of the run (time, link, both actuators).
+    /// [`TrajectoryHash`] of the run: every measured state and command, bit for bit.
     pub state_hash: u64,
 }
 
-fn hash_plant<S>(h: &mut Fnv1a, p: &JointPlant<S>) {
-    for v in [
-        p.t_secs,
-        p.x.q[0],
-        p.x.qd[0],
-        p.equilibrium[0].reference,
-        p.equilibrium[0].value,
-        p.equilibrium[0].rate,
-        p.stiffness[0].reference,
-        p.stiffness[0].value,
-        p.stiffness[0].rate,
-    ] {
-        h.write_f64(v);
+/// FNV-1a over the bits of every tick of a run: each joint's measured state (stamp, shaft
+/// angle and velocity, both motors, stiffness) and the command sent (equilibrium, and the
+/// stiffness or preset): a fingerprint of the trajectory, equal on a host and on a
+/// microcontroller only if every bit of the run is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TrajectoryHash(Fnv1a);
+
+impl TrajectoryHash {
+    /// The hash so far.
+    pub fn finish(&self) -> u64 {
+        self.0.finish()
     }
 }
 
-/// Run `controller` on `plant` (starting at its time 0) for `cfg.duration_secs`, calling `observe(state, command)` once
-/// per period with the state the controller saw and the command it gave.
-pub fn run_joint<S: Spring, C: JointController>(
-    plant: &mut JointPlant<S>,
-    controller: &mut C,
-    cfg: &RunConfig,
-    mut observe: impl FnMut(&JointState, &JointCommand),
-) -> Result<RunSummary, CommandError> {
-    cfg.validate(1).map_err(CommandError::OutOfRange)?;
-    let mut settling = SettlingMeter::new(cfg.band_rad, cfg.impact.at_secs);
-    let mut peak = PeakMeter::new(cfg.impact.at_secs);
-    let mut switches = SwitchCounter::default();
-    let mut hash = Fnv1a::new();
-    let n = cfg.steps();
-    let period_ns = cfg.period_ns();
-    for k in 0..n {
-        let t_ns = k * period_ns;
-        let t = t_ns as f64 * 1e-9;
-        let state = plant.joint_state(0, t_ns);
-        let e = state.shaft_rad - cfg.target_rad;
-        settling.update(t, e);
-        peak.update(t, e);
-        let cmd = controller.step(t, &state);
-        if let JointCommand::EquilibriumStiffness {
-            stiffness_nm_per_rad,
-            ..
-        } = cmd
-        {
-            switches.update(stiffness_nm_per_rad);
+impl Observer for TrajectoryHash {
+    type Error = Infallible;
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Infallible> {
+        let h = &mut self.0;
+        h.write_u64(tick.t_ns);
+        for s in tick.states {
+            h.write_u64(s.stamp_ns);
+            for v in [
+                s.shaft_rad,
+                s.shaft_rad_per_sec,
+                s.motor_1_rad,
+                s.motor_2_rad,
+                s.stiffness_nm_per_rad,
+            ] {
+                h.write_f64(v);
+            }
         }
-        observe(&state, &cmd);
-        let target = target_for(&plant.links.spring, &cmd)?;
-        let t_next = ((k + 1) * period_ns) as f64 * 1e-9;
-        plant.advance_to(t_next, cfg.dt_secs, &[target], &cfg.impact);
-        hash_plant(&mut hash, plant);
+        for c in tick.commands.unwrap_or(&[]) {
+            let (a, b) = match *c {
+                JointCommand::Motors {
+                    motor_1_rad,
+                    motor_2_rad,
+                } => (motor_1_rad, motor_2_rad),
+                JointCommand::EquilibriumPreset {
+                    equilibrium_rad,
+                    preset_rad,
+                } => (equilibrium_rad, preset_rad),
+                JointCommand::EquilibriumStiffness {
+                    equilibrium_rad,
+                    stiffness_nm_per_rad,
+                } => (equilibrium_rad, stiffness_nm_per_rad),
+            };
+            h.write_f64(a);
+            h.write_f64(b);
+        }
+        Ok(())
     }
-    let e = plant.q_rad() - cfg.target_rad;
-    settling.update(plant.t_secs, e);
-    peak.update(plant.t_secs, e);
+}
+
+/// Run `controller` on `plant` (from its current state, clock at 0) for `cfg.duration_secs`
+/// through the tick loop on a [`PlantDevice`] (steps of `cfg.dt_secs`, `cfg.impact`), with
+/// `observer` beside the meters and the trajectory hash; `plant` is left where the run ended.
+/// The controller is given `t_ns = k · period_ns`. A device error (a refused command, a
+/// diverged state) ends the run and is returned.
+pub fn run_joint<S, C, O>(
+    plant: &mut JointPlant<S>,
+    controller: C,
+    cfg: &RunConfig,
+    observer: O,
+) -> Result<RunSummary, SimError>
+where
+    S: Spring + Clone,
+    C: Controller<Error = Infallible>,
+    O: Observer<Error = Infallible>,
+{
+    cfg.validate(1)?;
+    let config = DeviceConfig {
+        dt_secs: cfg.dt_secs,
+        ..DeviceConfig::default()
+    };
+    let mut device = PlantDevice::new(plant.clone(), config, cfg.impact)?;
+    let spec = RunSpec::new(cfg.period_ns(), cfg.steps() * cfg.period_ns());
+    let mut meters = ResponseMeters::new(0, cfg.target_rad, cfg.band_rad, cfg.impact.at_secs);
+    let mut hash = TrajectoryHash::default();
+    let mut states = [JointState::default()];
+    let mut commands = [JointCommand::EquilibriumStiffness {
+        equilibrium_rad: 0.0,
+        stiffness_nm_per_rad: 0.0,
+    }];
+    let outcome = match run(
+        &mut device,
+        controller,
+        &spec,
+        &AtomicBool::new(false),
+        &mut states,
+        &mut commands,
+        (&mut meters, &mut hash, observer),
+    ) {
+        Ok(outcome) => outcome,
+        Err(Either::First(never) | Either::Second(Either::First(never))) => match never {},
+        Err(Either::Second(Either::Second(never))) => match never {},
+    };
+    *plant = device.plant().clone();
+    match outcome.stop {
+        StopReason::Completed | StopReason::Interrupted => {}
+        StopReason::Failed(RunError::Device { error, .. }) => return Err(error),
+        StopReason::Failed(RunError::JointCount { device, controller }) => {
+            return Err(SimError::WrongLength {
+                expected: device,
+                got: controller,
+            });
+        }
+        StopReason::Failed(RunError::BufferLength { len, joints, .. }) => {
+            return Err(SimError::WrongLength {
+                expected: joints,
+                got: len,
+            });
+        }
+        StopReason::Failed(RunError::Controller { error, .. }) => match error {},
+    }
     Ok(RunSummary {
-        settling_time_secs: settling.settling_time_secs(),
-        peak_error_rad: peak.peak(),
+        settling_time_secs: meters.settling_time_secs(),
+        peak_error_rad: meters.peak_error_rad(),
         residual_energy_j: plant.energy_j(),
-        stiffness_switches: switches.count(),
-        steps: n,
+        stiffness_switches: meters.stiffness_switches(),
+        steps: spec.periods(),
         state_hash: hash.finish(),
     })
 }
 
 /// The firmware's reference run: the §2.4.1 joint under the switching law (eq. (23), instant
-/// stiffness), an ideal impulse of `impulse_nms` at 0.2 s, 1 ms steps for 5 s. The firmware
-/// example and the host run exactly this, and must agree bit for bit.
-pub fn damping_reference(impulse_nms: f64) -> Result<RunSummary, CommandError> {
+/// stiffness), an ideal impulse of `impulse_nms` at 0.2 s, 1 ms steps for 5 s, through the tick
+/// loop on the plant-backed device. The firmware example and the host run exactly this, and
+/// must agree bit for bit.
+pub fn damping_reference(impulse_nms: f64) -> Result<RunSummary, SimError> {
     let k = JointParams::<LinearSpring>::PAPER_2_4_1.spring;
-    let mut law = DampingLaw::new(k.k_min_nm_per_rad, k.k_max_nm_per_rad, 0.0)
-        .map_err(CommandError::OutOfRange)?;
+    let law = DampingLaw::new(k.k_min_nm_per_rad, k.k_max_nm_per_rad, 0.0)?;
     let mut plant = JointPlant::paper_2_4_1();
     let mut cfg = RunConfig::PAPER_2_4_1;
     cfg.impact.kind = crate::disturbance::DisturbanceKind::Impulse { impulse_nms };
-    run_joint(&mut plant, &mut law, &cfg, |_, _| {})
+    run_joint(&mut plant, PerJoint([law]), &cfg, ())
 }

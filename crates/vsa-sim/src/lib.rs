@@ -201,6 +201,7 @@ impl<P: Plant<N> + Clone, const N: usize> Reset for Sim<P, N> {
 mod tests {
     use super::*;
     use vsa_core::closed_loop::{RunConfig, run_joint};
+    use vsa_core::control::PerJoint;
     use vsa_core::control::JointController;
     use vsa_core::control::damping::DampingLaw;
     use vsa_core::hal::Error as _;
@@ -224,13 +225,13 @@ mod tests {
         for k in 0..5000u64 {
             sim.wait_until_ns(k * 1_000_000);
             sim.read(&mut st).expect("read");
-            let cmd = law.step(k as f64 * 1e-3, &st[0]);
+            let cmd = law.step(k * 1_000_000, &st[0]);
             sim.command(&[cmd]).expect("command");
         }
         sim.wait_until_ns(5_000_000_000);
         let mut plant = JointPlant::paper_2_4_1();
-        let mut law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
-        run_joint(&mut plant, &mut law, &RunConfig::PAPER_2_4_1, |_, _| {}).expect("run");
+        let law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
+        run_joint(&mut plant, PerJoint([law]), &RunConfig::PAPER_2_4_1, ()).expect("run");
         assert_eq!(sim.plant().x, plant.x);
     }
 
@@ -394,7 +395,7 @@ mod tests {
                 }; 2];
                 if switching {
                     for i in 0..2 {
-                        cmds[i] = laws[i].step(k as f64 * 1e-3, &st[i]);
+                        cmds[i] = laws[i].step(k * 1_000_000, &st[i]);
                     }
                 }
                 sim.command(&cmds).expect("command");
