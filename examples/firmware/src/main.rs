@@ -1,4 +1,6 @@
-//! vsa-core's damping law, closed-loop against vsa-core's own plant model, on a bare Cortex-M.
+//! vsa-core's damping law, closed-loop against vsa-core's own plant model, on a bare Cortex-M:
+//! the one tick loop (`vsa_core::run::run`) drives the plant-backed `Actuator + Clock`
+//! (`vsa_core::device::PlantDevice`), exactly as the CLI drives a simulator or a qbmove bus.
 //!
 //! The disturbance magnitudes come from the semihosting command line (`SYS_GET_CMDLINE`): the
 //! first word is the program name (argv[0]), every later word an ideal impulse in N m s. For
@@ -10,7 +12,8 @@
 //! ```
 //!
 //! `settling_bits` is `settling_time_secs.to_bits()` in hex (or `none` when it never settled),
-//! `hash` the FNV-1a over the bits of every plant state, `peak_bits` / `energy_bits` the bits of
+//! `hash` the FNV-1a over the bits of every tick's measured state and command
+//! (`vsa_core::closed_loop::TrajectoryHash`), `peak_bits` / `energy_bits` the bits of
 //! the peak error and the residual energy: bit patterns, so the host comparison
 //! (tests/firmware_qemu.rs) is exact. `settling_secs` is for people only. Then the program exits
 //! through semihosting with `EXIT_SUCCESS`; any bad argument, core error, panic or hard fault
