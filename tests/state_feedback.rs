@@ -63,12 +63,7 @@ fn dlqr(
     let mut k = SMatrix::<f64, 4, 4>::zeros();
     for _ in 0..200_000 {
         let s = r + b.transpose() * p * b;
-        let k_new = s
-            .try_inverse()
-            .expect("R + BᵀPB is positive definite")
-            * b.transpose()
-            * p
-            * a;
+        let k_new = s.try_inverse().expect("R + BᵀPB is positive definite") * b.transpose() * p * a;
         let p_new = q + a.transpose() * p * (a - b * k_new);
         let change = (p_new - p).amax() / p_new.amax();
         p = p_new;
@@ -122,7 +117,8 @@ struct Positions(Vec<[f64; 2]>);
 impl Observer for Positions {
     type Error = Infallible;
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Infallible> {
-        self.0.push([tick.states[0].shaft_rad, tick.states[1].shaft_rad]);
+        self.0
+            .push([tick.states[0].shaft_rad, tick.states[1].shaft_rad]);
         Ok(())
     }
 }
@@ -218,10 +214,16 @@ fn lqr_through_the_loop_settles_where_the_linear_model_says() {
     );
     // Nonlinear terms are second order in the offset: a few percent of it at most.
     assert!(worst < 0.05 * OFFSET[0], "{worst}");
-    assert!((t_sim - t_lin).abs() <= 0.05 * t_lin + 0.01, "{t_sim} vs {t_lin}");
+    assert!(
+        (t_sim - t_lin).abs() <= 0.05 * t_lin + 0.01,
+        "{t_sim} vs {t_lin}"
+    );
     assert!(t_sim < 0.5 * DURATION_SECS, "{t_sim}");
     // Without feedback the lightly damped arm is still outside the band at the end.
     assert!(open > 2.0 * t_sim, "open loop settles at {open} s");
     let last = sim.last().expect("ticks");
-    assert!(last[0].abs().max(last[1].abs()) < 1e-3 * OFFSET[0], "{last:?}");
+    assert!(
+        last[0].abs().max(last[1].abs()) < 1e-3 * OFFSET[0],
+        "{last:?}"
+    );
 }

@@ -414,3 +414,129 @@ fn check_in(
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::PerJoint;
+    use crate::control::damping::DampingLaw;
+    use crate::hal::Error as _;
+    use crate::metrics::ResponseMeters;
+    use crate::model::actuation::Actuation;
+    use crate::model::arm::{ArmPlant, Link, PlanarArm};
+    use crate::model::joint::JointPlant;
+    use crate::model::spring::LinearSpring;
+    use crate::model::torque::CoulombFriction;
+    use crate::run::{RunSpec, run};
+    use core::sync::atomic::AtomicBool;
+
+    fn damping_run<P: Plant<1> + Clone>(dev: &mut PlantDevice<P, 1>) -> (Option<f64>, JointState) {
+        let law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
+        let mut meters = ResponseMeters::new(0, 0.0, 0.05, 0.2);
+        let mut states = [JointState::default()];
+        let mut cmds = [JointCommand::EquilibriumStiffness {
+            equilibrium_rad: 0.0,
+            stiffness_nm_per_rad: 0.3,
+        }];
+        let out = run(
+            dev,
+            PerJoint([law]),
+            &RunSpec::new(1_000_000, 2_000_000_000),
+            &AtomicBool::new(false),
+            &mut states,
+            &mut cmds,
+            &mut meters,
+        )
+        .expect("meters never fail");
+        assert!(out.completed(), "{out:?}");
+        (meters.settling_time_secs(), states[0])
+    }
+
+    #[test]
+    fn reset_restores_the_initial_state_exactly() {
+        let mut dev = PlantDevice::new(
+            JointPlant::paper_2_4_1(),
+            DeviceConfig::default(),
+            Impact::PAPER_IMPULSE,
+        )
+        .expect("valid");
+        let first = damping_run(&mut dev);
+        assert!(dev.now_ns() > 0 && dev.plant().x.qd[0] != 0.0);
+        dev.reset().expect("reset");
+        assert_eq!(dev.now_ns(), 0);
+        assert!(!dev.is_enabled());
+        assert_eq!(dev.plant(), &JointPlant::paper_2_4_1());
+        let second = damping_run(&mut dev);
+        assert_eq!(first.0, second.0);
+        assert_eq!(first.1, second.1);
+        assert!(first.0.is_some_and(|t| (t - 0.894).abs() < 1e-3), "{first:?}");
+    }
+
+    #[test]
+    fn commands_are_checked_before_any_is_applied() {
+        let arm = PlanarArm::new(
+            [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
+            [0.01; 2],
+            [LinearSpring::PAPER_2_4_1; 2],
+            0.0,
+        )
+        .expect("valid");
+        let plant = ArmPlant::at_rest(
+            arm,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [0.0; 2],
+            [0.3; 2],
+        );
+        let mut dev = PlantDevice::new(plant, DeviceConfig::default(), Impact::NONE).expect("ok");
+        dev.set_enabled(true).expect("on");
+        let good = JointCommand::EquilibriumStiffness {
+            equilibrium_rad: 0.5,
+            stiffness_nm_per_rad: 1.0,
+        };
+        let bad = JointCommand::EquilibriumStiffness {
+            equilibrium_rad: 0.0,
+            stiffness_nm_per_rad: 2.0,
+        };
+        let e = dev.command(&[good, bad]).expect_err("joint 1 refused");
+        assert_eq!(e.kind(), ErrorKind::Limit);
+        assert!(matches!(e, SimError::Limit { joint: 1, .. }), "{e:?}");
+        dev.wait_until_ns(100_000_000);
+        // Joint 0's good command was not applied either.
+        assert_eq!(dev.plant().equilibrium[0].value, 0.0);
+        let e = dev.command(&[good]).expect_err("one command for two joints");
+        assert_eq!(
+            e,
+            SimError::WrongLength {
+                expected: 2,
+                got: 1
+            }
+        );
+    }
+
+    #[test]
+    fn a_torque_hook_acts_through_the_device() {
+        // Coulomb friction stops the link inside its dead band; without it the link still
+        // rings after the same time.
+        let free = JointPlant::paper_2_4_1();
+        // F = 0.05 N m, regularized at 0.01 rad/s: its damping slope F/v_s over I gives
+        // λ·dt ≈ −1.5 at 1 ms, inside RK4's stability region.
+        let friction = CoulombFriction::new([0.05], 0.01).expect("valid");
+        let rough = free.with_torques(friction);
+        let mut a = PlantDevice::new(free, DeviceConfig::default(), Impact::PAPER_RELEASE)
+            .expect("valid");
+        let mut b = PlantDevice::new(rough, DeviceConfig::default(), Impact::PAPER_RELEASE)
+            .expect("valid");
+        a.wait_until_ns(3_000_000_000);
+        b.wait_until_ns(3_000_000_000);
+        let (mut sa, mut sb) = ([JointState::default()], [JointState::default()]);
+        a.read(&mut sa).expect("read");
+        b.read(&mut sb).expect("read");
+        // Released at 1.59 rad, the amplitude falls by 4F/k = 0.67 rad per period (0.65 s) and
+        // the link stops inside the dead band |q| ≤ F/k = 0.167 rad, creeping at the
+        // regularization's speed scale.
+        assert!(sb[0].shaft_rad.abs() <= 0.05 / 0.3, "{sb:?}");
+        assert!(sb[0].shaft_rad_per_sec.abs() < 1e-2, "{sb:?}");
+        assert!(sa[0].shaft_rad_per_sec.abs() > 0.05, "{sa:?}");
+    }
+}

@@ -22,6 +22,9 @@
 //! each stiffness switch). The map *is* the RK4 step, rearranged: the trajectories agree to
 //! rounding (tested).
 
+// Index loops mirror per-joint subscripts (r_i, u_i, c_i) across several arrays.
+#![allow(clippy::needless_range_loop)]
+
 mod affine;
 
 use nalgebra::SVector;
@@ -112,6 +115,9 @@ impl<L: LinkDynamics<N>, H: StateTorque<N>, const N: usize> Dynamics for Stages<
 /// clamped into the spring's range) and return the stage inputs: `r` and the torque
 /// coefficient at the start, middle and end of the step. The coefficient is computed once per
 /// distinct input sample (a held input: once).
+// The plant passes its fields and the model its unpacked state: both own the same parts, so
+// they are passed one by one rather than bundled into a struct built on every step.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn actuator_stages<L: LinkDynamics<N>, const N: usize>(
     links: &L,
