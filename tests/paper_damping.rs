@@ -9,8 +9,8 @@
 //! switching law must still beat both constant stiffnesses (the robustness claim, Fig. 6).
 
 use vsa::core::closed_loop::{RunConfig, RunSummary, run_joint};
-use vsa::core::control::{JointController, PerJoint};
 use vsa::core::control::damping::{AnticipatedDamping, ConstantStiffness, DampingLaw};
+use vsa::core::control::{JointController, PerJoint};
 use vsa::core::disturbance::Impact;
 use vsa::core::model::actuation::Actuation;
 use vsa::core::model::joint::{JointParams, JointPlant};

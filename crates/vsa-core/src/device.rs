@@ -469,7 +469,10 @@ mod tests {
         let second = damping_run(&mut dev);
         assert_eq!(first.0, second.0);
         assert_eq!(first.1, second.1);
-        assert!(first.0.is_some_and(|t| (t - 0.894).abs() < 1e-3), "{first:?}");
+        assert!(
+            first.0.is_some_and(|t| (t - 0.894).abs() < 1e-3),
+            "{first:?}"
+        );
     }
 
     #[test]
@@ -504,7 +507,9 @@ mod tests {
         dev.wait_until_ns(100_000_000);
         // Joint 0's good command was not applied either.
         assert_eq!(dev.plant().equilibrium[0].value, 0.0);
-        let e = dev.command(&[good]).expect_err("one command for two joints");
+        let e = dev
+            .command(&[good])
+            .expect_err("one command for two joints");
         assert_eq!(
             e,
             SimError::WrongLength {
@@ -523,10 +528,10 @@ mod tests {
         // λ·dt ≈ −1.5 at 1 ms, inside RK4's stability region.
         let friction = CoulombFriction::new([0.05], 0.01).expect("valid");
         let rough = free.with_torques(friction);
-        let mut a = PlantDevice::new(free, DeviceConfig::default(), Impact::PAPER_RELEASE)
-            .expect("valid");
-        let mut b = PlantDevice::new(rough, DeviceConfig::default(), Impact::PAPER_RELEASE)
-            .expect("valid");
+        let mut a =
+            PlantDevice::new(free, DeviceConfig::default(), Impact::PAPER_RELEASE).expect("valid");
+        let mut b =
+            PlantDevice::new(rough, DeviceConfig::default(), Impact::PAPER_RELEASE).expect("valid");
         a.wait_until_ns(3_000_000_000);
         b.wait_until_ns(3_000_000_000);
         let (mut sa, mut sb) = ([JointState::default()], [JointState::default()]);

@@ -201,8 +201,8 @@ impl<P: Plant<N> + Clone, const N: usize> Reset for Sim<P, N> {
 mod tests {
     use super::*;
     use vsa_core::closed_loop::{RunConfig, run_joint};
-    use vsa_core::control::PerJoint;
     use vsa_core::control::JointController;
+    use vsa_core::control::PerJoint;
     use vsa_core::control::damping::DampingLaw;
     use vsa_core::hal::Error as _;
     use vsa_core::hal::ErrorKind;
