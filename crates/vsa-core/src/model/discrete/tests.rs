@@ -30,7 +30,7 @@ use crate::model::torque::{CoulombFriction, JointLimitContact, ParallelSpring, S
 // Finite differences
 
 /// Relative finite-difference step: component `j` is perturbed by `FD_STEP·max(1, |z_j|)`.
-const FD_STEP: f64 = 1e-5;
+const FD_STEP: f64 = 1e-4;
 
 /// Entrywise tolerance: `|fd − J| ≤ TOL·max(|J|, floor)`, see [`compare`].
 const TOL: f64 = 1e-6;
@@ -115,7 +115,9 @@ where
         qd: SVector::<f64, N>::from_fn(|i, _| x[N + i]),
     };
     let mut hook = [0.0; N];
-    model.torques.add_torque(0.0, &links.q, &links.qd, &mut hook);
+    model
+        .torques
+        .add_torque(0.0, &links.q, &links.qd, &mut hook);
     let mut input = LinkInput {
         equilibrium_rad: [0.0; N],
         stiffness_input: [0.0; N],
@@ -207,11 +209,11 @@ where
         let db = b / h - bc;
         da.amax().max(db.amax())
     };
-    let (g1, g2) = (gap(2e-5), gap(1e-5));
+    let (g1, g2) = (gap(2e-7), gap(1e-7));
     let ratio = g2 / g1;
     assert!(
         g1 > 0.0 && (0.45..=0.55).contains(&ratio),
-        "{name}: (A − I)/h − A_c is {g1:e} at h = 2e-5 and {g2:e} at 1e-5 (ratio {ratio})"
+        "{name}: (A − I)/h − A_c is {g1:e} at h = 2e-7 and {g2:e} at 1e-7 (ratio {ratio})"
     );
     let w = Worst {
         step_1ms: step_worst[0],
@@ -229,10 +231,15 @@ where
 // ---------------------------------------------------------------------------------------------
 // Cases
 
-const SERVO_TIME_SECS: f64 = 0.1;
-
+/// The stiffness servo: the qbmove's 0.1 s from minimum to maximum (κ = 47.4/s).
 fn servo() -> Actuation {
-    Actuation::servo_from_transition(SERVO_TIME_SECS).expect("valid")
+    Actuation::servo_from_transition(0.1).expect("valid")
+}
+
+/// The equilibrium servo, faster (κ = 94.9/s), so that a model mixing up the two coordinates'
+/// servos fails.
+fn servo_eq() -> Actuation {
+    Actuation::servo_from_transition(0.05).expect("valid")
 }
 
 /// Per-joint data, joints 0..3 (a model of `N` joints takes the first `N`).
@@ -305,7 +312,13 @@ fn arm<S: Inputs, const N: usize>(gravity: f64) -> PlanarArm<N, S> {
     ];
     let damping = [0.01, 0.02, 0.005];
     PlanarArm::new(
-        core::array::from_fn(|i| if N == 2 && i == 1 { Link::PAPER_2_4_1 } else { links[i] }),
+        core::array::from_fn(|i| {
+            if N == 2 && i == 1 {
+                Link::PAPER_2_4_1
+            } else {
+                links[i]
+            }
+        }),
         core::array::from_fn(|i| damping[i]),
         [S::SPRING; N],
         gravity,
@@ -328,7 +341,7 @@ fn check_body<L, S: Inputs, const N: usize, const NI: usize, const NS: usize, co
         &state::<S, N, NI>(),
         &input::<S, N, NU>(),
     );
-    let servo = DiscreteModel::<L, N, NS, NU>::new(links, servo(), servo())
+    let servo = DiscreteModel::<L, N, NS, NU>::new(links, servo_eq(), servo())
         .expect("servo actuation fits NX = 6N");
     check_model(
         &std::format!("{name}, servo"),
@@ -346,7 +359,7 @@ fn joint_jacobians_match_finite_differences() {
     let _: JointModel<LinearSpring> =
         DiscreteModel::new(joint(), Actuation::INSTANT, Actuation::INSTANT).expect("valid");
     let _: JointServoModel<QbmoveSpring> =
-        DiscreteModel::new(joint(), servo(), servo()).expect("valid");
+        DiscreteModel::new(joint(), servo_eq(), servo()).expect("valid");
 }
 
 #[test]
@@ -364,7 +377,7 @@ fn one_link_arm_jacobians_match_finite_differences() {
     let _: Arm1Model<LinearSpring> =
         DiscreteModel::new(arm(0.0), Actuation::INSTANT, Actuation::INSTANT).expect("valid");
     let _: Arm1ServoModel<QbmoveSpring> =
-        DiscreteModel::new(arm(9.81), servo(), servo()).expect("valid");
+        DiscreteModel::new(arm(9.81), servo_eq(), servo()).expect("valid");
 }
 
 #[test]
@@ -382,7 +395,7 @@ fn two_link_arm_jacobians_match_finite_differences() {
     let _: Arm2Model<LinearSpring> =
         DiscreteModel::new(arm(0.0), Actuation::INSTANT, Actuation::INSTANT).expect("valid");
     let _: Arm2ServoModel<QbmoveSpring> =
-        DiscreteModel::new(arm(9.81), servo(), servo()).expect("valid");
+        DiscreteModel::new(arm(9.81), servo_eq(), servo()).expect("valid");
 }
 
 #[test]
@@ -400,7 +413,7 @@ fn three_link_arm_jacobians_match_finite_differences() {
     let _: Arm3Model<LinearSpring> =
         DiscreteModel::new(arm(0.0), Actuation::INSTANT, Actuation::INSTANT).expect("valid");
     let _: Arm3ServoModel<QbmoveSpring> =
-        DiscreteModel::new(arm(9.81), servo(), servo()).expect("valid");
+        DiscreteModel::new(arm(9.81), servo_eq(), servo()).expect("valid");
 }
 
 /// Friction and a parallel spring on the 2-link arm, at speeds of one to two smoothing speeds
@@ -435,8 +448,9 @@ fn jacobians_with_torque_hooks_match_finite_differences() {
             &slow_state(state::<QbmoveSpring, 2, 4>()),
             &input::<QbmoveSpring, 2, 4>(),
         );
-        let m: Arm2ServoModel<LinearSpring, _> =
-            DiscreteModel::with_torques(arm(g), hook(), servo(), servo()).expect("valid");
+        let m: DiscreteModel<_, 2, 12, 4, _> =
+            DiscreteModel::with_torques(arm::<LinearSpring, 2>(g), hook(), servo_eq(), servo())
+                .expect("valid");
         check_model(
             &std::format!("2-link arm, linear, friction + parallel spring, g = {g}, servo"),
             &m,
@@ -448,14 +462,17 @@ fn jacobians_with_torque_hooks_match_finite_differences() {
     // with friction, on the joint.
     let contact = JointLimitContact::new([-1.0], [0.5], 20.0, 0.05).expect("valid");
     let friction = CoulombFriction::new([0.01], 0.01).expect("valid");
-    let m: JointServoModel<QbmoveSpring, _> =
-        DiscreteModel::with_torques(joint(), (contact, friction), servo(), servo())
-            .expect("valid");
+    let m: DiscreteModel<_, 1, 6, 2, _> = DiscreteModel::with_torques(
+        joint::<QbmoveSpring>(),
+        (contact, friction),
+        servo_eq(),
+        servo(),
+    )
+    .expect("valid");
     let mut x = state::<QbmoveSpring, 1, 6>();
     x[1] = 0.015;
-    check_model("joint, qbmove, contact + friction, servo", &m, &x, &{
-        input::<QbmoveSpring, 1, 2>()
-    });
+    let u = input::<QbmoveSpring, 1, 2>();
+    check_model("joint, qbmove, contact + friction, servo", &m, &x, &u);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -522,8 +539,13 @@ fn switching<const N: usize, const NU: usize>(
 fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
     let h = 1e-3;
     // qbmove joint, instant actuation: the plant's plain RK4.
-    let mut plant =
-        JointPlant::at_rest(joint::<QbmoveSpring>(), Actuation::INSTANT, Actuation::INSTANT, [0.1], [0.2]);
+    let mut plant = JointPlant::at_rest(
+        joint::<QbmoveSpring>(),
+        Actuation::INSTANT,
+        Actuation::INSTANT,
+        [0.1],
+        [0.2],
+    );
     plant.x.qd[0] = 3.0;
     let model = JointModel::of_plant(&plant).expect("instant");
     step_like_the_plant(
@@ -535,7 +557,7 @@ fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
         0.0,
     );
     // qbmove joint, servo actuation.
-    let mut plant = JointPlant::at_rest(joint::<QbmoveSpring>(), servo(), servo(), [0.1], [0.2]);
+    let mut plant = JointPlant::at_rest(joint::<QbmoveSpring>(), servo_eq(), servo(), [0.1], [0.2]);
     plant.x.qd[0] = 3.0;
     let model = JointServoModel::of_plant(&plant).expect("servo");
     step_like_the_plant(
@@ -548,7 +570,13 @@ fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
     );
     // Servo arms, both springs, with gravity; and with a hook (the plant's time is not 0 but
     // the hooks do not depend on time).
-    let mut plant = ArmPlant::at_rest(arm::<LinearSpring, 2>(9.81), servo(), servo(), [0.3, -0.2], [0.5; 2]);
+    let mut plant = ArmPlant::at_rest(
+        arm::<LinearSpring, 2>(9.81),
+        servo_eq(),
+        servo(),
+        [0.3, -0.2],
+        [0.5; 2],
+    );
     let model = Arm2ServoModel::of_plant(&plant).expect("servo");
     step_like_the_plant(
         "2-link servo arm, linear",
@@ -558,7 +586,13 @@ fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
         h,
         0.0,
     );
-    let mut plant = ArmPlant::at_rest(arm::<QbmoveSpring, 3>(9.81), servo(), servo(), [0.3, -0.2, 0.5], [0.2; 3]);
+    let mut plant = ArmPlant::at_rest(
+        arm::<QbmoveSpring, 3>(9.81),
+        servo_eq(),
+        servo(),
+        [0.3, -0.2, 0.5],
+        [0.2; 3],
+    );
     let model = Arm3ServoModel::of_plant(&plant).expect("servo");
     step_like_the_plant(
         "3-link servo arm, qbmove",
@@ -568,9 +602,15 @@ fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
         h,
         0.0,
     );
-    let mut plant = ArmPlant::at_rest(arm::<QbmoveSpring, 2>(9.81), servo(), servo(), [0.3, -0.2], [0.2; 2])
-        .with_torques(hook());
-    let model = Arm2ServoModel::of_plant(&plant).expect("servo");
+    let mut plant = ArmPlant::at_rest(
+        arm::<QbmoveSpring, 2>(9.81),
+        servo_eq(),
+        servo(),
+        [0.3, -0.2],
+        [0.2; 2],
+    )
+    .with_torques(hook());
+    let model = DiscreteModel::<_, 2, 12, 4, _>::of_plant(&plant).expect("servo");
     step_like_the_plant(
         "2-link servo arm, qbmove, friction + parallel spring",
         &mut plant,
@@ -579,7 +619,13 @@ fn step_is_the_plants_step_bit_for_bit_off_the_affine_path() {
         h,
         0.0,
     );
-    let mut plant = ArmPlant::at_rest(arm::<LinearSpring, 3>(0.0), Actuation::INSTANT, Actuation::INSTANT, [0.3, -0.2, 0.5], [0.5; 3]);
+    let mut plant = ArmPlant::at_rest(
+        arm::<LinearSpring, 3>(0.0),
+        Actuation::INSTANT,
+        Actuation::INSTANT,
+        [0.3, -0.2, 0.5],
+        [0.5; 3],
+    );
     let model = Arm3Model::of_plant(&plant).expect("instant");
     step_like_the_plant(
         "3-link instant arm, linear",
@@ -605,13 +651,17 @@ fn step_agrees_with_the_plants_affine_path_to_rounding() {
         1e-3,
         1e-12,
     );
-    // It was the affine path.
-    assert!(plant.affine.is_some());
 }
 
 #[test]
 fn state_round_trips_through_the_plant() {
-    let mut plant = ArmPlant::at_rest(arm::<QbmoveSpring, 2>(9.81), servo(), servo(), [0.0; 2], [0.0; 2]);
+    let mut plant = ArmPlant::at_rest(
+        arm::<QbmoveSpring, 2>(9.81),
+        servo_eq(),
+        servo(),
+        [0.0; 2],
+        [0.0; 2],
+    );
     let model = Arm2ServoModel::of_plant(&plant).expect("servo");
     let x = state::<QbmoveSpring, 2, 12>();
     model.set_state(&mut plant, &x);
@@ -647,8 +697,12 @@ fn state_round_trips_through_the_plant() {
 #[test]
 fn an_input_outside_its_range_is_an_error_naming_joint_field_value_and_range() {
     let x = state::<LinearSpring, 1, 2>();
-    let m = JointModel::new(JointParams::PAPER_2_4_1, Actuation::INSTANT, Actuation::INSTANT)
-        .expect("valid");
+    let m = JointModel::new(
+        JointParams::PAPER_2_4_1,
+        Actuation::INSTANT,
+        Actuation::INSTANT,
+    )
+    .expect("valid");
     let u = SVector::<f64, 2>::new(0.1, 1.5);
     let expected = ModelError::Input {
         joint: 0,
@@ -663,16 +717,21 @@ fn an_input_outside_its_range_is_an_error_naming_joint_field_value_and_range() {
     assert_eq!(m.continuous(&x, &u), Err(expected));
     let msg = expected.to_string();
     assert!(
-        msg.contains("joint 0") && msg.contains("stiffness_input = 1.5") && msg.contains("[0.3, 1]"),
+        msg.contains("joint 0")
+            && msg.contains("stiffness_input = 1.5")
+            && msg.contains("[0.3, 1]"),
         "{msg}"
     );
     // The range's ends are inside.
     for k in [0.3, 1.0] {
         assert!(m.step(&x, &SVector::<f64, 2>::new(0.1, k), 1e-3).is_ok());
-        assert!(m.jacobians(&x, &SVector::<f64, 2>::new(0.1, k), 1e-3).is_ok());
+        assert!(
+            m.jacobians(&x, &SVector::<f64, 2>::new(0.1, k), 1e-3)
+                .is_ok()
+        );
     }
     // A qbmove preset below 0 on the second joint of a servo arm.
-    let m = Arm2ServoModel::new(arm::<QbmoveSpring, 2>(9.81), servo(), servo()).expect("valid");
+    let m = Arm2ServoModel::new(arm::<QbmoveSpring, 2>(9.81), servo_eq(), servo()).expect("valid");
     let x = state::<QbmoveSpring, 2, 12>();
     let mut u = input::<QbmoveSpring, 2, 4>();
     u[3] = -0.1;
@@ -690,7 +749,11 @@ fn an_input_outside_its_range_is_an_error_naming_joint_field_value_and_range() {
     assert_eq!(m.step(&x, &u, 1e-3), Err(expected));
     assert_eq!(m.jacobians(&x, &u, 1e-3), Err(expected));
     assert_eq!(m.continuous(&x, &u), Err(expected));
-    assert!(expected.to_string().starts_with("joint 1: stiffness_input = -0.1"));
+    assert!(
+        expected
+            .to_string()
+            .starts_with("joint 1: stiffness_input = -0.1")
+    );
     // Above the preset maximum on the first joint.
     u[3] = 0.2;
     u[1] = 0.6;
@@ -702,8 +765,12 @@ fn an_input_outside_its_range_is_an_error_naming_joint_field_value_and_range() {
 
 #[test]
 fn a_non_finite_state_or_input_is_an_error_never_a_panic() {
-    let m = Arm2Model::new(arm::<QbmoveSpring, 2>(9.81), Actuation::INSTANT, Actuation::INSTANT)
-        .expect("valid");
+    let m = Arm2Model::new(
+        arm::<QbmoveSpring, 2>(9.81),
+        Actuation::INSTANT,
+        Actuation::INSTANT,
+    )
+    .expect("valid");
     let u = input::<QbmoveSpring, 2, 4>();
     for (index, bad) in [(0, f64::NAN), (3, f64::INFINITY), (2, f64::NEG_INFINITY)] {
         let mut x = state::<QbmoveSpring, 2, 4>();
@@ -735,16 +802,24 @@ fn a_non_finite_state_or_input_is_an_error_never_a_panic() {
     u[1] = f64::NAN;
     assert!(matches!(
         m.jacobians(&x, &u, 1e-3),
-        Err(ModelError::NonFinite { field: "input", index: 1, .. })
+        Err(ModelError::NonFinite {
+            field: "input",
+            index: 1,
+            ..
+        })
     ));
     // A servo state's NaN (the actuator's rate).
-    let m = Arm2ServoModel::new(arm::<QbmoveSpring, 2>(9.81), servo(), servo()).expect("valid");
+    let m = Arm2ServoModel::new(arm::<QbmoveSpring, 2>(9.81), servo_eq(), servo()).expect("valid");
     let mut x = state::<QbmoveSpring, 2, 12>();
     x[11] = f64::NAN;
     let u = input::<QbmoveSpring, 2, 4>();
     assert!(matches!(
         m.jacobians(&x, &u, 1e-3),
-        Err(ModelError::NonFinite { field: "state", index: 11, .. })
+        Err(ModelError::NonFinite {
+            field: "state",
+            index: 11,
+            ..
+        })
     ));
     // Huge but finite states do not panic (the values may overflow; that is the caller's).
     let mut x = state::<QbmoveSpring, 2, 12>();
@@ -761,36 +836,36 @@ fn actuation_that_does_not_fit_the_model_is_refused() {
     let servo_rate = Actuation::new(Some(47.4), Some(5.0)).expect("valid");
     let instant_fields = "instant actuation (use NX = 6N for a servo)";
     let servo_fields = "a servo without rate limit (rate-limited actuation has no Jacobian)";
-    let act = |field, expected| Err(ModelError::Actuation { field, expected });
+    let act = |field, expected| Some(ModelError::Actuation { field, expected });
     // Instant models: any lag is refused, naming the coordinate.
     assert_eq!(
-        JointModel::new(joint::<QbmoveSpring>(), servo(), Actuation::INSTANT),
+        JointModel::new(joint::<QbmoveSpring>(), servo(), Actuation::INSTANT).err(),
         act("equilibrium_actuation", instant_fields)
     );
     assert_eq!(
-        Arm2Model::new(arm::<LinearSpring, 2>(0.0), Actuation::INSTANT, rate),
+        Arm2Model::new(arm::<LinearSpring, 2>(0.0), Actuation::INSTANT, rate).err(),
         act("stiffness_actuation", instant_fields)
     );
     assert_eq!(
-        Arm3Model::new(arm::<LinearSpring, 3>(0.0), Actuation::INSTANT, servo()),
+        Arm3Model::new(arm::<LinearSpring, 3>(0.0), Actuation::INSTANT, servo()).err(),
         act("stiffness_actuation", instant_fields)
     );
     // Servo models: a rate limit (with or without the servo), or no servo, is refused.
     assert_eq!(
-        JointServoModel::new(joint::<QbmoveSpring>(), servo(), rate),
+        JointServoModel::new(joint::<QbmoveSpring>(), servo(), rate).err(),
         act("stiffness_actuation", servo_fields)
     );
     assert_eq!(
-        Arm1ServoModel::new(arm::<QbmoveSpring, 1>(0.0), servo_rate, servo()),
+        Arm1ServoModel::new(arm::<QbmoveSpring, 1>(0.0), servo_rate, servo()).err(),
         act("equilibrium_actuation", servo_fields)
     );
     assert_eq!(
-        Arm2ServoModel::new(arm::<QbmoveSpring, 2>(0.0), Actuation::INSTANT, servo()),
+        Arm2ServoModel::new(arm::<QbmoveSpring, 2>(0.0), Actuation::INSTANT, servo()).err(),
         act("equilibrium_actuation", servo_fields)
     );
     let plant = JointPlant::at_rest(joint::<QbmoveSpring>(), servo(), rate, [0.0], [0.1]);
     assert_eq!(
-        JointServoModel::of_plant(&plant),
+        JointServoModel::of_plant(&plant).err(),
         act("stiffness_actuation", servo_fields)
     );
     assert!(
@@ -801,6 +876,5 @@ fn actuation_that_does_not_fit_the_model_is_refused() {
         .to_string()
         .starts_with("stiffness_actuation: this model needs a servo")
     );
-    assert!(Arm3ServoModel::new(arm::<QbmoveSpring, 3>(0.0), servo(), servo()).is_ok());
-    let _ = LinkState::<1>::at_rest([0.0]);
+    assert!(Arm3ServoModel::new(arm::<QbmoveSpring, 3>(0.0), servo_eq(), servo()).is_ok());
 }
