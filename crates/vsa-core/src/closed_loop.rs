@@ -101,6 +101,7 @@ impl TrajectoryHash {
 
 impl Observer for TrajectoryHash {
     type Error = Infallible;
+    #[inline]
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Infallible> {
         let h = &mut self.0;
         h.write_u64(tick.t_ns);

@@ -15,6 +15,11 @@
 
 use crate::error::{ConfigError, finite, non_negative, positive};
 
+/// Relative slack within which a sub-interval counts as one full step of
+/// [`Impact::for_each_substep`] (rounding of times in seconds, ~1e-16, is far below it; any
+/// physical time scale far above it).
+pub const STEP_SLACK: f64 = 1e-9;
+
 /// What kind of disturbance, and its magnitude.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DisturbanceKind {
@@ -110,25 +115,38 @@ impl Impact {
     }
 
     /// Cover `[t_start, t_end)` with sub-steps of at most `max_step_secs`, split where the impact
-    /// starts or ends: calls `substep(t0, t1, jump)` for each, `jump` telling whether the
-    /// impact's instantaneous part (impulse, release) falls at `t0`. Both plants integrate
-    /// through this, so a joint and an arm see an impact identically.
+    /// starts or ends: calls `substep(t0, t1, h, jump)` for each, `h` the step to integrate and
+    /// `jump` telling whether the impact's instantaneous part (impulse, release) falls at `t0`.
+    /// The plant integrates through this, so a joint and an arm see an impact identically.
+    ///
+    /// Times in seconds carry rounding: an interval of one control period computed as
+    /// `t_end − t_start` is `max_step_secs` give or take an ulp. Within a relative
+    /// [`STEP_SLACK`] of `max_step_secs`, an interval is one full step with `h = max_step_secs`
+    /// exactly: no sliver sub-step of 1e-19 s, and the same `h` every period (so a cached step
+    /// map is reused). The time still lands exactly on `t1`.
     pub fn for_each_substep(
         &self,
         t_start: f64,
         t_end: f64,
         max_step_secs: f64,
-        mut substep: impl FnMut(f64, f64, bool),
+        mut substep: impl FnMut(f64, f64, f64, bool),
     ) {
+        let full = max_step_secs * (1.0 + STEP_SLACK);
         let mut t0 = t_start;
         while t0 < t_end {
-            let t1 = if t_end - t0 <= max_step_secs {
+            let t1 = if t_end - t0 <= full {
                 t_end
             } else {
                 t0 + max_step_secs
             };
             let t1 = self.next_breakpoint(t0, t1);
-            substep(t0, t1, self.jumps_in(t0, t1));
+            let h = t1 - t0;
+            let h = if (h - max_step_secs).abs() <= STEP_SLACK * max_step_secs {
+                max_step_secs
+            } else {
+                h
+            };
+            substep(t0, t1, h, self.jumps_in(t0, t1));
             t0 = t1;
         }
     }

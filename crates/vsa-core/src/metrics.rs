@@ -40,6 +40,7 @@ impl SettlingMeter {
     }
 
     /// Feed the error `e` at time `t_secs` (samples before `from_secs` are ignored).
+    #[inline]
     pub fn update(&mut self, t_secs: f64, error: f64) {
         if t_secs < self.from_secs {
             return;
@@ -89,6 +90,7 @@ impl PeakMeter {
         }
     }
     /// Feed `e` at `t_secs`.
+    #[inline]
     pub fn update(&mut self, t_secs: f64, error: f64) {
         if t_secs >= self.from_secs && error.abs() > self.peak {
             self.peak = error.abs();
@@ -109,6 +111,7 @@ pub struct SwitchCounter {
 
 impl SwitchCounter {
     /// Feed the commanded value; returns whether it changed.
+    #[inline]
     pub fn update(&mut self, value: f64) -> bool {
         let changed = matches!(self.last, Some(v) if v != value);
         if changed {
@@ -164,6 +167,7 @@ impl ResponseMeters {
 
     /// Feed the joint's `state` at `t_secs` and the command it was given (`None` when nothing
     /// was commanded).
+    #[inline]
     pub fn update(&mut self, t_secs: f64, state: &JointState, command: Option<&JointCommand>) {
         let e = state.shaft_rad - self.target_rad;
         self.settling.update(t_secs, e);

@@ -118,6 +118,11 @@ impl ActuatorState {
     /// `B = ẏ₀ − v + κA`.
     #[inline]
     pub fn advance(&mut self, act: &Actuation, command: f64, h_secs: f64) -> [f64; 3] {
+        if act.kappa_per_sec.is_none() && act.rate_per_sec.is_none() {
+            // Instant: the value is the command over the whole step.
+            *self = Self::at_rest(command);
+            return [command; 3];
+        }
         // The reference over the step: r(t) = r0 + v t, landing on the command when the rate
         // limit allows it (without a limit it jumps to the command at the start of the step).
         let (r0, v, r_end) = match act.rate_per_sec {

@@ -431,10 +431,7 @@ where
     ) -> Result<SVector<f64, NX>, ModelError> {
         self.check(x, u)?;
         let (links, eq, st, stages) = self.stages(x, u, h_secs);
-        let sys = Stages {
-            links: &self.links,
-            torques: &self.torques,
-        };
+        let sys = Stages::new(&self.links, &self.torques);
         let next = rk4_step(&sys, 0.0, &links, h_secs, &stages);
         let mut out = SVector::<f64, NX>::zeros();
         for i in 0..N {
@@ -467,10 +464,7 @@ where
         stage: &StageInput<N>,
         samples_u: &[f64; N],
     ) -> Result<StageJacobian<N>, ModelError> {
-        let sys = Stages {
-            links: &self.links,
-            torques: &self.torques,
-        };
+        let sys = Stages::new(&self.links, &self.torques);
         let tau = sys.net_torque(t_secs, x, stage);
         let qdd = self.links.acceleration(x, &tau);
         let (bq, bqd) = self.links.inverse_dynamics_partials(x, &qdd);
@@ -572,10 +566,7 @@ where
             q: SMatrix::zeros(),
             qd: SMatrix::zeros(),
         };
-        let sys = Stages {
-            links: &self.links,
-            torques: &self.torques,
-        };
+        let sys = Stages::new(&self.links, &self.torques);
         // RK4 stages: (time offset, state scale, sample index).
         let k1 = sys_derivative(&sys, 0.0, &x0, &stages[0]);
         let j1 = self.stage_jacobian(0.0, &x0, &stages[0], &u_samples[0])?;

@@ -89,10 +89,21 @@ impl<S: Spring> LinkDynamics<1> for JointParams<S> {
     fn damping_nm_s_per_rad(&self, _i: usize) -> f64 {
         self.damping_nm_s_per_rad
     }
-    /// `q̈ = τ / I`.
+    /// `1/I`.
+    type Prepared = f64;
     #[inline]
-    fn acceleration(&self, _x: &LinkState<1>, tau: &[f64; 1]) -> SVector<f64, 1> {
-        Vector1::new(tau[0] * (1.0 / self.inertia_kg_m2))
+    fn prepare(&self) -> f64 {
+        1.0 / self.inertia_kg_m2
+    }
+    /// `q̈ = τ · (1/I)`.
+    #[inline]
+    fn acceleration_prepared(
+        &self,
+        inv_inertia: &f64,
+        _x: &LinkState<1>,
+        tau: &[f64; 1],
+    ) -> SVector<f64, 1> {
+        Vector1::new(tau[0] * inv_inertia)
     }
     fn mass_matrix(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 1, 1> {
         SMatrix::<f64, 1, 1>::new(self.inertia_kg_m2)

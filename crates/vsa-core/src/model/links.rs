@@ -77,9 +77,26 @@ pub trait LinkDynamics<const N: usize> {
     /// Joint `i`'s viscous friction `b_i` (N m s/rad).
     fn damping_nm_s_per_rad(&self, i: usize) -> f64;
 
+    /// What the forward dynamics need that depends on the parameters only (the joint's `1/I`),
+    /// computed once per step by [`prepare`](Self::prepare) instead of at every RK4 stage.
+    type Prepared: Copy;
+
+    /// The parameter-only terms of [`acceleration_prepared`](Self::acceleration_prepared).
+    fn prepare(&self) -> Self::Prepared;
+
     /// Forward dynamics: `q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − G(q))` for the net joint torque `τ`
     /// (springs, friction, hooks and external torques already summed).
-    fn acceleration(&self, x: &LinkState<N>, tau: &[f64; N]) -> SVector<f64, N>;
+    fn acceleration(&self, x: &LinkState<N>, tau: &[f64; N]) -> SVector<f64, N> {
+        self.acceleration_prepared(&self.prepare(), x, tau)
+    }
+
+    /// [`acceleration`](Self::acceleration) with the parameter-only terms given.
+    fn acceleration_prepared(
+        &self,
+        prepared: &Self::Prepared,
+        x: &LinkState<N>,
+        tau: &[f64; N],
+    ) -> SVector<f64, N>;
 
     /// The inertia matrix `M(q)`.
     fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N>;

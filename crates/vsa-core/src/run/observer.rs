@@ -70,6 +70,7 @@ impl Observer for () {
 
 impl<T: Observer + ?Sized> Observer for &mut T {
     type Error = T::Error;
+    #[inline]
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Self::Error> {
         (**self).on_tick(tick)
     }
@@ -129,6 +130,7 @@ impl<A: core::error::Error, B: core::error::Error> core::error::Error for Either
 
 impl<A: Observer, B: Observer> Observer for (A, B) {
     type Error = Either<A::Error, B::Error>;
+    #[inline]
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Self::Error> {
         self.0.on_tick(tick).map_err(Either::First)?;
         self.1.on_tick(tick).map_err(Either::Second)
@@ -141,6 +143,7 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
 
 impl<A: Observer, B: Observer, C: Observer> Observer for (A, B, C) {
     type Error = Either<A::Error, Either<B::Error, C::Error>>;
+    #[inline]
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Self::Error> {
         self.0.on_tick(tick).map_err(Either::First)?;
         self.1

@@ -428,9 +428,13 @@ impl<const N: usize, S: Spring> LinkDynamics<N> for PlanarArm<N, S> {
     fn damping_nm_s_per_rad(&self, i: usize) -> f64 {
         self.damping_nm_s_per_rad[i]
     }
+    /// Nothing: `M(q)` depends on the configuration.
+    type Prepared = ();
+    #[inline]
+    fn prepare(&self) {}
     /// `q̈ = M⁻¹(τ − C q̇ − G)`, with `M` factored by an unrolled `LDLᵀ`.
     #[inline]
-    fn acceleration(&self, x: &LinkState<N>, tau: &[f64; N]) -> SVector<f64, N> {
+    fn acceleration_prepared(&self, _: &(), x: &LinkState<N>, tau: &[f64; N]) -> SVector<f64, N> {
         let t = self.trig(&x.q);
         let m = self.mass_matrix_from(&t);
         let mut rhs = -self.coriolis_vector_from(&t, &x.qd) - self.gravity_from(&t);

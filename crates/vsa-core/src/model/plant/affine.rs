@@ -6,7 +6,7 @@
 //! `Φ e_j = RK4(e_j) − γ`) and then applied with `(2N)²` multiplies: the same RK4 step, without
 //! re-evaluating its four stages every time.
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 
 use super::{StageInput, Stages};
 use crate::integrate::rk4_step;
@@ -23,6 +23,18 @@ pub(super) struct Key<const N: usize> {
 }
 
 impl<const N: usize> Key<N> {
+    /// Whether `other` is the same key (bit-level float equality, as `==`), without
+    /// short-circuiting: one branch in the step's hot path instead of one per field.
+    #[inline]
+    pub(super) fn matches(&self, other: &Self) -> bool {
+        let mut same = self.h_secs == other.h_secs;
+        for i in 0..N {
+            same &= (self.c[i] == other.c[i]) & (self.r[i] == other.r[i]);
+            same &= self.tau[i] == other.tau[i];
+        }
+        same
+    }
+
     pub(super) fn new(h_secs: f64, u: &StageInput<N>) -> Self {
         Self {
             h_secs,
@@ -36,19 +48,50 @@ impl<const N: usize> Key<N> {
 /// Whether the inputs are the same at the three RK4 instants.
 #[inline]
 pub(super) fn held<const N: usize>(u: &[StageInput<N>; 3]) -> bool {
-    u[0].r == u[1].r && u[1].r == u[2].r && u[0].c == u[1].c && u[1].c == u[2].c
+    let mut same = true;
+    for i in 0..N {
+        same &= (u[0].r[i] == u[1].r[i]) & (u[1].r[i] == u[2].r[i]);
+        same &= (u[0].c[i] == u[1].c[i]) & (u[1].c[i] == u[2].c[i]);
+    }
+    same
 }
 
-/// `x⁺ = Φ x + γ` in blocks: `q⁺ = Φ_qq q + Φ_qv q̇ + γ_q`, `q̇⁺ = Φ_vq q + Φ_vv q̇ + γ_v`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One output of the map: its coefficients on `q` and on `q̇`, side by side in memory so that
+/// the product with the state (`q` then `q̇`, also contiguous) is a plain dot product.
+#[derive(Clone, Copy, Debug)]
+struct Row<const N: usize> {
+    on_q: [f64; N],
+    on_qd: [f64; N],
+    gamma: f64,
+}
+
+impl<const N: usize> Row<N> {
+    const ZERO: Self = Self {
+        on_q: [0.0; N],
+        on_qd: [0.0; N],
+        gamma: 0.0,
+    };
+
+    /// `Σ_j on_q_j q_j + Σ_j on_qd_j q̇_j + γ`, summed in that order.
+    #[inline]
+    fn apply(&self, x: &LinkState<N>) -> f64 {
+        let mut acc = self.on_q[0] * x.q[0];
+        for j in 1..N {
+            acc += self.on_q[j] * x.q[j];
+        }
+        for j in 0..N {
+            acc += self.on_qd[j] * x.qd[j];
+        }
+        acc + self.gamma
+    }
+}
+
+/// `x⁺ = Φ x + γ`, one [`Row`] per component of `q⁺` and of `q̇⁺`.
+#[derive(Clone, Copy, Debug)]
 pub(super) struct AffineStep<const N: usize> {
     pub(super) key: Key<N>,
-    qq: SMatrix<f64, N, N>,
-    qv: SMatrix<f64, N, N>,
-    vq: SMatrix<f64, N, N>,
-    vv: SMatrix<f64, N, N>,
-    gq: SVector<f64, N>,
-    gv: SVector<f64, N>,
+    q: [Row<N>; N],
+    qd: [Row<N>; N],
 }
 
 impl<const N: usize> AffineStep<N> {
@@ -67,13 +110,13 @@ impl<const N: usize> AffineStep<N> {
         let g = rk4_step(sys, t_secs, &zero, h_secs, stages);
         let mut m = Self {
             key,
-            qq: SMatrix::zeros(),
-            qv: SMatrix::zeros(),
-            vq: SMatrix::zeros(),
-            vv: SMatrix::zeros(),
-            gq: g.q,
-            gv: g.qd,
+            q: [Row::ZERO; N],
+            qd: [Row::ZERO; N],
         };
+        for i in 0..N {
+            m.q[i].gamma = g.q[i];
+            m.qd[i].gamma = g.qd[i];
+        }
         for j in 0..N {
             let mut e = zero;
             e.q[j] = 1.0;
@@ -82,10 +125,10 @@ impl<const N: usize> AffineStep<N> {
             e.qd[j] = 1.0;
             let v = rk4_step(sys, t_secs, &e, h_secs, stages);
             for i in 0..N {
-                m.qq[(i, j)] = p.q[i] - g.q[i];
-                m.vq[(i, j)] = p.qd[i] - g.qd[i];
-                m.qv[(i, j)] = v.q[i] - g.q[i];
-                m.vv[(i, j)] = v.qd[i] - g.qd[i];
+                m.q[i].on_q[j] = p.q[i] - g.q[i];
+                m.qd[i].on_q[j] = p.qd[i] - g.qd[i];
+                m.q[i].on_qd[j] = v.q[i] - g.q[i];
+                m.qd[i].on_qd[j] = v.qd[i] - g.qd[i];
             }
         }
         m
@@ -94,21 +137,15 @@ impl<const N: usize> AffineStep<N> {
     /// `Φ x + γ`.
     #[inline]
     pub(super) fn apply(&self, x: &LinkState<N>) -> LinkState<N> {
-        let mut out = *x;
+        let mut q = [0.0; N];
+        let mut qd = [0.0; N];
         for i in 0..N {
-            let mut q = 0.0;
-            let mut v = 0.0;
-            for j in 0..N {
-                q += self.qq[(i, j)] * x.q[j];
-                v += self.vq[(i, j)] * x.q[j];
-            }
-            for j in 0..N {
-                q += self.qv[(i, j)] * x.qd[j];
-                v += self.vv[(i, j)] * x.qd[j];
-            }
-            out.q[i] = q + self.gq[i];
-            out.qd[i] = v + self.gv[i];
+            q[i] = self.q[i].apply(x);
+            qd[i] = self.qd[i].apply(x);
         }
-        out
+        LinkState {
+            q: SVector::from(q),
+            qd: SVector::from(qd),
+        }
     }
 }

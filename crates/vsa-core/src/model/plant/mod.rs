@@ -41,7 +41,10 @@ use crate::model::torque::StateTorque;
 use affine::AffineStep;
 
 /// A body with its actuators and torque hook. See the [module docs](self).
-#[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// Two plants are equal when their parameters and states are (the cached affine map, a pure
+/// function of them, is not compared).
+#[derive(Clone, Copy, Debug)]
 pub struct VsaPlant<L, const N: usize, H = ()> {
     /// The body: the link dynamics and each joint's spring and viscous friction.
     pub links: L,
@@ -64,6 +67,19 @@ pub struct VsaPlant<L, const N: usize, H = ()> {
     affine: Option<AffineStep<N>>,
 }
 
+impl<L: PartialEq, const N: usize, H: PartialEq> PartialEq for VsaPlant<L, N, H> {
+    fn eq(&self, other: &Self) -> bool {
+        self.links == other.links
+            && self.torques == other.torques
+            && self.equilibrium_actuation == other.equilibrium_actuation
+            && self.stiffness_actuation == other.stiffness_actuation
+            && self.t_secs == other.t_secs
+            && self.x == other.x
+            && self.equilibrium == other.equilibrium
+            && self.stiffness == other.stiffness
+    }
+}
+
 /// What the link equations see at one RK4 stage, per joint: the equilibrium, the spring's
 /// torque coefficient and the external torque.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,9 +90,24 @@ pub(crate) struct StageInput<const N: usize> {
 }
 
 /// The link equations with the springs' torque coefficients given: what a step integrates.
-pub(crate) struct Stages<'a, L, H, const N: usize> {
+pub(crate) struct Stages<'a, L: LinkDynamics<N>, H, const N: usize> {
     pub(crate) links: &'a L,
     pub(crate) torques: &'a H,
+    /// The body's parameter-only terms, once per step (kept in registers across the stages,
+    /// which call the opaque `libm` functions).
+    pub(crate) prepared: L::Prepared,
+}
+
+impl<'a, L: LinkDynamics<N>, H, const N: usize> Stages<'a, L, H, N> {
+    /// The link equations of `links` with the hook `torques`.
+    #[inline]
+    pub(crate) fn new(links: &'a L, torques: &'a H) -> Self {
+        Self {
+            links,
+            torques,
+            prepared: links.prepare(),
+        }
+    }
 }
 
 impl<L: LinkDynamics<N>, H: StateTorque<N>, const N: usize> Stages<'_, L, H, N> {
@@ -106,7 +137,7 @@ impl<L: LinkDynamics<N>, H: StateTorque<N>, const N: usize> Dynamics for Stages<
         let tau = self.net_torque(t_secs, x, u);
         LinkState {
             q: x.qd,
-            qd: self.links.acceleration(x, &tau),
+            qd: self.links.acceleration_prepared(&self.prepared, x, &tau),
         }
     }
 }
@@ -137,12 +168,17 @@ pub(crate) fn actuator_stages<L: LinkDynamics<N>, const N: usize>(
     for i in 0..N {
         let spring = links.spring(i);
         let range = spring.input_range();
-        let r = equilibrium[i].advance(equilibrium_actuation, targets[i].equilibrium_rad, h_secs);
-        let s = stiffness[i].advance(
+        // On local copies: the compiler keeps them in registers, then writes each back once.
+        let mut eq = equilibrium[i];
+        let mut st = stiffness[i];
+        let r = eq.advance(equilibrium_actuation, targets[i].equilibrium_rad, h_secs);
+        let s = st.advance(
             stiffness_actuation,
             range.clamp(targets[i].stiffness_input),
             h_secs,
         );
+        equilibrium[i] = eq;
+        stiffness[i] = st;
         let mut prev: Option<(f64, f64)> = None;
         for (k, stage) in u.iter_mut().enumerate() {
             stage.r[i] = r[k];
@@ -304,7 +340,7 @@ impl<L: LinkDynamics<N>, const N: usize, H: StateTorque<N>> VsaPlant<L, N, H> {
         targets: &[JointTarget; N],
         impact: &Impact,
     ) {
-        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, jump| {
+        impact.for_each_substep(self.t_secs, t_end_secs, max_step_secs, |t0, t1, h, jump| {
             if jump {
                 self.apply_jump(impact);
             }
@@ -312,7 +348,7 @@ impl<L: LinkDynamics<N>, const N: usize, H: StateTorque<N>> VsaPlant<L, N, H> {
             for (i, t) in tau.iter_mut().enumerate() {
                 *t = impact.torque_nm(i, t0);
             }
-            self.step(t1 - t0, targets, tau);
+            self.step(h, targets, tau);
             self.t_secs = t1;
         });
     }
@@ -322,39 +358,77 @@ impl<L: LinkDynamics<N>, const N: usize, H: StateTorque<N>> VsaPlant<L, N, H> {
     /// torques act through the hook at every stage). See the [module docs](self).
     #[inline]
     pub fn step(&mut self, h_secs: f64, targets: &[JointTarget; N], external_torque_nm: [f64; N]) {
-        let stages = actuator_stages(
-            &self.links,
-            &self.equilibrium_actuation,
-            &self.stiffness_actuation,
-            &mut self.equilibrium,
-            &mut self.stiffness,
-            h_secs,
-            targets,
-            external_torque_nm,
-        );
-        let sys = Stages {
-            links: &self.links,
-            torques: &self.torques,
-        };
-        self.x = if H::NONE
-            && self.links.is_linear()
-            && affine::held(&stages)
-            && self.linear_springs()
-        {
-            let key = affine::Key::new(h_secs, &stages[0]);
-            let map = match self.affine {
-                Some(a) if a.key == key => a,
-                _ => {
-                    let a = AffineStep::build(&sys, self.t_secs, h_secs, &stages, key);
-                    self.affine = Some(a);
-                    a
-                }
+        if self.equilibrium_actuation.is_instant() && self.stiffness_actuation.is_instant() {
+            // Instant actuation holds every input over the step: one stage input.
+            let u = self.instant_stage(targets, external_torque_nm);
+            self.x = if H::NONE && self.links.is_linear() && self.linear_springs() {
+                self.affine_step(h_secs, &[u; 3])
+            } else {
+                let sys = Stages::new(&self.links, &self.torques);
+                rk4_step(&sys, self.t_secs, &self.x, h_secs, &[u; 3])
             };
-            map.apply(&self.x)
         } else {
-            rk4_step(&sys, self.t_secs, &self.x, h_secs, &stages)
-        };
+            let stages = actuator_stages(
+                &self.links,
+                &self.equilibrium_actuation,
+                &self.stiffness_actuation,
+                &mut self.equilibrium,
+                &mut self.stiffness,
+                h_secs,
+                targets,
+                external_torque_nm,
+            );
+            self.x = if H::NONE
+                && self.links.is_linear()
+                && affine::held(&stages)
+                && self.linear_springs()
+            {
+                self.affine_step(h_secs, &stages)
+            } else {
+                let sys = Stages::new(&self.links, &self.torques);
+                rk4_step(&sys, self.t_secs, &self.x, h_secs, &stages)
+            };
+        }
         self.t_secs += h_secs;
+    }
+
+    /// Instant actuators set to `targets` (stiffness clamped into each spring's range), and the
+    /// one stage input they give.
+    #[inline]
+    fn instant_stage(
+        &mut self,
+        targets: &[JointTarget; N],
+        external_torque_nm: [f64; N],
+    ) -> StageInput<N> {
+        let mut u = StageInput {
+            r: [0.0; N],
+            c: [0.0; N],
+            tau: external_torque_nm,
+        };
+        for i in 0..N {
+            let spring = self.links.spring(i);
+            let s = spring.input_range().clamp(targets[i].stiffness_input);
+            self.equilibrium[i] = ActuatorState::at_rest(targets[i].equilibrium_rad);
+            self.stiffness[i] = ActuatorState::at_rest(s);
+            u.r[i] = targets[i].equilibrium_rad;
+            u.c[i] = spring.torque_coefficient(s);
+        }
+        u
+    }
+
+    /// The cached affine map of a step under held inputs (rebuilt when they change), applied.
+    #[inline]
+    fn affine_step(&mut self, h_secs: f64, stages: &[StageInput<N>; 3]) -> LinkState<N> {
+        let key = affine::Key::new(h_secs, &stages[0]);
+        match &self.affine {
+            Some(a) if a.key.matches(&key) => a.apply(&self.x),
+            _ => {
+                let sys = Stages::new(&self.links, &self.torques);
+                let a = AffineStep::build(&sys, self.t_secs, h_secs, stages, key);
+                self.affine = Some(a);
+                a.apply(&self.x)
+            }
+        }
     }
 
     fn linear_springs(&self) -> bool {
@@ -372,23 +446,8 @@ impl<L: LinkDynamics<N>, const N: usize, H: StateTorque<N>> VsaPlant<L, N, H> {
         external_torque_nm: [f64; N],
         mode: impl Fn(&LinkState<N>) -> M,
     ) -> (f64, bool) {
-        let mut u = StageInput {
-            r: [0.0; N],
-            c: [0.0; N],
-            tau: external_torque_nm,
-        };
-        for i in 0..N {
-            let spring = self.links.spring(i);
-            let s = spring.input_range().clamp(targets[i].stiffness_input);
-            self.equilibrium[i] = ActuatorState::at_rest(targets[i].equilibrium_rad);
-            self.stiffness[i] = ActuatorState::at_rest(s);
-            u.r[i] = targets[i].equilibrium_rad;
-            u.c[i] = spring.torque_coefficient(s);
-        }
-        let sys = Stages {
-            links: &self.links,
-            torques: &self.torques,
-        };
+        let u = self.instant_stage(targets, external_torque_nm);
+        let sys = Stages::new(&self.links, &self.torques);
         let Located {
             state,
             taken_secs,
