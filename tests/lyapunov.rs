@@ -95,13 +95,7 @@ fn tolerance(v0: f64) -> f64 {
 }
 
 fn arm() -> PlanarArm<2, LinearSpring> {
-    PlanarArm::new(
-        [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
-        [B; 2],
-        [SPRING; 2],
-        0.0,
-    )
-    .expect("valid arm")
+    PlanarArm::paper_two_link(0.0).expect("valid arm")
 }
 
 fn plant(x0: LinkState<2>) -> Plant {

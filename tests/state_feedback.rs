@@ -17,7 +17,7 @@ use vsa::core::device::{DeviceConfig, PlantDevice};
 use vsa::core::disturbance::Impact;
 use vsa::core::hal::{JointCommand, JointState};
 use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmPlant, Link, PlanarArm};
+use vsa::core::model::arm::{ArmPlant, PlanarArm};
 use vsa::core::model::discrete::Arm2Model;
 use vsa::core::model::spring::LinearSpring;
 use vsa::core::run::{Observer, RunSpec, Tick, run};
@@ -32,13 +32,7 @@ const BAND: f64 = 0.005;
 const DURATION_SECS: f64 = 4.0;
 
 fn arm() -> PlanarArm<2, LinearSpring> {
-    PlanarArm::new(
-        [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
-        [0.01; 2],
-        [LinearSpring::PAPER_2_4_1; 2],
-        9.81,
-    )
-    .expect("valid arm")
+    PlanarArm::paper_two_link(9.81).expect("valid arm")
 }
 
 /// `(x*, u*)`: at rest at `q*`, equilibria holding gravity, stiffness `K_HOLD`.

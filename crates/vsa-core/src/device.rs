@@ -423,9 +423,8 @@ mod tests {
     use crate::hal::Error as _;
     use crate::metrics::ResponseMeters;
     use crate::model::actuation::Actuation;
-    use crate::model::arm::{ArmPlant, Link, PlanarArm};
+    use crate::model::arm::{ArmPlant, PlanarArm};
     use crate::model::joint::JointPlant;
-    use crate::model::spring::LinearSpring;
     use crate::model::torque::CoulombFriction;
     use crate::run::{RunSpec, run};
     use core::sync::atomic::AtomicBool;
@@ -477,13 +476,7 @@ mod tests {
 
     #[test]
     fn commands_are_checked_before_any_is_applied() {
-        let arm = PlanarArm::new(
-            [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
-            [0.01; 2],
-            [LinearSpring::PAPER_2_4_1; 2],
-            0.0,
-        )
-        .expect("valid");
+        let arm = PlanarArm::paper_two_link(0.0).expect("valid");
         let plant = ArmPlant::at_rest(
             arm,
             Actuation::INSTANT,

@@ -353,14 +353,8 @@ mod tests {
 
     #[test]
     fn a_two_link_arm_through_the_traits_is_damped_by_the_per_joint_law() {
-        use vsa_core::model::arm::{Link, PlanarArm};
-        let arm = PlanarArm::new(
-            [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
-            [0.01; 2],
-            [LinearSpring::PAPER_2_4_1; 2],
-            0.0,
-        )
-        .expect("valid");
+        use vsa_core::model::arm::PlanarArm;
+        let arm = PlanarArm::paper_two_link(0.0).expect("valid");
         let plant = ArmPlant::at_rest(
             arm,
             Actuation::INSTANT,

@@ -35,7 +35,7 @@ use crate::integrate::Dynamics;
 use crate::math::sin_cos;
 use crate::model::links::{LinkDynamics, LinkInput, LinkState, link_derivative, max_stiffness};
 use crate::model::plant::VsaPlant;
-use crate::model::spring::Spring;
+use crate::model::spring::{LinearSpring, Spring};
 use nalgebra::{SMatrix, SVector};
 
 mod derivatives;
@@ -120,6 +120,22 @@ pub struct PlanarArm<const N: usize, S> {
     pub gravity_m_per_s2: f64,
     w: [[f64; N]; N],
     wg: [f64; N],
+}
+
+impl PlanarArm<2, LinearSpring> {
+    /// The two-link arm of D3.2.2's Lyapunov argument (§2.3, eq. (24)-(25)) as this project
+    /// tests it: a qbmove cube ([`Link::QBMOVE_CUBE`]) then the §2.4.1 link
+    /// ([`Link::PAPER_2_4_1`]), the §2.4.1 linear springs `k ∈ [0.3, 1]` N m/rad and viscous
+    /// friction `b = 0.01` N m s/rad in both joints, gravity `gravity_m_per_s2` along −y (0 for
+    /// a horizontal arm).
+    pub fn paper_two_link(gravity_m_per_s2: f64) -> Result<Self, ConfigError> {
+        Self::new(
+            [Link::QBMOVE_CUBE, Link::PAPER_2_4_1],
+            [0.01; 2],
+            [LinearSpring::PAPER_2_4_1; 2],
+            gravity_m_per_s2,
+        )
+    }
 }
 
 /// Trigonometry of one configuration, shared by `M`, `C` and `G`.
