@@ -54,6 +54,10 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test (workspace)"
 cargo test --workspace
 
+step "vsa-core with its alloc feature (Box<T> controllers, Vec<J> in PerJoint)"
+cargo clippy -p vsa-core --features alloc --all-targets -- -D warnings
+cargo test -p vsa-core --features alloc --lib
+
 step "no_std builds of vsa-core and the vsa-qbmove codec (thumbv7em-none-eabihf)"
 cargo build -p vsa-core -p vsa-qbmove --target thumbv7em-none-eabihf --release
 
