@@ -448,12 +448,12 @@ where
         Ok(out)
     }
 
-    fn samples(&self) -> [Samples; 2] {
-        let one = |act: &Actuation, h: f64| match act.kappa_per_sec {
-            Some(k) if Self::SERVO => servo_samples(k, h),
+    /// The samples' derivatives of both coordinates over a step of `h_secs`.
+    fn samples(&self, h_secs: f64) -> [Samples; 2] {
+        [self.equilibrium_actuation, self.stiffness_actuation].map(|a| match a.kappa_per_sec {
+            Some(k) if Self::SERVO => servo_samples(k, h_secs),
             _ => INSTANT_SAMPLES,
-        };
-        [self.equilibrium_actuation, self.stiffness_actuation].map(|a| one(&a, 0.0))
+        })
     }
 
     /// The forward dynamics' derivatives at a stage state under stage inputs.
@@ -523,18 +523,7 @@ where
                 u_samples[k][i] = s[k];
             }
         }
-        let [eq_s, st_s] = if Self::SERVO {
-            let one = |act: &Actuation| match act.kappa_per_sec {
-                Some(k) => servo_samples(k, h_secs),
-                None => INSTANT_SAMPLES,
-            };
-            [
-                one(&self.equilibrium_actuation),
-                one(&self.stiffness_actuation),
-            ]
-        } else {
-            self.samples()
-        };
+        let [eq_s, st_s] = self.samples(h_secs);
         // ∂(r, u samples at instant k)/∂x and ∂/∂u.
         let mut rx = [SMatrix::<f64, N, NX>::zeros(); 3];
         let mut ux = [SMatrix::<f64, N, NX>::zeros(); 3];
