@@ -1,0 +1,37 @@
+//! The message types of the log, each a [`Message`](crate::Message): the well-known Foxglove
+//! ones ([`foxglove`]) and our own `vsa.*` ones ([`vsa`]).
+//!
+//! | type | schema | schema file |
+//! |---|---|---|
+//! | [`JointStates`] | `foxglove.JointStates` | `schemas/foxglove/JointStates.json` (official) |
+//! | [`Log`] | `foxglove.Log` | `schemas/foxglove/Log.json` (official) |
+//! | [`Stiffness`] | `vsa.Stiffness` | `schemas/vsa/Stiffness.json` |
+//! | [`StiffnessSwitch`] | `vsa.StiffnessSwitch` | `schemas/vsa/StiffnessSwitch.json` |
+//! | [`Impact`] | `vsa.Impact` | `schemas/vsa/Impact.json` |
+//! | [`DampSummary`] | `vsa.DampSummary` | `schemas/vsa/DampSummary.json` |
+//!
+//! The resolved configuration is not a message but a metadata record:
+//! [`ConfigRecord`](crate::ConfigRecord).
+
+pub mod foxglove;
+pub mod vsa;
+
+pub use foxglove::{JointState, JointStates, Log, LogLevel};
+pub use vsa::{DampSummary, Impact, ImpactKind, Stiffness, StiffnessSwitch};
+
+/// Schema name and version of every message type of this crate, for readers that report what
+/// they know (`vsa report`, Python).
+pub const KNOWN_SCHEMAS: [(&str, u32); 6] = {
+    use crate::Message;
+    [
+        (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
+        (Log::SCHEMA_NAME, Log::SCHEMA_VERSION),
+        (Stiffness::SCHEMA_NAME, Stiffness::SCHEMA_VERSION),
+        (
+            StiffnessSwitch::SCHEMA_NAME,
+            StiffnessSwitch::SCHEMA_VERSION,
+        ),
+        (Impact::SCHEMA_NAME, Impact::SCHEMA_VERSION),
+        (DampSummary::SCHEMA_NAME, DampSummary::SCHEMA_VERSION),
+    ]
+};

@@ -1,0 +1,155 @@
+//! Our own `vsa.*` types. Their schemas are `schemas/vsa/<Name>.json` (JSON Schema 2020-12,
+//! `additionalProperties: false`, `$id` ending in `/v<SCHEMA_VERSION>`), validated by the same
+//! conformance tests as the Foxglove ones.
+
+use std::borrow::Cow;
+
+use serde::{Deserialize, Serialize};
+
+use crate::message::{Message, Timestamp, absent};
+
+/// `vsa.Stiffness`: the commanded and actual stiffness of one joint, every control tick.
+///
+/// The stiffness preset as a fraction of its range lives here (`stiffness_fraction`), not in
+/// `foxglove.JointStates`: it is not a joint position in rad.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Stiffness {
+    /// When.
+    pub timestamp: Timestamp,
+    /// The joint (`shaft`).
+    pub joint: Cow<'static, str>,
+    /// The stiffness the law commanded (N m/rad); absent on the final, read-only tick and for
+    /// laws that command the equilibrium and preset instead.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub commanded_stiffness_nm_per_rad: Option<f64>,
+    /// `∂τ_e/∂q` at the current deflection, after the stiffness actuator's dynamics (N m/rad).
+    pub actual_stiffness_nm_per_rad: f64,
+    /// The commanded motor equilibrium (rad); absent on the final, read-only tick.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub commanded_equilibrium_rad: Option<f64>,
+    /// The motor equilibrium `r = (m1 + m2)/2` (rad).
+    pub equilibrium_rad: f64,
+    /// The spring deflection `q − r` (rad).
+    pub deflection_rad: f64,
+    /// The preset `d = (m1 − m2)/2` (rad, motor side).
+    pub preset_rad: f64,
+    /// Where the stiffness input sits in its range, a fraction in [0, 1] (for a qbmove, the
+    /// preset as a fraction of its maximum).
+    pub stiffness_fraction: f64,
+}
+
+impl Message for Stiffness {
+    const SCHEMA_NAME: &'static str = "vsa.Stiffness";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/Stiffness.json");
+}
+
+/// `vsa.StiffnessSwitch`: a change of the commanded stiffness (a controller switch event).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StiffnessSwitch {
+    /// The tick of the switch.
+    pub timestamp: Timestamp,
+    /// The joint.
+    pub joint: Cow<'static, str>,
+    /// The stiffness commanded before (N m/rad).
+    pub from_nm_per_rad: f64,
+    /// The stiffness commanded from now on (N m/rad).
+    pub to_nm_per_rad: f64,
+    /// The spring deflection at the switch (rad).
+    pub deflection_rad: f64,
+    /// The link velocity at the switch (rad/s).
+    pub velocity_rad_per_sec: f64,
+}
+
+impl Message for StiffnessSwitch {
+    const SCHEMA_NAME: &'static str = "vsa.StiffnessSwitch";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/StiffnessSwitch.json");
+}
+
+/// The disturbance model of an [`Impact`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImpactKind {
+    /// An ideal impulse (`impulse_nms`).
+    #[default]
+    Impulse,
+    /// A torque pulse (`torque_nm` for `duration_secs`).
+    Pulse,
+    /// A release from rest at a deflection (`deflection_rad`).
+    Release,
+    /// No disturbance.
+    None,
+}
+
+/// `vsa.Impact`: the disturbance injected into the plant. Only the fields of its `kind` are
+/// present.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Impact {
+    /// When the impact happens.
+    pub timestamp: Timestamp,
+    /// The joint hit.
+    pub joint: Cow<'static, str>,
+    /// The model.
+    pub kind: ImpactKind,
+    /// Impulse (N m s), for `impulse`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub impulse_nms: Option<f64>,
+    /// Torque (N m), for `pulse`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub torque_nm: Option<f64>,
+    /// Pulse length (s), for `pulse`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub duration_secs: Option<f64>,
+    /// Deflection at release (rad), for `release`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub deflection_rad: Option<f64>,
+}
+
+impl Message for Impact {
+    const SCHEMA_NAME: &'static str = "vsa.Impact";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/Impact.json");
+}
+
+/// `vsa.DampSummary`: what one law's damping run measured, written when its run ends (the
+/// run summary of `vsa damp`; `vsa damp --json` prints the same numbers per law).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DampSummary {
+    /// The end of the run.
+    pub timestamp: Timestamp,
+    /// The law (`kmin`, `kmax`, `switching`, `anticipated`, `pid`).
+    pub law: String,
+    /// Settling time into the band from the impact (s); absent if it did not settle.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub settling_time_secs: Option<f64>,
+    /// Whether it settled.
+    pub settled: bool,
+    /// The paper's settling time for this law (s), when the configuration is the paper's case.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub paper_settling_time_secs: Option<f64>,
+    /// Largest `|q − q̂|` after the impact (rad).
+    pub peak_error_rad: f64,
+    /// Largest spring deflection `|q − r|` after the impact (rad).
+    pub peak_deflection_rad: f64,
+    /// Mechanical energy left at the end, `½ I q̇² + U(q − r, u)` (J); absent when the run
+    /// recorded no state (or the state was not finite).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub residual_energy_j: Option<f64>,
+    /// Changes of the commanded stiffness.
+    pub stiffness_switches: u32,
+    /// Samples recorded.
+    pub ticks: u64,
+    /// Ticks skipped because a read failed transiently.
+    pub missed_ticks: u64,
+    /// Whether every period ran.
+    pub completed: bool,
+    /// `completed`, `interrupted` or `failed at T s: …`.
+    pub stop: String,
+}
+
+impl Message for DampSummary {
+    const SCHEMA_NAME: &'static str = "vsa.DampSummary";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/DampSummary.json");
+}

@@ -1,0 +1,412 @@
+//! Conformance: every message type we write, validated against its JSON Schema with a JSON
+//! Schema validator (the `jsonschema` crate, not a hand-written check): the official Foxglove
+//! schemas for `foxglove.*`, our own files for `vsa.*`. Also: the schemas and the types cannot
+//! drift apart (every schema property is written by a full message, every written key is in the
+//! schema), and what the recorder writes into a file validates against the schema in the file.
+
+#![allow(clippy::unwrap_used)]
+
+use std::borrow::Cow;
+use std::collections::BTreeSet;
+
+use serde_json::{Value, json};
+use vsa_log::{
+    DampSummary, Impact, ImpactKind, JointState, JointStates, Log, LogLevel, Message, Recorder,
+    Stiffness, StiffnessSwitch, Timestamp, for_each_message,
+};
+
+/// A type's schema, checked against its meta-schema and compiled.
+fn validator<T: Message>() -> jsonschema::Validator {
+    let schema: Value = serde_json::from_str(T::JSON_SCHEMA).unwrap();
+    jsonschema::meta::validate(&schema)
+        .unwrap_or_else(|e| panic!("{} is not a valid JSON Schema: {e}", T::SCHEMA_NAME));
+    assert_eq!(
+        schema["title"],
+        T::SCHEMA_NAME,
+        "title of {}",
+        T::SCHEMA_NAME
+    );
+    jsonschema::validator_for(&schema).unwrap()
+}
+
+fn errors(v: &jsonschema::Validator, instance: &Value) -> Vec<String> {
+    v.iter_errors(instance)
+        .map(|e| format!("{} at {}", e, e.instance_path()))
+        .collect()
+}
+
+#[track_caller]
+fn assert_valid<T: Message>(msg: &T) -> Value {
+    let v = validator::<T>();
+    let value = serde_json::to_value(msg).unwrap();
+    let errs = errors(&v, &value);
+    assert!(errs.is_empty(), "{} {value}: {errs:?}", T::SCHEMA_NAME);
+    // And it reads back as the same value.
+    let back: T = serde_json::from_value(value.clone()).unwrap();
+    assert_eq!(serde_json::to_value(&back).unwrap(), value);
+    value
+}
+
+#[track_caller]
+fn assert_invalid<T: Message>(instance: Value) {
+    let v = validator::<T>();
+    assert!(
+        !v.is_valid(&instance),
+        "{} accepted {instance}",
+        T::SCHEMA_NAME
+    );
+}
+
+/// Every property path the schema declares (`joints[].velocity`, `timestamp.sec`).
+fn schema_paths(schema: &Value, prefix: &str, out: &mut BTreeSet<String>) {
+    if let Some(props) = schema.get("properties").and_then(Value::as_object) {
+        for (k, sub) in props {
+            let p = format!("{prefix}{k}");
+            out.insert(p.clone());
+            schema_paths(sub, &format!("{p}."), out);
+        }
+    }
+    if let Some(items) = schema.get("items") {
+        schema_paths(items, &format!("{}[].", prefix.trim_end_matches('.')), out);
+    }
+}
+
+/// Every key path of an instance.
+fn value_paths(v: &Value, prefix: &str, out: &mut BTreeSet<String>) {
+    match v {
+        Value::Object(m) => {
+            for (k, sub) in m {
+                let p = format!("{prefix}{k}");
+                out.insert(p.clone());
+                value_paths(sub, &format!("{p}."), out);
+            }
+        }
+        Value::Array(a) => {
+            for sub in a {
+                value_paths(sub, &format!("{}[].", prefix.trim_end_matches('.')), out);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The type writes exactly the schema's properties: a full message covers all of them (no
+/// property the type lacks), and no key is outside the schema (no field the schema lacks).
+/// `unwritten` lists schema properties the type deliberately never writes.
+#[track_caller]
+fn assert_no_drift<T: Message>(full: &T, unwritten: &[&str]) {
+    let schema: Value = serde_json::from_str(T::JSON_SCHEMA).unwrap();
+    let mut declared = BTreeSet::new();
+    schema_paths(&schema, "", &mut declared);
+    let mut written = BTreeSet::new();
+    value_paths(&serde_json::to_value(full).unwrap(), "", &mut written);
+    let extra: Vec<_> = written.difference(&declared).collect();
+    assert!(
+        extra.is_empty(),
+        "{}: written but not in the schema: {extra:?}",
+        T::SCHEMA_NAME
+    );
+    let missing: Vec<_> = declared
+        .difference(&written)
+        .filter(|p| !unwritten.iter().any(|u| p.starts_with(u)))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "{}: in the schema but not written by a full message: {missing:?}",
+        T::SCHEMA_NAME
+    );
+}
+
+/// `$id` ends in `/<name>/v<SCHEMA_VERSION>`: the schema file and the type agree on the version.
+#[track_caller]
+fn assert_versioned<T: Message>() {
+    let schema: Value = serde_json::from_str(T::JSON_SCHEMA).unwrap();
+    let id = schema["$id"].as_str().unwrap();
+    assert!(
+        id.ends_with(&format!("/{}/v{}", T::SCHEMA_NAME, T::SCHEMA_VERSION)),
+        "{id} vs version {}",
+        T::SCHEMA_VERSION
+    );
+    assert_eq!(schema["additionalProperties"], false, "{}", T::SCHEMA_NAME);
+}
+
+const TS: Timestamp = Timestamp {
+    sec: 12,
+    nsec: 345_000_000,
+};
+
+fn full_joint_states() -> JointStates {
+    JointStates {
+        timestamp: TS,
+        joints: vec![
+            JointState::named("shaft")
+                .position(0.1)
+                .velocity(-0.2)
+                .acceleration(3.0)
+                .effort(-0.5),
+        ],
+    }
+}
+
+#[test]
+fn foxglove_schemas_are_the_official_files() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/schemas/foxglove/");
+    let read = |f: &str| std::fs::read_to_string(format!("{dir}{f}")).unwrap();
+    assert_eq!(JointStates::JSON_SCHEMA, read("JointStates.json"));
+    assert_eq!(Log::JSON_SCHEMA, read("Log.json"));
+    let source = read("SOURCE.md");
+    assert!(source.contains("02e3016f261169cfda65b67a1e9f525aea531b6e"));
+    assert!(read("LICENSE").contains("MIT"));
+}
+
+#[test]
+fn joint_states_conform_to_the_official_schema() {
+    let v = assert_valid(&full_joint_states());
+    assert_eq!(v["timestamp"], json!({"sec": 12, "nsec": 345_000_000}));
+    assert_no_drift(&full_joint_states(), &[]);
+    // What vsa read and vsa damp write: unknown values left out, NaN and inf too.
+    let partial = JointStates {
+        timestamp: TS,
+        joints: vec![
+            JointState::named("shaft").position(0.1).velocity(0.0),
+            JointState::named("motor_1")
+                .position(0.2)
+                .velocity(f64::NAN)
+                .effort(f64::INFINITY),
+            JointState::named(Cow::Owned("motor_2".to_owned())),
+        ],
+    };
+    let v = assert_valid(&partial);
+    assert_eq!(v["joints"][1], json!({"name": "motor_1", "position": 0.2}));
+    assert_valid(&JointStates::default());
+    // The bug of issue 8: `null` where the schema says number is rejected by the real schema.
+    assert_invalid::<JointStates>(json!({
+        "timestamp": {"sec": 0, "nsec": 0},
+        "joints": [{"name": "shaft", "position": 0.0, "velocity": null, "effort": null}]
+    }));
+    // A ROS-style JointState is not a foxglove.JointStates.
+    assert_invalid::<JointStates>(json!({
+        "timestamp": {"sec": 0, "nsec": 0}, "joints": [{"position": 0.0}]
+    }));
+    assert_invalid::<JointStates>(
+        json!({"timestamp": {"sec": 0, "nsec": 1_000_000_000}, "joints": []}),
+    );
+}
+
+#[test]
+fn log_conforms_to_the_official_schema() {
+    let log = Log {
+        timestamp: TS,
+        level: LogLevel::Error,
+        message: "kmax run failed".into(),
+        name: "vsa damp".into(),
+        file: "damp.rs".into(),
+        line: 42,
+    };
+    let v = assert_valid(&log);
+    assert_eq!(v["level"], 4);
+    // message_id and lineage are the schema's newer optional fields, which we never write.
+    assert_no_drift(&log, &["message_id", "lineage"]);
+    for level in [
+        LogLevel::Unknown,
+        LogLevel::Debug,
+        LogLevel::Info,
+        LogLevel::Warning,
+        LogLevel::Fatal,
+    ] {
+        assert_valid(&Log {
+            level,
+            ..Log::default()
+        });
+    }
+    assert_invalid::<Log>(json!({
+        "timestamp": {"sec": 0, "nsec": 0}, "level": 9, "message": "", "name": "", "file": "", "line": 0
+    }));
+}
+
+fn full_stiffness() -> Stiffness {
+    Stiffness {
+        timestamp: TS,
+        joint: "shaft".into(),
+        commanded_stiffness_nm_per_rad: Some(1.0),
+        actual_stiffness_nm_per_rad: 0.98,
+        commanded_equilibrium_rad: Some(0.0),
+        equilibrium_rad: 0.001,
+        deflection_rad: -0.3,
+        preset_rad: 0.2,
+        stiffness_fraction: 0.35,
+    }
+}
+
+#[test]
+fn vsa_stiffness_conforms() {
+    assert_versioned::<Stiffness>();
+    assert_valid(&full_stiffness());
+    assert_no_drift(&full_stiffness(), &[]);
+    // The final, read-only tick: no command.
+    let last = Stiffness {
+        commanded_stiffness_nm_per_rad: None,
+        commanded_equilibrium_rad: Some(f64::NAN),
+        ..full_stiffness()
+    };
+    let v = assert_valid(&last);
+    assert!(v.get("commanded_stiffness_nm_per_rad").is_none());
+    assert!(v.get("commanded_equilibrium_rad").is_none());
+    let mut bad = serde_json::to_value(full_stiffness()).unwrap();
+    bad["commanded_stiffness_nm_per_rad"] = Value::Null;
+    assert_invalid::<Stiffness>(bad);
+    let mut bad = serde_json::to_value(full_stiffness()).unwrap();
+    bad["stiffness_fraction"] = json!(1.5);
+    assert_invalid::<Stiffness>(bad);
+    let mut bad = serde_json::to_value(full_stiffness()).unwrap();
+    bad["stiffness_preset"] = json!(0.5);
+    assert_invalid::<Stiffness>(bad);
+    let mut bad = serde_json::to_value(full_stiffness()).unwrap();
+    bad.as_object_mut().unwrap().remove("deflection_rad");
+    assert_invalid::<Stiffness>(bad);
+}
+
+#[test]
+fn vsa_switch_conforms() {
+    assert_versioned::<StiffnessSwitch>();
+    let s = StiffnessSwitch {
+        timestamp: TS,
+        joint: "shaft".into(),
+        from_nm_per_rad: 0.3,
+        to_nm_per_rad: 1.0,
+        deflection_rad: 0.01,
+        velocity_rad_per_sec: -2.0,
+    };
+    assert_valid(&s);
+    assert_no_drift(&s, &[]);
+    let mut bad = serde_json::to_value(&s).unwrap();
+    bad["from_nm_per_rad"] = Value::Null;
+    assert_invalid::<StiffnessSwitch>(bad);
+}
+
+#[test]
+fn vsa_impact_conforms() {
+    assert_versioned::<Impact>();
+    let full = Impact {
+        timestamp: TS,
+        joint: "shaft".into(),
+        kind: ImpactKind::Pulse,
+        impulse_nms: Some(0.0683),
+        torque_nm: Some(1.0),
+        duration_secs: Some(0.0683),
+        deflection_rad: Some(1.59),
+    };
+    assert_valid(&full);
+    assert_no_drift(&full, &[]);
+    for (kind, name) in [
+        (ImpactKind::Impulse, "impulse"),
+        (ImpactKind::Pulse, "pulse"),
+        (ImpactKind::Release, "release"),
+        (ImpactKind::None, "none"),
+    ] {
+        let v = assert_valid(&Impact {
+            timestamp: TS,
+            joint: "shaft".into(),
+            kind,
+            ..Impact::default()
+        });
+        assert_eq!(v["kind"], name);
+        assert!(v.get("impulse_nms").is_none());
+    }
+    let mut bad = serde_json::to_value(&full).unwrap();
+    bad["kind"] = json!("kick");
+    assert_invalid::<Impact>(bad);
+}
+
+fn full_summary() -> DampSummary {
+    DampSummary {
+        timestamp: TS,
+        law: "switching".into(),
+        settling_time_secs: Some(0.894),
+        settled: true,
+        paper_settling_time_secs: Some(0.93),
+        peak_error_rad: 1.05,
+        peak_deflection_rad: 1.05,
+        residual_energy_j: Some(1e-16),
+        stiffness_switches: 37,
+        ticks: 5001,
+        missed_ticks: 0,
+        completed: true,
+        stop: "completed".into(),
+    }
+}
+
+#[test]
+fn vsa_damp_summary_conforms() {
+    assert_versioned::<DampSummary>();
+    assert_valid(&full_summary());
+    assert_no_drift(&full_summary(), &[]);
+    let failed = DampSummary {
+        settling_time_secs: None,
+        settled: false,
+        paper_settling_time_secs: None,
+        residual_energy_j: Some(f64::NAN),
+        completed: false,
+        stop: "failed at 0.300 s: diverged".into(),
+        ..full_summary()
+    };
+    let v = assert_valid(&failed);
+    assert!(v.get("settling_time_secs").is_none() && v.get("residual_energy_j").is_none());
+    let mut bad = serde_json::to_value(full_summary()).unwrap();
+    bad["settling_time_secs"] = Value::Null;
+    assert_invalid::<DampSummary>(bad);
+    let mut bad = serde_json::to_value(full_summary()).unwrap();
+    bad["law"] = json!("fastest");
+    assert_invalid::<DampSummary>(bad);
+}
+
+/// Writes one message of every type, then validates every message in the file against the
+/// schema the file carries for its channel, which must be the type's `JSON_SCHEMA` byte for byte.
+#[test]
+fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("all.mcap");
+    let mut rec = Recorder::create(&path).unwrap();
+    macro_rules! put {
+        ($topic:expr, $msg:expr) => {{
+            let ch = rec.channel($topic).unwrap();
+            rec.write(ch, 1, &$msg).unwrap();
+        }};
+    }
+    put!("/j", full_joint_states());
+    put!("/l", Log::default());
+    put!("/s", full_stiffness());
+    put!("/w", StiffnessSwitch::default());
+    put!("/i", Impact::default());
+    put!("/d", full_summary());
+    rec.finish().unwrap();
+    let mut n = 0;
+    let known = [
+        (JointStates::SCHEMA_NAME, JointStates::JSON_SCHEMA),
+        (Log::SCHEMA_NAME, Log::JSON_SCHEMA),
+        (Stiffness::SCHEMA_NAME, Stiffness::JSON_SCHEMA),
+        (StiffnessSwitch::SCHEMA_NAME, StiffnessSwitch::JSON_SCHEMA),
+        (Impact::SCHEMA_NAME, Impact::JSON_SCHEMA),
+        (DampSummary::SCHEMA_NAME, DampSummary::JSON_SCHEMA),
+    ];
+    let summary = for_each_message(&path, |m| {
+        let (_, schema) = known.iter().find(|(s, _)| *s == m.schema_name).unwrap();
+        assert_eq!(m.schema, schema.as_bytes(), "{}", m.schema_name);
+        let schema: Value = serde_json::from_slice(m.schema).unwrap();
+        let instance: Value = serde_json::from_slice(m.data).unwrap();
+        let v = jsonschema::validator_for(&schema).unwrap();
+        let errs = errors(&v, &instance);
+        assert!(
+            errs.is_empty(),
+            "{} on {}: {errs:?}",
+            m.schema_name,
+            m.topic
+        );
+        assert_eq!(m.schema_version, Some(1));
+        n += 1;
+    })
+    .unwrap();
+    assert_eq!(n, 6);
+    assert_eq!(summary.topics.len(), 6);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 6);
+}
