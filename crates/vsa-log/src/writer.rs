@@ -409,6 +409,14 @@ impl Recorder {
                 context: format!("adding channel {topic}"),
                 source,
             })?;
+        // Finish the chunk holding the schema and channel records now, so that a run killed
+        // before its first checkpoint still has its topics (a channel is opened once per run).
+        writer.flush().map_err(|source| WriteError::Mcap {
+            path: path.clone(),
+            context: format!("finishing the chunk defining {topic}"),
+            source,
+        })?;
+        self.chunk_since_ns = None;
         let index = self.channels.len();
         self.channels.push(ChannelState {
             id,

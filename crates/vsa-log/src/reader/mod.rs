@@ -877,17 +877,10 @@ fn scan(
             record: kind,
             in_chunk: None,
         };
-        let body = &rec[9..];
-        match kind {
-            RecordKind::HEADER => {
-                end.library = parse::header(body).map_err(|e| scanner.corrupt(at, e))?;
-            }
-            RecordKind::CHUNK => {
-                parse::chunk_header(body).map_err(|e| scanner.corrupt(at, e))?;
-                scanner.chunk(&rec, pos, visit)?;
-                end.chunks += 1;
-            }
-            RecordKind::FOOTER => {
+        let handled = handle(&mut scanner, &mut end, kind, &rec, at, visit);
+        match handled {
+            Ok(Some(())) => {
+                // The footer: the closing magic must follow.
                 let mut tail = [0u8; 8];
                 let n = read_up_to(&mut r, &mut tail).map_err(|e| io_err(pos, e))?;
                 if tail[..n] != MAGIC[..n] {
@@ -898,8 +891,69 @@ fn scan(
                 }
                 return Ok(end);
             }
-            _ => scanner.record(head[0], body, at, visit)?,
+            Ok(None) => {}
+            // A power loss can leave the blocks of a record that was being written as zeros: a
+            // record that fails where the file's trailing run of zeros begins is a cut, not
+            // corruption.
+            Err(e @ ReadError::Corrupt { .. }) => {
+                let record_end = pos + 9 + len;
+                let zeros_from =
+                    zero_tail_start(r.get_mut(), file_size).map_err(|e| io_err(pos, e))?;
+                if file_size - zeros_from >= MIN_ZERO_TAIL_BYTES && zeros_from < record_end {
+                    end.truncated = cut(pos, Some(kind), Cut::ZeroTail);
+                    return Ok(end);
+                }
+                return Err(e);
+            }
+            Err(e) => return Err(e),
         }
         pos += 9 + len;
     }
+}
+
+/// A trailing run of zeros at least this long is taken for a power loss's unwritten blocks
+/// (shorter ones occur naturally: the high bytes of a final offset field).
+const MIN_ZERO_TAIL_BYTES: u64 = 64;
+
+/// Where the run of zero bytes that ends the file begins (`size` if the last byte is not zero).
+fn zero_tail_start(f: &mut File, size: u64) -> io::Result<u64> {
+    use std::io::{Seek, SeekFrom};
+    let mut buf = vec![0u8; 8192];
+    let mut end = size;
+    while end > 0 {
+        let start = end.saturating_sub(buf.len() as u64);
+        let n = (end - start) as usize;
+        f.seek(SeekFrom::Start(start))?;
+        f.read_exact(&mut buf[..n])?;
+        if let Some(i) = buf[..n].iter().rposition(|&b| b != 0) {
+            return Ok(start + i as u64 + 1);
+        }
+        end = start;
+    }
+    Ok(0)
+}
+
+/// Handles one top-level record: `Some(())` when the file ends here (the footer).
+fn handle(
+    scanner: &mut Scanner<'_>,
+    end: &mut ScanEnd,
+    kind: RecordKind,
+    rec: &[u8],
+    at: At,
+    visit: &mut dyn FnMut(Event<'_>) -> Result<(), ReadError>,
+) -> Result<Option<()>, ReadError> {
+    let body = &rec[9..];
+    match kind {
+        RecordKind::HEADER => {
+            end.library = parse::header(body).map_err(|e| scanner.corrupt(at, e))?;
+        }
+        RecordKind::CHUNK => {
+            parse::chunk_header(body).map_err(|e| scanner.corrupt(at, e))?;
+            scanner.chunk(rec, at.offset, visit)?;
+            end.chunks += 1;
+        }
+        RecordKind::FOOTER => return Ok(Some(())),
+        _ => scanner.record(kind.opcode(), body, at, visit)?,
+    }
+    Ok(None)
 }
