@@ -34,11 +34,12 @@ use vsa_core::model::joint::{JointParams, JointPlant};
 use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring, SpringModel};
 use vsa_sim::{Sim, SimConfig};
 
-use crate::recorder::{
-    ChannelId, JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, RecorderError,
-    Timestamp,
-};
 use crate::runner::{HOLD, Observer, RunOutcome, RunSpec, StopReason, Tick};
+use vsa_log::topics::{self, Device, JOINT_STATES, STIFFNESS, Topic};
+use vsa_log::{
+    Channel, ConfigRecord, DampSummary, ImpactKind as LogImpactKind, JointStates, Log, LogLevel,
+    Recorder, Stiffness, StiffnessSwitch, Timestamp, WriteError,
+};
 
 /// A damping law, by its command-line name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -667,7 +668,8 @@ impl Resolved {
     }
 }
 
-/// What one law's run measured.
+/// What one law's run measured (printed under `laws.<law>` by `--json`; the log's
+/// `vsa.DampSummary` message carries the same numbers, see [`LawSummary::message`]).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LawSummary {
     /// Settling time into the band from the impact (s); `null` if not settled by the end.
@@ -694,15 +696,53 @@ pub struct LawSummary {
     pub stop: String,
 }
 
-/// Topic names of one law's run.
-pub fn topics(law: Law) -> [String; 4] {
-    let n = law.name();
-    [
-        format!("/damp/{n}/joint_states"),
-        format!("/damp/{n}/stiffness"),
-        format!("/damp/{n}/switches"),
-        format!("/damp/{n}/impact"),
-    ]
+impl LawSummary {
+    /// The `vsa.DampSummary` message of `law`'s run ending at `end_ns`: the same numbers, with
+    /// unknown values (not settled, no paper value, no final state) left out instead of `null`.
+    pub fn message(&self, law: Law, end_ns: u64) -> DampSummary {
+        DampSummary {
+            timestamp: Timestamp::from_ns(end_ns),
+            law: law.name().to_owned(),
+            settling_time_secs: self.settling_time_secs,
+            settled: self.settled,
+            paper_settling_time_secs: self.paper_settling_time_secs,
+            peak_error_rad: self.peak_error_rad,
+            peak_deflection_rad: self.peak_deflection_rad,
+            residual_energy_j: Some(self.residual_energy_j),
+            stiffness_switches: self.stiffness_switches,
+            ticks: self.ticks,
+            missed_ticks: self.missed_ticks,
+            completed: self.completed,
+            stop: self.stop.clone(),
+        }
+    }
+}
+
+/// The topics of one law's run: the device's own topics under `/damp/<law>` (so the laws'
+/// runs overlay in Foxglove and keep the device path, e.g.
+/// `/damp/switching/sim/joint_1/joint_states` or `/damp/switching/qbmove/1/joint_states`), and
+/// the law's experiment topics beside them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LawTopics {
+    /// `/damp/<law>/<device>/joint_states`: the joint's states every tick.
+    pub joint_states: Topic<JointStates>,
+    /// `/damp/<law>/<device>/stiffness`: commanded and actual stiffness every tick.
+    pub stiffness: Topic<Stiffness>,
+    /// `/damp/<law>/switches`: each change of the commanded stiffness.
+    pub switches: Topic<StiffnessSwitch>,
+    /// `/damp/<law>/impact`: the disturbance, once.
+    pub impact: Topic<vsa_log::Impact>,
+}
+
+/// The topics of `law`'s run on `device`.
+pub fn law_topics(law: Law, device: Device) -> LawTopics {
+    let scope = format!("/damp/{}", law.name());
+    LawTopics {
+        joint_states: topics::device_topic(device, JOINT_STATES).scoped(&scope),
+        stiffness: topics::device_topic(device, STIFFNESS).scoped(&scope),
+        switches: Topic::new(format!("{scope}/switches")),
+        impact: Topic::new(format!("{scope}/impact")),
+    }
 }
 
 /// Topic of the per-law summary messages.
@@ -710,103 +750,11 @@ pub const SUMMARY_TOPIC: &str = "/damp/summary";
 /// Topic of log lines (warnings, failures).
 pub const LOG_TOPIC: &str = "/log";
 
-/// JSON Schema of the `/damp/<law>/stiffness` messages (`vsa.Stiffness`).
-pub fn stiffness_schema() -> Value {
-    json!({
-        "title": "vsa.Stiffness",
-        "description": "Commanded and actual stiffness of one joint, every control tick",
-        "type": "object",
-        "properties": {
-            "timestamp": timestamp_schema(),
-            "joint": {"type": "string"},
-            "commanded_stiffness_nm_per_rad": {"type": ["number", "null"], "description": "null on the final, read-only tick"},
-            "actual_stiffness_nm_per_rad": {"type": ["number", "null"], "description": "∂τ_e/∂q at the current deflection"},
-            "commanded_equilibrium_rad": {"type": ["number", "null"]},
-            "equilibrium_rad": {"type": "number"},
-            "deflection_rad": {"type": "number"},
-            "preset_rad": {"type": "number"},
-            "stiffness_fraction": {"type": "number", "description": "position of the stiffness input in its range, [0, 1]"}
-        },
-        "required": ["timestamp", "joint", "equilibrium_rad", "deflection_rad"]
-    })
-}
-
-/// JSON Schema of the `/damp/<law>/switches` messages (`vsa.StiffnessSwitch`).
-pub fn switch_schema() -> Value {
-    json!({
-        "title": "vsa.StiffnessSwitch",
-        "description": "A change of the commanded stiffness (a controller switch event)",
-        "type": "object",
-        "properties": {
-            "timestamp": timestamp_schema(),
-            "joint": {"type": "string"},
-            "from_nm_per_rad": {"type": "number"},
-            "to_nm_per_rad": {"type": "number"},
-            "deflection_rad": {"type": "number"},
-            "velocity_rad_per_sec": {"type": "number"}
-        },
-        "required": ["timestamp", "joint", "from_nm_per_rad", "to_nm_per_rad"]
-    })
-}
-
-/// JSON Schema of the `/damp/<law>/impact` message (`vsa.Impact`).
-pub fn impact_schema() -> Value {
-    json!({
-        "title": "vsa.Impact",
-        "description": "The disturbance injected into the plant",
-        "type": "object",
-        "properties": {
-            "timestamp": timestamp_schema(),
-            "joint": {"type": "string"},
-            "kind": {"enum": ["impulse", "pulse", "release", "none"]},
-            "impulse_nms": {"type": ["number", "null"]},
-            "torque_nm": {"type": ["number", "null"]},
-            "duration_secs": {"type": ["number", "null"]},
-            "deflection_rad": {"type": ["number", "null"]}
-        },
-        "required": ["timestamp", "joint", "kind"]
-    })
-}
-
-/// JSON Schema of the `/damp/summary` messages (`vsa.DampSummary`): one per law.
-pub fn summary_schema() -> Value {
-    json!({
-        "title": "vsa.DampSummary",
-        "description": "What one law's damping run measured (written when the run ends)",
-        "type": "object",
-        "properties": {
-            "timestamp": timestamp_schema(),
-            "law": {"enum": ["kmin", "kmax", "switching", "anticipated", "pid"]},
-            "settling_time_secs": {"type": ["number", "null"], "description": "from the impact; null if not settled"},
-            "settled": {"type": "boolean"},
-            "paper_settling_time_secs": {"type": ["number", "null"]},
-            "peak_error_rad": {"type": "number"},
-            "peak_deflection_rad": {"type": "number"},
-            "residual_energy_j": {"type": "number"},
-            "stiffness_switches": {"type": "integer"},
-            "ticks": {"type": "integer"},
-            "missed_ticks": {"type": "integer"},
-            "completed": {"type": "boolean"},
-            "stop": {"type": "string"}
-        },
-        "required": ["timestamp", "law", "settling_time_secs", "settled", "peak_error_rad",
-                     "residual_energy_j", "stiffness_switches", "completed"]
-    })
-}
-
-fn timestamp_schema() -> Value {
-    json!({
-        "type": "object",
-        "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
-        "required": ["sec", "nsec"]
-    })
-}
-
 struct Channels {
-    joint_states: ChannelId,
-    stiffness: ChannelId,
-    switches: ChannelId,
-    impact: ChannelId,
+    joint_states: Channel<JointStates>,
+    stiffness: Channel<Stiffness>,
+    switches: Channel<StiffnessSwitch>,
+    impact: Channel<vsa_log::Impact>,
 }
 
 /// Records one law's run and moves the progress bar; a [`ResponseMeters`] observing the same
@@ -832,9 +780,9 @@ impl Resolved {
 }
 
 impl Observer for DampObserver<'_> {
-    type Error = RecorderError;
+    type Error = WriteError;
 
-    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), RecorderError> {
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), WriteError> {
         let s = tick.states[0];
         let t_secs = tick.t_ns as f64 * 1e-9;
         let ts = Timestamp::from_ns(tick.t_ns);
@@ -846,13 +794,17 @@ impl Observer for DampObserver<'_> {
             0.0
         };
         let tau = self.res.spring.torque(s.deflection_rad(), u);
-        let msg = JointStatesMsg {
+        // Motor velocities and efforts are not measured: left out. The stiffness input's place
+        // in its range is not a joint position: it is `stiffness_fraction` in vsa.Stiffness.
+        let msg = JointStates {
             timestamp: ts,
             joints: vec![
-                JointStateEntry::new("shaft", s.shaft_rad, s.shaft_rad_per_sec, -tau),
-                JointStateEntry::new("motor_1", s.motor_1_rad, f64::NAN, f64::NAN),
-                JointStateEntry::new("motor_2", s.motor_2_rad, f64::NAN, f64::NAN),
-                JointStateEntry::new("stiffness_preset", fraction, f64::NAN, f64::NAN),
+                vsa_log::JointState::named("shaft")
+                    .position(s.shaft_rad)
+                    .velocity(s.shaft_rad_per_sec)
+                    .effort(-tau),
+                vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
+                vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
             ],
         };
         self.rec.write(self.ch.joint_states, tick.t_ns, &msg)?;
@@ -867,32 +819,34 @@ impl Observer for DampObserver<'_> {
         self.rec.write(
             self.ch.stiffness,
             tick.t_ns,
-            &json!({
-                "timestamp": ts,
-                "joint": "shaft",
-                "commanded_stiffness_nm_per_rad": cmd_k,
-                "actual_stiffness_nm_per_rad": s.stiffness_nm_per_rad,
-                "commanded_equilibrium_rad": cmd_r,
-                "equilibrium_rad": s.equilibrium_rad(),
-                "deflection_rad": s.deflection_rad(),
-                "preset_rad": s.preset_rad(),
-                "stiffness_fraction": fraction,
-            }),
+            &Stiffness {
+                timestamp: ts,
+                joint: "shaft".into(),
+                commanded_stiffness_nm_per_rad: cmd_k,
+                actual_stiffness_nm_per_rad: s.stiffness_nm_per_rad,
+                commanded_equilibrium_rad: cmd_r,
+                equilibrium_rad: s.equilibrium_rad(),
+                deflection_rad: s.deflection_rad(),
+                preset_rad: s.preset_rad(),
+                stiffness_fraction: fraction,
+            },
         )?;
         if let Some(k) = cmd_k {
             // A switch is a change of the commanded stiffness (what the meters count).
-            if self.last_cmd_k.is_some_and(|last| last != k) {
+            if let Some(last) = self.last_cmd_k
+                && last != k
+            {
                 self.rec.write(
                     self.ch.switches,
                     tick.t_ns,
-                    &json!({
-                        "timestamp": ts,
-                        "joint": "shaft",
-                        "from_nm_per_rad": self.last_cmd_k,
-                        "to_nm_per_rad": k,
-                        "deflection_rad": s.deflection_rad(),
-                        "velocity_rad_per_sec": s.shaft_rad_per_sec,
-                    }),
+                    &StiffnessSwitch {
+                        timestamp: ts,
+                        joint: "shaft".into(),
+                        from_nm_per_rad: last,
+                        to_nm_per_rad: k,
+                        deflection_rad: s.deflection_rad(),
+                        velocity_rad_per_sec: s.shaft_rad_per_sec,
+                    },
                 )?;
             }
             self.last_cmd_k = Some(k);
@@ -903,32 +857,31 @@ impl Observer for DampObserver<'_> {
             && t_secs + 0.5e-9 >= imp.at_secs
         {
             let at_ns = (imp.at_secs * 1e9).round() as u64;
-            let (kind, j, tq, d, q0) = match imp.kind {
+            let mut msg = vsa_log::Impact {
+                timestamp: Timestamp::from_ns(at_ns),
+                joint: "shaft".into(),
+                ..vsa_log::Impact::default()
+            };
+            match imp.kind {
                 DisturbanceKind::Impulse { impulse_nms } => {
-                    ("impulse", Some(impulse_nms), None, None, None)
+                    msg.kind = LogImpactKind::Impulse;
+                    msg.impulse_nms = Some(impulse_nms);
                 }
                 DisturbanceKind::Pulse {
                     torque_nm,
                     duration_secs,
-                } => ("pulse", None, Some(torque_nm), Some(duration_secs), None),
-                DisturbanceKind::Release { deflection_rad } => {
-                    ("release", None, None, None, Some(deflection_rad))
+                } => {
+                    msg.kind = LogImpactKind::Pulse;
+                    msg.torque_nm = Some(torque_nm);
+                    msg.duration_secs = Some(duration_secs);
                 }
-                DisturbanceKind::None => ("none", None, None, None, None),
-            };
-            self.rec.write(
-                self.ch.impact,
-                at_ns,
-                &json!({
-                    "timestamp": Timestamp::from_ns(at_ns),
-                    "joint": "shaft",
-                    "kind": kind,
-                    "impulse_nms": j,
-                    "torque_nm": tq,
-                    "duration_secs": d,
-                    "deflection_rad": q0,
-                }),
-            )?;
+                DisturbanceKind::Release { deflection_rad } => {
+                    msg.kind = LogImpactKind::Release;
+                    msg.deflection_rad = Some(deflection_rad);
+                }
+                DisturbanceKind::None => msg.kind = LogImpactKind::None,
+            }
+            self.rec.write(self.ch.impact, at_ns, &msg)?;
             self.impact_written = true;
         }
         if let Some(p) = self.progress {
@@ -938,24 +891,25 @@ impl Observer for DampObserver<'_> {
     }
 }
 
-/// Run one law on `device` (a fresh simulator, or a qbmove bus), recording into `rec`; returns
-/// its summary and outcome.
+/// Run one law on `device` (a fresh simulator, or a qbmove bus), recording into `rec` under
+/// the topics of `log_device` ([`law_topics`]); returns its summary and outcome.
 pub fn run_law<D: Actuator + Clock>(
     res: &Resolved,
     law: Law,
     device: &mut D,
+    log_device: Device,
     rec: &mut Recorder,
     stop: &AtomicBool,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<(LawSummary, RunOutcome), RunLawError> {
     let limits = device.limits(0);
     let controller = PerJoint::new([res.controller(law, &limits)?]);
-    let [js, st, sw, im] = topics(law);
+    let t = law_topics(law, log_device);
     let ch = Channels {
-        joint_states: rec.joint_states_channel(&js)?,
-        stiffness: rec.channel(&st, "vsa.Stiffness", &stiffness_schema())?,
-        switches: rec.channel(&sw, "vsa.StiffnessSwitch", &switch_schema())?,
-        impact: rec.channel(&im, "vsa.Impact", &impact_schema())?,
+        joint_states: rec.channel(&t.joint_states)?,
+        stiffness: rec.channel(&t.stiffness)?,
+        switches: rec.channel(&t.switches)?,
+        impact: rec.channel(&t.impact)?,
     };
     let mut meters = ResponseMeters::new(
         0,
@@ -1032,7 +986,10 @@ pub enum RunLawError {
     Config(#[from] ConfigError),
     /// Writing the log failed.
     #[error(transparent)]
-    Record(#[from] RecorderError),
+    Record(#[from] WriteError),
+    /// The configuration could not be written as TOML into the log's metadata.
+    #[error("cannot encode the resolved configuration as TOML for the log's config record")]
+    EncodeConfig(#[from] toml::ser::Error),
     /// The qbmove bus could not be opened or connected.
     #[error(transparent)]
     Bus(#[from] vsa_qbmove::error::Error),
@@ -1080,16 +1037,14 @@ pub fn run(
     show_progress: bool,
 ) -> Result<DampReport, RunLawError> {
     let mut rec = Recorder::create(&res.config.out)?;
-    let toml_text = toml::to_string(&res.config).unwrap_or_default();
-    let meta = BTreeMap::from([
-        ("toml".to_owned(), toml_text),
-        ("json".to_owned(), res.to_json().to_string()),
-        ("experiment".to_owned(), "damp".to_owned()),
-        ("vsa_version".to_owned(), crate::VERSION.to_owned()),
-    ]);
-    rec.metadata("config", &meta)?;
-    let summary_ch = rec.channel(SUMMARY_TOPIC, "vsa.DampSummary", &summary_schema())?;
-    let log_ch = rec.log_channel(LOG_TOPIC)?;
+    let config = ConfigRecord::new()
+        .with("toml", toml::to_string(&res.config)?)
+        .with_json("json", &res.to_json())?
+        .with("experiment", "damp")
+        .with("vsa_version", crate::VERSION);
+    rec.config(&config)?;
+    let summary_ch = rec.channel::<DampSummary>(SUMMARY_TOPIC)?;
+    let log_ch = rec.channel::<Log>(LOG_TOPIC)?;
     let laws = res.config.law.laws();
     let bar = show_progress.then(|| {
         let b = indicatif::ProgressBar::new((res.spec.periods() + 1) * laws.len() as u64);
@@ -1115,7 +1070,8 @@ pub fn run(
         let (summary, outcome) = match target {
             Target::Simulator => {
                 let mut sim = res.simulator()?;
-                run_law(res, law, &mut sim, &mut rec, stop, bar.as_ref())?
+                let device = Device::sim_joint_index(0);
+                run_law(res, law, &mut sim, device, &mut rec, stop, bar.as_ref())?
             }
             Target::Bus { bus, ids } => {
                 let config = vsa_qbmove::actuator::QbmoveBusConfig {
@@ -1132,21 +1088,25 @@ pub fn run(
                 // of the run; a cube that stops answering still ends it after 10 in a row.
                 let mut on_bus = res.clone();
                 on_bus.spec.tolerated_read_errors = 10;
-                run_law(&on_bus, law, &mut cubes, &mut rec, stop, bar.as_ref())?
+                let device = Device::Qbmove { id: ids[0] };
+                run_law(
+                    &on_bus,
+                    law,
+                    &mut cubes,
+                    device,
+                    &mut rec,
+                    stop,
+                    bar.as_ref(),
+                )?
             }
         };
         let end_ns = outcome.ticks.saturating_sub(1) * res.spec.period_ns;
-        let mut msg = serde_json::to_value(&summary).unwrap_or(Value::Null);
-        if let Value::Object(m) = &mut msg {
-            m.insert("timestamp".into(), json!(Timestamp::from_ns(end_ns)));
-            m.insert("law".into(), json!(law.name()));
-        }
-        rec.write(summary_ch, end_ns, &msg)?;
+        rec.write(summary_ch, end_ns, &summary.message(law, end_ns))?;
         if let StopReason::Failed { t_ns, message, .. } = &outcome.stop {
             rec.write(
                 log_ch,
                 *t_ns,
-                &LogMsg {
+                &Log {
                     timestamp: Timestamp::from_ns(*t_ns),
                     level: LogLevel::Error,
                     message: format!("{} run failed: {message}", law.name()),

@@ -19,10 +19,8 @@ use vsa_qbmove::device::Device;
 use vsa_qbmove::error::Error as QbError;
 use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, BusStats, SerialTransport};
 
-use crate::recorder::{
-    ChannelId, JointStateEntry, JointStatesMsg, LogLevel, LogMsg, Recorder, RecorderError,
-    Timestamp,
-};
+use vsa_log::topics::{self, JOINT_STATES};
+use vsa_log::{Channel, ConfigRecord, JointStates, Log, LogLevel, Recorder, Timestamp, WriteError};
 
 /// How to reach the bus.
 #[derive(Clone, Debug, PartialEq)]
@@ -237,7 +235,7 @@ pub enum ReadError {
     Config(#[from] vsa_core::ConfigError),
     /// The log could not be written.
     #[error(transparent)]
-    Record(#[from] crate::recorder::RecorderError),
+    Record(#[from] WriteError),
     /// The bus could not be opened or the cubes connected.
     #[error(transparent)]
     Bus(#[from] QbError),
@@ -247,8 +245,10 @@ pub enum ReadError {
 struct ReadObserver<'a> {
     ids: &'a [u8],
     rec: Option<&'a mut Recorder>,
-    channels: &'a [ChannelId],
-    log: Option<ChannelId>,
+    channels: &'a [Channel<JointStates>],
+    log: Option<Channel<Log>>,
+    /// Whether the motor currents are read (else they are not recorded as efforts).
+    currents: bool,
     keep_samples: bool,
     report: ReadReport,
     jitter: Vec<f64>,
@@ -271,9 +271,9 @@ impl ReadObserver<'_> {
 }
 
 impl Observer for ReadObserver<'_> {
-    type Error = RecorderError;
+    type Error = WriteError;
 
-    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), RecorderError> {
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), WriteError> {
         let mut sample = self.attempt(tick.t_ns, tick.started_ns);
         self.consecutive = 0;
         self.report.ok += 1;
@@ -289,12 +289,20 @@ impl Observer for ReadObserver<'_> {
                 },
             );
             if let Some(r) = self.rec.as_deref_mut() {
-                let msg = JointStatesMsg {
+                // What is not measured (the shaft's effort, the motors' velocities, currents
+                // that were not read) is left out of the message.
+                let motor = |name: &'static str, rad: f64, amps: f64| {
+                    let j = vsa_log::JointState::named(name).position(rad);
+                    if self.currents { j.effort(amps) } else { j }
+                };
+                let msg = JointStates {
                     timestamp: Timestamp::from_ns(tick.t_ns),
                     joints: vec![
-                        JointStateEntry::new("shaft", s.shaft_rad, s.shaft_rad_per_sec, f64::NAN),
-                        JointStateEntry::new("motor_1", s.motor_1_rad, f64::NAN, s.currents_a[0]),
-                        JointStateEntry::new("motor_2", s.motor_2_rad, f64::NAN, s.currents_a[1]),
+                        vsa_log::JointState::named("shaft")
+                            .position(s.shaft_rad)
+                            .velocity(s.shaft_rad_per_sec),
+                        motor("motor_1", s.motor_1_rad, s.currents_a[0]),
+                        motor("motor_2", s.motor_2_rad, s.currents_a[1]),
                     ],
                 };
                 r.write(self.channels[i], tick.t_ns, &msg)?;
@@ -306,7 +314,7 @@ impl Observer for ReadObserver<'_> {
         Ok(())
     }
 
-    fn on_failed_read(&mut self, read: &FailedRead<'_>) -> Result<(), RecorderError> {
+    fn on_failed_read(&mut self, read: &FailedRead<'_>) -> Result<(), WriteError> {
         let mut sample = self.attempt(read.t_ns, read.started_ns);
         self.consecutive += 1;
         self.report.errors += 1;
@@ -315,7 +323,7 @@ impl Observer for ReadObserver<'_> {
             r.write(
                 ch,
                 read.t_ns,
-                &LogMsg {
+                &Log {
                     timestamp: Timestamp::from_ns(read.t_ns),
                     level: LogLevel::Warning,
                     message: format!("read failed: {text}"),
@@ -372,17 +380,17 @@ pub fn read(
     let mut channels = Vec::new();
     let mut log = None;
     if let Some(r) = rec.as_mut() {
-        let meta = BTreeMap::from([
-            ("port".to_owned(), bus.port.clone()),
-            ("ids".to_owned(), format!("{:?}", opts.ids)),
-            ("rate_hz".to_owned(), opts.rate_hz.to_string()),
-            ("vsa_version".to_owned(), crate::VERSION.to_owned()),
-        ]);
-        r.metadata("config", &meta)?;
-        for id in &opts.ids {
-            channels.push(r.joint_states_channel(&format!("/qbmove/{id}/joint_states"))?);
+        let config = ConfigRecord::new()
+            .with("port", bus.port.clone())
+            .with("ids", format!("{:?}", opts.ids))
+            .with("rate_hz", opts.rate_hz.to_string())
+            .with("vsa_version", crate::VERSION);
+        r.config(&config)?;
+        for &id in &opts.ids {
+            let device = topics::Device::Qbmove { id };
+            channels.push(r.channel(topics::device_topic(device, JOINT_STATES))?);
         }
-        log = Some(r.log_channel("/log")?);
+        log = Some(r.channel(topics::log())?);
     }
     let mut states = vec![JointState::default(); cubes.joints()];
     let mut obs = ReadObserver {
@@ -390,6 +398,7 @@ pub fn read(
         rec: rec.as_mut(),
         channels: &channels,
         log,
+        currents: opts.currents,
         keep_samples: opts.keep_samples,
         report: ReadReport {
             port: bus.port.clone(),

@@ -84,9 +84,12 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
     } = read_mcap(Path::new(&out));
     assert_eq!(metadata, ["config"]);
     for law in ["kmin", "kmax", "switching", "anticipated", "pid"] {
-        let js = &topics[&format!("/damp/{law}/joint_states")];
+        let js = &topics[&format!("/damp/{law}/sim/joint_1/joint_states")];
         assert_eq!(js, &("foxglove.JointStates".to_owned(), 5001));
-        assert_eq!(topics[&format!("/damp/{law}/stiffness")].1, 5001);
+        assert_eq!(
+            topics[&format!("/damp/{law}/sim/joint_1/stiffness")].1,
+            5001
+        );
         assert_eq!(topics[&format!("/damp/{law}/impact")].1, 1);
         let switches = topics[&format!("/damp/{law}/switches")].1;
         assert_eq!(
@@ -105,10 +108,11 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
         sw.1["settling_time_secs"],
         laws["switching"]["settling_time_secs"]
     );
-    // Joint states are foxglove.JointStates with qbrobotics' joint names.
+    // Joint states are foxglove.JointStates with qbrobotics' joint names; the stiffness preset
+    // fraction is not a joint (it is `stiffness_fraction` on the stiffness topic).
     let (_, js) = messages
         .iter()
-        .find(|(t, _)| t == "/damp/switching/joint_states")
+        .find(|(t, _)| t == "/damp/switching/sim/joint_1/joint_states")
         .expect("joint states");
     let joints: Vec<&str> = js["joints"]
         .as_array()
@@ -116,7 +120,7 @@ fn default_run_reproduces_the_paper_and_writes_a_complete_log() {
         .iter()
         .map(|j| j["name"].as_str().expect("name"))
         .collect();
-    assert_eq!(joints, ["shaft", "motor_1", "motor_2", "stiffness_preset"]);
+    assert_eq!(joints, ["shaft", "motor_1", "motor_2"]);
     assert!(js["timestamp"]["sec"].is_u64() && js["timestamp"]["nsec"].is_u64());
 }
 
@@ -291,7 +295,7 @@ fn a_run_that_fails_midway_leaves_a_finalized_log() {
     let Log {
         topics, messages, ..
     } = read_mcap(Path::new(&out));
-    let n = topics["/damp/kmax/joint_states"].1;
+    let n = topics["/damp/kmax/sim/joint_1/joint_states"].1;
     assert!(n > 200 && n < 5001, "recorded up to the failure: {n}");
     assert_eq!(topics["/log"].1, 1);
     let summary = messages
@@ -331,7 +335,7 @@ fn ctrl_c_stops_the_run_and_finalizes_the_log() {
     assert_eq!(v["interrupted"], true);
     assert_eq!(v["laws"]["switching"]["stop"], "interrupted");
     let Log { topics, .. } = read_mcap(&out);
-    let n = topics["/damp/switching/joint_states"].1;
+    let n = topics["/damp/switching/sim/joint_1/joint_states"].1;
     assert!(n > 100, "{n} samples recorded before the interrupt");
     assert_eq!(topics["/damp/summary"].1, 1);
 }
