@@ -100,8 +100,8 @@ pub use messages::{
     StiffnessSwitch,
 };
 pub use reader::{
-    Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind, Stamped,
-    TopicMessages, TopicSummary, Truncated, for_each_message, read_summary, read_topic,
+    ChunkSummary, Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind,
+    Stamped, TopicMessages, TopicSummary, Truncated, for_each_message, read_summary, read_topic,
 };
 pub use writer::{
     Channel, Compression, Recorder, RecorderOptions, RecordingStats, TopicStats, WriteError,

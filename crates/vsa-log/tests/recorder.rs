@@ -184,6 +184,29 @@ fn round_trip_through_the_mcap_crates_reader() {
     );
     assert!(s.library.starts_with("vsa-log/"), "{}", s.library);
     assert_eq!(s.chunk_count, summary.chunk_indexes.len() as u64);
+    // The chunks with messages, as the mcap crate's index lists them.
+    let indexed: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| !c.message_index_offsets.is_empty())
+        .map(|c| {
+            (
+                c.chunk_start_offset,
+                (c.message_start_time, c.message_end_time),
+            )
+        })
+        .collect();
+    let ours: Vec<_> = s
+        .chunks
+        .iter()
+        .map(|c| (c.offset, c.log_time_range_ns))
+        .collect();
+    assert_eq!(ours, indexed);
+    assert!(
+        s.chunks
+            .iter()
+            .all(|c| c.log_time_range_ns.1 - c.log_time_range_ns.0 < 1_000_000_000)
+    );
 }
 
 /// The time bound: no chunk spans a second of log time or more, and a run that starts again at

@@ -261,6 +261,17 @@ pub struct TopicSummary {
     pub log_time_range_ns: Option<(u64, u64)>,
 }
 
+/// One chunk of messages, in a [`LogSummary`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChunkSummary {
+    /// Byte offset of the chunk record.
+    pub offset: u64,
+    /// Messages in it.
+    pub message_count: u64,
+    /// Smallest and largest log time of its messages (ns).
+    pub log_time_range_ns: (u64, u64),
+}
+
 /// A metadata record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MetadataRecord {
@@ -288,6 +299,10 @@ pub struct LogSummary {
     pub log_time_range_ns: Option<(u64, u64)>,
     /// Chunks read.
     pub chunk_count: u64,
+    /// The chunks that hold messages, in file order: where each is and what it holds. A log
+    /// written by [`Recorder`](crate::Recorder) has no chunk spanning a second of log time or
+    /// more, which is what bounds the loss of a killed run.
+    pub chunks: Vec<ChunkSummary>,
     /// `Some` when the file was cut short.
     pub truncated: Option<Truncated>,
     /// The file's size in bytes.
@@ -394,6 +409,7 @@ pub fn read_topic<T: Message>(
                 channel,
                 message,
                 offset,
+                ..
             } if ids.contains(&channel.id) => {
                 let decoded = serde_json::from_slice::<T>(message.data).map_err(|source| {
                     ReadError::Decode {
@@ -452,6 +468,7 @@ pub fn for_each_message(
     let mut metadata = Vec::new();
     let mut message_count = 0;
     let mut range: Option<(u64, u64)> = None;
+    let mut chunks: Vec<ChunkSummary> = Vec::new();
     let widen = |r: &mut Option<(u64, u64)>, t: u64| {
         *r = Some(r.map_or((t, t), |(lo, hi)| (lo.min(t), hi.max(t))));
     };
@@ -474,10 +491,28 @@ pub fn for_each_message(
                     });
             }
             Event::Message {
-                channel, message, ..
+                channel,
+                message,
+                offset,
+                in_chunk,
             } => {
                 message_count += 1;
                 widen(&mut range, message.log_time);
+                if in_chunk {
+                    let t = message.log_time;
+                    match chunks.last_mut() {
+                        Some(c) if c.offset == offset => {
+                            c.message_count += 1;
+                            c.log_time_range_ns.0 = c.log_time_range_ns.0.min(t);
+                            c.log_time_range_ns.1 = c.log_time_range_ns.1.max(t);
+                        }
+                        _ => chunks.push(ChunkSummary {
+                            offset,
+                            message_count: 1,
+                            log_time_range_ns: (t, t),
+                        }),
+                    }
+                }
                 if let Some(t) = by_id.get(&channel.id).and_then(|t| topics.get_mut(t)) {
                     t.message_count += 1;
                     widen(&mut t.log_time_range_ns, message.log_time);
@@ -506,6 +541,7 @@ pub fn for_each_message(
         message_count,
         log_time_range_ns: range,
         chunk_count: end.chunks,
+        chunks,
         truncated: end.truncated,
         file_size_bytes: end.file_size,
     })
@@ -552,6 +588,7 @@ enum Event<'a> {
         channel: &'a ChannelDef,
         message: parse::MessageRecord<'a>,
         offset: u64,
+        in_chunk: bool,
     },
     Metadata {
         name: String,
@@ -663,6 +700,7 @@ impl Scanner<'_> {
                     channel,
                     message: m,
                     offset: at.offset,
+                    in_chunk: at.in_chunk.is_some(),
                 })?;
             }
             RecordKind::METADATA if at.in_chunk.is_none() => {
