@@ -5,9 +5,11 @@
 //! - [`core`]: `#![no_std]` models, integrators, control laws and the hardware traits;
 //! - [`qbmove`]: the qbmove wire protocol;
 //! - [`sim`]: simulated plants implementing [`core::hal::Actuator`];
-//! - [`cli`]: the experiment runner, the MCAP recorder and the `vsa` binary's commands.
+//! - [`log`]: the log format: typed MCAP messages, the recorder and the reader;
+//! - [`cli`]: the experiment runner and the `vsa` binary's commands.
 
 pub use vsa_cli as cli;
 pub use vsa_core as core;
+pub use vsa_log as log;
 pub use vsa_qbmove as qbmove;
 pub use vsa_sim as sim;

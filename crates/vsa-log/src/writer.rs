@@ -8,6 +8,9 @@ use std::io::{self, BufWriter};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 
 use crate::config::ConfigRecord;
 use crate::message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY};
@@ -78,9 +81,12 @@ pub struct RecorderOptions {
     /// of the open chunk, or earlier than it (a new run starting again at t = 0). What a
     /// process killed without unwinding loses is the open chunk: at most this much log time.
     pub chunk_interval_ns: u64,
-    /// Whether each time-bound chunk boundary also calls `fsync` (`File::sync_data`), so that
-    /// a power loss or kernel crash keeps what a `SIGKILL` keeps. Default on: at most one sync
-    /// per `chunk_interval_ns` of log time (on hardware, log time is wall time: ≤ 1 Hz).
+    /// Whether each chunk boundary is followed by an `fsync` (`File::sync_data`), so that a
+    /// power loss or kernel crash keeps about what a `SIGKILL` keeps. Default on. The sync runs
+    /// on a small background thread (`vsa-log-sync`, asleep in the kernel while it waits), so
+    /// the writing thread never blocks on the disk (a sync takes 0.5-3 ms here); its error, if
+    /// any, is returned by the next [`Recorder::flush`], time-bound chunk boundary or
+    /// [`Recorder::finish`].
     pub sync_chunks: bool,
 }
 
@@ -242,16 +248,18 @@ struct ChannelState {
 ///   unhandled signal: the file has no summary, and [`read_topic`](crate::read_topic) (or any
 ///   MCAP stream reader) recovers every finished chunk: all messages but those of the last
 ///   ≤ 1 s of log time. The reader reports the cut ([`Truncated`](crate::Truncated)).
-/// - **Power loss or kernel crash**: what was synced, the same bound (`sync_chunks`), plus at
-///   most the chunk in flight.
+/// - **Power loss or kernel crash**: what was synced (`sync_chunks`, on by default: each
+///   finished chunk is synced in the background within a few ms), so about the same: all but
+///   the last second or two. The reader treats a tail of zeros (unwritten blocks) as a cut.
 /// - **Drop without [`finish`](Self::finish)** (an early `?` return, a panic unwinding through
 ///   the run loop): the recorder's [`Drop`] finishes the file, ignoring errors, so it is
 ///   complete and indexed. Call `finish` to see the errors.
 pub struct Recorder {
     /// `None` only after `finish` or `Drop` took it.
     writer: Option<McapWriter>,
-    /// A second handle to the file, for `sync_data` (the first is inside the MCAP writer).
-    sync_handle: File,
+    /// Syncs the file in the background (a second handle to it); `None` without
+    /// `sync_chunks`.
+    syncer: Option<Syncer>,
     path: PathBuf,
     id: u64,
     options: RecorderOptions,
@@ -308,7 +316,11 @@ impl Recorder {
             source,
         };
         let file = File::create(path).map_err(create_err)?;
-        let sync_handle = file.try_clone().map_err(create_err)?;
+        let syncer = if options.sync_chunks {
+            Some(Syncer::spawn(file.try_clone().map_err(create_err)?).map_err(create_err)?)
+        } else {
+            None
+        };
         let compression = match options.compression {
             Compression::Zstd => Some(mcap::Compression::Zstd),
             Compression::None => None,
@@ -331,7 +343,7 @@ impl Recorder {
             })?;
         Ok(Self {
             writer: Some(writer),
-            sync_handle,
+            syncer,
             path: path.to_owned(),
             id: NEXT_RECORDER.fetch_add(1, Ordering::Relaxed),
             options: options.clone(),
@@ -566,14 +578,15 @@ impl Recorder {
                 context: context.to_owned(),
                 source,
             })?;
-        if self.options.sync_chunks {
-            self.sync_handle
-                .sync_data()
-                .map_err(|source| WriteError::Io {
+        if let Some(syncer) = &self.syncer {
+            if let Some(source) = syncer.take_error() {
+                return Err(WriteError::Io {
                     path: path.clone(),
                     context: "syncing a finished chunk",
                     source,
-                })?;
+                });
+            }
+            syncer.request();
         }
         self.chunk_since_ns = None;
         self.checkpoints += 1;
@@ -624,8 +637,79 @@ impl Recorder {
     /// file, and returns what was recorded.
     pub fn finish(mut self) -> Result<RecordingStats, WriteError> {
         let mut stats = self.stats();
+        let sync_error = self.syncer.take().and_then(Syncer::stop);
         stats.file_size_bytes = Some(finalize(self.writer.take(), &self.path)?);
+        if let Some(source) = sync_error {
+            return Err(WriteError::Io {
+                path: self.path.clone(),
+                context: "syncing a finished chunk",
+                source,
+            });
+        }
         Ok(stats)
+    }
+}
+
+/// Calls `sync_data` on a file whenever asked, on its own thread; requests made while a sync
+/// is pending are merged into it.
+struct Syncer {
+    request: Option<SyncSender<()>>,
+    thread: Option<JoinHandle<()>>,
+    error: Arc<Mutex<Option<io::Error>>>,
+}
+
+impl Syncer {
+    fn spawn(file: File) -> io::Result<Self> {
+        let (request, requests) = sync_channel::<()>(1);
+        let error = Arc::new(Mutex::new(None));
+        let seen = Arc::clone(&error);
+        let thread = std::thread::Builder::new()
+            .name("vsa-log-sync".to_owned())
+            .spawn(move || {
+                while requests.recv().is_ok() {
+                    if let Err(e) = file.sync_data() {
+                        let mut slot = seen.lock().unwrap_or_else(|p| p.into_inner());
+                        slot.get_or_insert(e);
+                    }
+                }
+            })?;
+        Ok(Self {
+            request: Some(request),
+            thread: Some(thread),
+            error,
+        })
+    }
+
+    /// Asks for a sync; never blocks (a pending request covers this one).
+    fn request(&self) {
+        if let Some(r) = &self.request {
+            // Full: a sync is already pending and will cover this chunk too.
+            let _ = r.try_send(());
+        }
+    }
+
+    /// The first sync error since the last call.
+    fn take_error(&self) -> Option<io::Error> {
+        self.error.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
+
+    /// Lets the pending sync finish, ends the thread, and returns any error not yet taken.
+    fn stop(mut self) -> Option<io::Error> {
+        self.shutdown();
+        self.take_error()
+    }
+
+    fn shutdown(&mut self) {
+        drop(self.request.take());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Syncer {
+    fn drop(&mut self) {
+        self.shutdown();
     }
 }
 
@@ -633,6 +717,7 @@ impl Drop for Recorder {
     /// Finishes the file if [`Recorder::finish`] was not called (also while a panic unwinds),
     /// ignoring errors: there is no one to report them to.
     fn drop(&mut self) {
+        drop(self.syncer.take());
         let _ = finalize(self.writer.take(), &self.path);
     }
 }
