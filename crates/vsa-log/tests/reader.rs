@@ -305,6 +305,11 @@ fn not_mcap_and_empty_files() {
 /// Writes a file with the mcap crate directly, with a channel's metadata and payloads of our
 /// choosing.
 fn raw_file(path: &Path, schema_version: &str, payload: &[u8]) {
+    let metadata = BTreeMap::from([("schema_version".to_owned(), schema_version.to_owned())]);
+    raw_file_with(path, &metadata, payload);
+}
+
+fn raw_file_with(path: &Path, metadata: &BTreeMap<String, String>, payload: &[u8]) {
     let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::Writer::new(file).unwrap();
     let schema = w
@@ -314,14 +319,7 @@ fn raw_file(path: &Path, schema_version: &str, payload: &[u8]) {
             <JointStates as vsa_log::Message>::JSON_SCHEMA.as_bytes(),
         )
         .unwrap();
-    let ch = w
-        .add_channel(
-            schema,
-            TOPIC,
-            "json",
-            &BTreeMap::from([("schema_version".to_owned(), schema_version.to_owned())]),
-        )
-        .unwrap();
+    let ch = w.add_channel(schema, TOPIC, "json", metadata).unwrap();
     for seq in 0..3 {
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
@@ -413,4 +411,18 @@ fn a_wrong_type_or_a_bad_payload_is_a_typed_error() {
         matches!(err, ReadError::NoSuchTopic { ref topics, truncated: false, .. } if topics == &[TOPIC]),
         "{err:?}"
     );
+}
+
+#[test]
+fn logs_of_the_old_recorder_still_read() {
+    // No schema_version, and `null` where a value was not available.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.mcap");
+    let payload = br#"{"timestamp":{"sec":1,"nsec":2},"joints":[{"name":"shaft","position":0.5,"velocity":null,"effort":null}]}"#;
+    raw_file_with(&path, &BTreeMap::new(), payload);
+    let got = read_topic::<JointStates>(&path, TOPIC).unwrap();
+    assert_eq!(got.schema_version, None);
+    assert_eq!(got.messages.len(), 3);
+    let j = &got.messages[0].message.joints[0];
+    assert_eq!((j.position, j.velocity, j.effort), (Some(0.5), None, None));
 }
