@@ -12,7 +12,8 @@
 #   4. the no_std build of vsa-core for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
 #   6. `vsa damp` writes an MCAP that Python's `mcap` package reads back with the expected
-#      topics, schemas and message counts
+#      topics, schemas and message counts, every message valid against its schema file
+#      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas)
 #   7. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
 #      features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain, the only one here)
 set -euo pipefail
@@ -40,7 +41,7 @@ VENV="$ROOT/.venv"
 if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
 fi
-"$VENV/bin/python" -c 'import mcap' 2>/dev/null ||
+"$VENV/bin/python" -c 'import mcap, jsonschema' 2>/dev/null ||
     "$VENV/bin/pip" install -q -r tests/python/requirements.txt
 
 step "cargo fmt --check"
@@ -64,7 +65,10 @@ cargo build -p vsa-core -p vsa-qbmove --target thumbv7em-none-eabihf --release
 step "firmware under QEMU (Cortex-M4F on mps2-an386, Cortex-M7 on mps2-an500)"
 scripts/firmware.sh
 
-step "vsa damp -> MCAP read back by Python's mcap"
+step "check_mcap.py fails on what Foxglove's schema rejects (Python's own mcap writer)"
+"$VENV/bin/python" tests/python/test_check_mcap.py
+
+step "vsa damp -> MCAP read back by Python's mcap, every message validated with jsonschema"
 mkdir -p target/ci
 cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/damp.mcap --expect tests/python/damp_expect.json

@@ -2,8 +2,9 @@
 """Check an MCAP recording against expectations, with a reader independent of the Rust writer.
 
 Usage:
-    python tests/python/check_mcap.py FILE --expect EXPECT.json [--allow-extra]
+    python tests/python/check_mcap.py FILE --expect EXPECT.json [--allow-extra] [--schemas DIR]
     python tests/python/check_mcap.py FILE --dump
+    python tests/python/check_mcap.py FILE --recover
 
 EXPECT.json:
     {"topics": {"/qbmove/1/joint_states": {"schema": "foxglove.JointStates",
@@ -16,8 +17,16 @@ EXPECT.json:
 Every key of a topic is optional except that the topic must exist; "count" is an exact integer
 or {"min": N}. The checker reads the summary section (it must exist: the recorder always writes
 one), then reads the whole data section linearly with CRC validation, decoding every payload with
-json.loads, and requires the per-channel counts of both to agree. foxglove.JointStates payloads
-are validated structurally. Topics not listed are an error unless --allow-extra.
+json.loads, and requires the per-channel counts of both to agree. Every payload is validated with
+the `jsonschema` package: a `foxglove.*` message against Foxglove's official schema file
+(crates/vsa-log/schemas/foxglove/, or --schemas DIR/foxglove/), any other message against the
+schema recorded in the file, which for a `vsa.*` type must equal our own schema file
+(DIR/vsa/<Name>.json) when there is one. A `null` where the schema says number fails. Topics not
+listed are an error unless --allow-extra.
+
+--recover reads a file that was cut short (a killed run: no summary, no footer) with the stream
+reader, as far as it is readable, and prints one JSON object: messages per topic, the last log
+time (ns) per topic and overall, and whether (and why) reading stopped early.
 
 Exit status: 0 when everything matches, 1 on any mismatch or unreadable file, 2 on usage errors.
 """
@@ -26,15 +35,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections import Counter
 from typing import Any
 
+import jsonschema
 from mcap.reader import NonSeekingReader, make_reader
 
 MAGIC = b"\x89MCAP0\r\n"
-JOINT_STATES = "foxglove.JointStates"
-JOINT_FIELDS = ("position", "velocity", "effort")
+DEFAULT_SCHEMAS = os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "..", "..", "crates", "vsa-log", "schemas"
+)
 
 
 class Mismatch(Exception):
@@ -45,42 +57,60 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _is_number_or_null(v: Any) -> bool:
-    # serde_json writes NaN/inf (Foxglove's "not available") as null.
-    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+def load_schema_files(root: str) -> dict[str, Any]:
+    """The schema files under root/foxglove and root/vsa, by their title (the schema name)."""
+    found: dict[str, Any] = {}
+    for sub in ("foxglove", "vsa"):
+        d = os.path.join(root, sub)
+        if not os.path.isdir(d):
+            continue
+        for name in sorted(os.listdir(d)):
+            if not name.endswith(".json"):
+                continue
+            with open(os.path.join(d, name), encoding="utf-8") as f:
+                schema = json.load(f)
+            title = schema.get("title")
+            if not isinstance(title, str):
+                raise Mismatch(f"schema file {sub}/{name} has no title")
+            found[title] = schema
+    if not any(t.startswith("foxglove.") for t in found):
+        raise Mismatch(f"no foxglove schema files under {root}")
+    return found
 
 
-def check_joint_states(msg: Any) -> str | None:
-    """Return why `msg` is not a structurally valid foxglove.JointStates, or None."""
-    if not isinstance(msg, dict):
-        return "payload is not a JSON object"
-    ts = msg.get("timestamp")
-    if not isinstance(ts, dict):
-        return "missing timestamp object"
-    for k in ("sec", "nsec"):
-        if not _is_int(ts.get(k)) or ts[k] < 0:
-            return f"timestamp.{k} is not a non-negative integer: {ts.get(k)!r}"
-    if ts["nsec"] > 999_999_999:
-        return f"timestamp.nsec out of range: {ts['nsec']}"
-    joints = msg.get("joints")
-    if not isinstance(joints, list):
-        return "joints is not a list"
-    for i, j in enumerate(joints):
-        if not isinstance(j, dict):
-            return f"joints[{i}] is not an object"
-        if not isinstance(j.get("name"), str):
-            return f"joints[{i}].name is not a string"
-        for k in JOINT_FIELDS:
-            if k not in j:
-                return f"joints[{i}] ({j['name']}) has no {k}"
-            if not _is_number_or_null(j[k]):
-                return f"joints[{i}].{k} is not a number: {j[k]!r}"
-        if "acceleration" in j and not _is_number_or_null(j["acceleration"]):
-            return f"joints[{i}].acceleration is not a number: {j['acceleration']!r}"
-    return None
+class Validators:
+    """One compiled validator per schema name, chosen as the module docs say."""
+
+    def __init__(self, files: dict[str, Any]) -> None:
+        self.files = files
+        self.compiled: dict[tuple[int, str], Any] = {}
+
+    def for_schema(self, schema: Any) -> Any:
+        key = (schema.id, schema.name)
+        v = self.compiled.get(key)
+        if v is not None:
+            return v
+        name = schema.name
+        if name.startswith("foxglove."):
+            if name not in self.files:
+                raise Mismatch(f"{name}: no official Foxglove schema file to validate against")
+            target = self.files[name]
+        else:
+            try:
+                target = json.loads(schema.data)
+            except ValueError as e:
+                raise Mismatch(f"{name}: the recorded schema is not JSON: {e}") from e
+            own = self.files.get(name)
+            if own is not None and own != target:
+                raise Mismatch(f"{name}: the recorded schema differs from its schema file")
+        cls = jsonschema.validators.validator_for(target)
+        cls.check_schema(target)
+        v = cls(target)
+        self.compiled[key] = v
+        return v
 
 
-def read_file(path: str) -> dict[str, Any]:
+def read_file(path: str, validators: Validators) -> dict[str, Any]:
     """Read summary, metadata and every message; raise Mismatch if the file is not sound."""
     with open(path, "rb") as f:  # OSError (missing file, permissions) goes to the caller
         head = f.read(len(MAGIC))
@@ -122,7 +152,7 @@ def read_file(path: str) -> dict[str, Any]:
         }
 
     counts: Counter[int] = Counter()
-    bad_joint_states = 0
+    invalid: Counter[str] = Counter()
     first_bad = None
     try:
         with open(path, "rb") as f:
@@ -135,19 +165,29 @@ def read_file(path: str) -> dict[str, Any]:
                     raise Mismatch(
                         f"{channel.topic}: message seq {message.sequence} is not JSON: {e}"
                     ) from e
-                if schema is not None and schema.name == JOINT_STATES:
-                    why = check_joint_states(payload)
-                    if why is not None:
-                        bad_joint_states += 1
-                        if first_bad is None:
-                            first_bad = f"{channel.topic} seq {message.sequence}: {why}"
+                if schema is None:
+                    raise Mismatch(f"{channel.topic}: a message without a schema")
+                error = jsonschema.exceptions.best_match(
+                    validators.for_schema(schema).iter_errors(payload)
+                )
+                if error is not None:
+                    invalid[channel.topic] += 1
+                    if first_bad is None:
+                        where = "/".join(str(p) for p in error.absolute_path) or "(root)"
+                        first_bad = (
+                            f"{channel.topic} seq {message.sequence} ({schema.name}) at "
+                            f"{where}: {error.message}"
+                        )
     except Mismatch:
         raise
     except Exception as e:
         raise Mismatch(f"cannot read data section: {type(e).__name__}: {e}") from e
 
-    if bad_joint_states:
-        raise Mismatch(f"{bad_joint_states} invalid {JOINT_STATES} message(s); first: {first_bad}")
+    if invalid:
+        per_topic = ", ".join(f"{t}: {n}" for t, n in sorted(invalid.items()))
+        raise Mismatch(
+            f"{sum(invalid.values())} message(s) fail their schema ({per_topic}); first: {first_bad}"
+        )
 
     stats = summary.statistics
     for cid, ch in channels.items():
@@ -163,6 +203,28 @@ def read_file(path: str) -> dict[str, Any]:
     if unknown:
         raise Mismatch(f"messages on channels missing from the summary: {sorted(unknown)}")
     return {"topics": topics, "metadata": metadata, "message_count": sum(counts.values())}
+
+
+def recover(path: str) -> dict[str, Any]:
+    """Read as many messages as the stream reader can from a file that may be cut short."""
+    counts: Counter[str] = Counter()
+    last: dict[str, int] = {}
+    stopped = None
+    with open(path, "rb") as f:
+        try:
+            stream = NonSeekingReader(f, validate_crcs=True)
+            for _schema, channel, message in stream.iter_messages(log_time_order=False):
+                counts[channel.topic] += 1
+                last[channel.topic] = max(last.get(channel.topic, 0), message.log_time)
+        except Exception as e:  # a cut-short file ends in an error: that is what we report
+            stopped = f"{type(e).__name__}: {e}"
+    return {
+        "messages": dict(sorted(counts.items())),
+        "total": sum(counts.values()),
+        "last_log_time_ns": dict(sorted(last.items())),
+        "last_log_time_ns_overall": max(last.values(), default=None),
+        "stopped_early": stopped,
+    }
 
 
 def compare(found: dict[str, Any], expect: dict[str, Any], allow_extra: bool) -> list[str]:
@@ -204,6 +266,17 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument(
         "--dump", action="store_true", help="print what the file holds as JSON (an EXPECT draft)"
     )
+    mode.add_argument(
+        "--recover",
+        action="store_true",
+        help="read a file cut short (killed run) as far as possible; print counts as JSON",
+    )
+    parser.add_argument(
+        "--schemas",
+        default=DEFAULT_SCHEMAS,
+        metavar="DIR",
+        help="schema files (DIR/foxglove/*.json, DIR/vsa/*.json); default: the repo's",
+    )
     parser.add_argument("--allow-extra", action="store_true", help="allow topics not listed")
     args = parser.parse_args(argv)
 
@@ -219,8 +292,22 @@ def main(argv: list[str] | None = None) -> int:
             print(f"check_mcap: {args.expect}: expected {{\"topics\": {{...}}}}", file=sys.stderr)
             return 2
 
+    if args.recover:
+        try:
+            print(json.dumps(recover(args.file), indent=2))
+        except OSError as e:
+            print(f"check_mcap: FAIL {args.file}: {e}", file=sys.stderr)
+            return 1
+        return 0
+
     try:
-        found = read_file(args.file)
+        validators = Validators(load_schema_files(args.schemas))
+    except (OSError, ValueError, Mismatch) as e:
+        print(f"check_mcap: cannot load schema files from {args.schemas}: {e}", file=sys.stderr)
+        return 2
+
+    try:
+        found = read_file(args.file, validators)
     except OSError as e:
         print(f"check_mcap: FAIL {args.file}: {e}", file=sys.stderr)
         return 1
