@@ -466,6 +466,11 @@ fn run(command: &Command) -> Result<u8, Failure> {
         } => {
             let ids = hw::parse_ids(ids).map_err(|e| usage(anyhow::anyhow!(e)))?;
             vsa_core::error::positive("rate_hz", *rate).map_err(usage)?;
+            if *samples == Some(0) {
+                return Err(usage(anyhow::anyhow!(
+                    "--samples 0 is out of range: must be ≥ 1 (omit it to read until Ctrl-C)"
+                )));
+            }
             let opts = hw::ReadOptions {
                 ids,
                 rate_hz: *rate,

@@ -496,3 +496,15 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
     let summary = finalized_summary(&out);
     assert!(summary.stats.expect("stats").message_count > 10);
 }
+
+#[test]
+fn read_refuses_zero_samples() {
+    // Refused before the port is opened: no bus needed.
+    let o = run(&["read", "--port", "/dev/no-such-port", "--samples", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--samples") && e.contains('0') && e.contains("≥ 1"),
+        "{e}"
+    );
+}
