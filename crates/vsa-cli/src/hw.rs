@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde::Serialize;
 use serde_json::json;
@@ -193,7 +193,9 @@ pub struct ReadReport {
     pub jitter_p50_secs: f64,
     /// See `jitter_p50_secs`.
     pub jitter_p99_secs: f64,
-    /// Achieved sample rate (Hz).
+    /// Achieved sample rate (Hz), over intervals: N − 1 for N samples attempted, divided by the
+    /// time from the start of the first sample to the start of the last (0 with fewer than 2
+    /// samples). At `--rate 100 --samples 10` it is 100 Hz when the schedule is kept.
     pub achieved_rate_hz: f64,
     /// Whether the run stopped early (too many consecutive errors, disconnect, Ctrl-C).
     pub stopped_early: Option<String>,
@@ -217,6 +219,15 @@ pub struct ReadOptions {
     pub keep_samples: bool,
     /// End the run after this many failed samples in a row.
     pub max_consecutive_errors: u64,
+}
+
+/// Samples per second over intervals: `attempted − 1` intervals in `span_ns` (the time from the
+/// first sample's start to the last's); 0 when there is no interval.
+fn achieved_rate_hz(attempted: u64, span_ns: Option<u64>) -> f64 {
+    match span_ns {
+        Some(span) if attempted >= 2 && span > 0 => (attempted - 1) as f64 / (span as f64 * 1e-9),
+        _ => 0.0,
+    }
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -254,6 +265,9 @@ struct ReadObserver<'a> {
     jitter: Vec<f64>,
     /// Failed reads in a row.
     consecutive: u64,
+    /// When the first and the last attempted sample started (ns since the run's start).
+    first_started_ns: Option<u64>,
+    last_started_ns: u64,
 }
 
 impl ReadObserver<'_> {
@@ -262,6 +276,8 @@ impl ReadObserver<'_> {
         self.jitter
             .push(started_ns.saturating_sub(t_ns) as f64 * 1e-9);
         self.report.attempted += 1;
+        self.first_started_ns.get_or_insert(started_ns);
+        self.last_started_ns = started_ns;
         ReadSample {
             t_secs: t_ns as f64 * 1e-9,
             devices: BTreeMap::new(),
@@ -417,6 +433,8 @@ pub fn read(
         },
         jitter: Vec::new(),
         consecutive: 0,
+        first_started_ns: None,
+        last_started_ns: 0,
     };
     // N samples are the ticks k = 0 … N − 1 of N − 1 periods; none: until Ctrl-C.
     let mut spec = match opts.samples {
@@ -426,7 +444,6 @@ pub fn read(
     spec.tolerate = Tolerate::AllButDisconnected;
     spec.tolerated_read_errors =
         u32::try_from(opts.max_consecutive_errors.saturating_sub(1)).unwrap_or(u32::MAX);
-    let wall = Instant::now();
     let outcome = if opts.samples == Some(0) {
         None
     } else {
@@ -438,11 +455,12 @@ pub fn read(
             &mut obs,
         )?)
     };
-    let elapsed = wall.elapsed().as_secs_f64();
     let ReadObserver {
         mut report,
         mut jitter,
         consecutive,
+        first_started_ns,
+        last_started_ns,
         ..
     } = obs;
     if let Some(o) = &outcome {
@@ -463,11 +481,10 @@ pub fn read(
             StopReason::Failed(other) => Some(other.to_string()),
         };
     }
-    report.achieved_rate_hz = if elapsed > 0.0 {
-        report.attempted as f64 / elapsed
-    } else {
-        0.0
-    };
+    report.achieved_rate_hz = achieved_rate_hz(
+        report.attempted,
+        first_started_ns.map(|first| last_started_ns.saturating_sub(first)),
+    );
     let stats: BusStats = *cubes.bus().stats();
     report.retries = stats.retries;
     report.bad_checksums = stats.bad_checksums;
@@ -542,4 +559,17 @@ pub fn activate(bus: &BusOptions, id: u8, on: bool) -> Result<serde_json::Value,
         });
     }
     Ok(json!({ "id": id, "motors_on": state != 0, "activation_byte": state }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::achieved_rate_hz;
+
+    #[test]
+    fn the_achieved_rate_counts_intervals_not_samples() {
+        // 10 samples 10 ms apart: 9 intervals in 90 ms, 100 Hz (not 10 / 90 ms = 111 Hz).
+        assert!((achieved_rate_hz(10, Some(90_000_000)) - 100.0).abs() < 1e-9);
+        assert_eq!(achieved_rate_hz(1, Some(0)), 0.0);
+        assert_eq!(achieved_rate_hz(0, None), 0.0);
+    }
 }

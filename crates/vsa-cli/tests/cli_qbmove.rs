@@ -508,3 +508,26 @@ fn read_refuses_zero_samples() {
         "{e}"
     );
 }
+
+#[test]
+fn read_reports_the_rate_over_intervals() {
+    // 10 samples at 100 Hz are 9 intervals of 10 ms: about 100 Hz, not 10 / 90 ms = 111 Hz.
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let v = json(&run(&with_port(
+        &p,
+        &[
+            "read",
+            "--ids",
+            "1",
+            "--rate",
+            "100",
+            "--samples",
+            "10",
+            "--json",
+        ],
+    )));
+    assert_eq!(v["attempted"], 10);
+    let r = v["achieved_rate_hz"].as_f64().expect("rate");
+    assert!((r - 100.0).abs() < 5.0, "achieved_rate_hz {r}");
+}
