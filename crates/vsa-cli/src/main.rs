@@ -491,6 +491,12 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 let mut v = serde_json::to_value(&report).map_err(failure)?;
                 if let serde_json::Value::Object(m) = &mut v {
                     m.remove("samples");
+                    // Nothing to say when the run completed; the reason when it did not.
+                    if m.get("stopped_early")
+                        .is_some_and(serde_json::Value::is_null)
+                    {
+                        m.remove("stopped_early");
+                    }
                 }
                 emit(false, &v);
             }

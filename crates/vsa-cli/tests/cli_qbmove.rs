@@ -531,3 +531,29 @@ fn read_reports_the_rate_over_intervals() {
     let r = v["achieved_rate_hz"].as_f64().expect("rate");
     assert!((r - 100.0).abs() < 5.0, "achieved_rate_hz {r}");
 }
+
+#[test]
+fn plain_read_output_says_nothing_of_stopping_early_when_it_did_not() {
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let o = run(&with_port(&p, &["read", "--ids", "1", "--samples", "3"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("attempted: 3"), "{out}");
+    assert!(!out.contains("stopped_early"), "{out}");
+    assert!(!out.contains("null"), "{out}");
+    // A run that stopped early says why.
+    let s = server(&[1], "disconnect=after:50");
+    let p = s.path().to_owned();
+    let o = run(&with_port(
+        &p,
+        &["read", "--ids", "1", "--samples", "500", "--rate", "500"],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let reason = out
+        .lines()
+        .find_map(|l| l.strip_prefix("stopped_early: "))
+        .unwrap_or_else(|| panic!("the reason: {out}"));
+    assert!(reason != "null" && !reason.is_empty(), "{out}");
+}
