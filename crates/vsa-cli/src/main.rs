@@ -401,6 +401,35 @@ fn damp_cmd(args: &DampArgs) -> Result<u8, Failure> {
     Ok(0)
 }
 
+/// `vsa ports` as a table: one port a line, or a sentence when there is none.
+fn ports_table(v: &serde_json::Value) -> String {
+    let ports = v["ports"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    if ports.is_empty() {
+        return "no serial ports found\n".into();
+    }
+    let mut t = format!(
+        "{:<24} {:<12} {:<8} {}\n",
+        "PATH", "KIND", "QBMOVE", "LATENCY TIMER"
+    );
+    for p in ports {
+        let latency = match p["latency_timer_ms"].as_u64() {
+            Some(ms) => format!("{ms} ms"),
+            None => "-".into(),
+        };
+        t += &format!(
+            "{:<24} {:<12} {:<8} {latency}\n",
+            p["path"].as_str().unwrap_or("?"),
+            p["kind"].as_str().unwrap_or("?"),
+            if p["qbmove_adapter"].as_bool() == Some(true) {
+                "yes"
+            } else {
+                "no"
+            },
+        );
+    }
+    t
+}
+
 /// Print `value` as JSON, or as `key: value` lines.
 fn emit(json: bool, value: &serde_json::Value) {
     if json {
@@ -440,7 +469,14 @@ fn confirm(question: &str) -> Result<(), Failure> {
 fn run(command: &Command) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
-        Command::Ports { json } => emit(*json, &hw::ports()),
+        Command::Ports { json } => {
+            let v = hw::ports();
+            if *json {
+                println!("{v}");
+            } else {
+                print!("{}", ports_table(&v));
+            }
+        }
         Command::Scan { bus, ids, json } => {
             let ids = ids
                 .as_deref()

@@ -409,6 +409,15 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
 fn ports_lists_serial_ports_as_json() {
     let v = json(&run(&["ports", "--json"]));
     assert!(v["ports"].is_array(), "{v}");
+    // Without --json: a table (or a sentence), not JSON.
+    let o = run(&["ports"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(serde_json::from_str::<Value>(&out).is_err(), "{out}");
+    assert!(
+        out.starts_with("PATH") || out.starts_with("no serial ports found"),
+        "{out}"
+    );
     // An unknown port is a typed error naming it.
     let o = run(&["ping", "--port", "/dev/no-such-port"]);
     assert_eq!(o.status.code(), Some(1));
