@@ -648,8 +648,30 @@ fn serve_cmd(
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let counters = server.stop().map_err(failure)?;
-    eprintln!("{counters:?}");
+    eprintln!("{}", served_summary(&counters));
     Ok(0)
+}
+
+/// One readable line of what `vsa serve` served, every counter by name.
+fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
+    format!(
+        "served: {} requests, {} replies ({} dropped, {} corrupted, {} delayed), \
+         {} bytes in, {} bytes out, {} bytes lost, {} collisions, {} writes \
+         (late by {} µs on average, {} µs at most){}",
+        c.requests,
+        c.replies_sent,
+        c.replies_dropped,
+        c.replies_corrupted,
+        c.replies_delayed,
+        c.bytes_in,
+        c.bytes_out,
+        c.bytes_lost,
+        c.collisions,
+        c.writes,
+        c.mean_write_late_ns() / 1000,
+        c.write_late_max_ns / 1000,
+        if c.disconnected { ", disconnected" } else { "" },
+    )
 }
 
 fn main() -> ExitCode {

@@ -397,6 +397,16 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // On exit, one readable summary line (not a Debug dump).
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("Counters"), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("served: "))
+        .unwrap_or_else(|| panic!("a summary line: {err}"));
+    for what in ["requests", "replies", "dropped", "bytes in", "collisions"] {
+        assert!(line.contains(what), "{line}");
+    }
     // Bad flags name the field.
     let o = run(&["serve", "--faults", "drop=1.5"]);
     assert_eq!(o.status.code(), Some(2));
