@@ -401,6 +401,35 @@ fn damp_cmd(args: &DampArgs) -> Result<u8, Failure> {
     Ok(0)
 }
 
+/// `vsa ports` as a table: one port a line, or a sentence when there is none.
+fn ports_table(v: &serde_json::Value) -> String {
+    let ports = v["ports"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    if ports.is_empty() {
+        return "no serial ports found\n".into();
+    }
+    let mut t = format!(
+        "{:<24} {:<12} {:<8} {}\n",
+        "PATH", "KIND", "QBMOVE", "LATENCY TIMER"
+    );
+    for p in ports {
+        let latency = match p["latency_timer_ms"].as_u64() {
+            Some(ms) => format!("{ms} ms"),
+            None => "-".into(),
+        };
+        t += &format!(
+            "{:<24} {:<12} {:<8} {latency}\n",
+            p["path"].as_str().unwrap_or("?"),
+            p["kind"].as_str().unwrap_or("?"),
+            if p["qbmove_adapter"].as_bool() == Some(true) {
+                "yes"
+            } else {
+                "no"
+            },
+        );
+    }
+    t
+}
+
 /// Print `value` as JSON, or as `key: value` lines.
 fn emit(json: bool, value: &serde_json::Value) {
     if json {
@@ -440,7 +469,14 @@ fn confirm(question: &str) -> Result<(), Failure> {
 fn run(command: &Command) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
-        Command::Ports { json } => emit(*json, &hw::ports()),
+        Command::Ports { json } => {
+            let v = hw::ports();
+            if *json {
+                println!("{v}");
+            } else {
+                print!("{}", ports_table(&v));
+            }
+        }
         Command::Scan { bus, ids, json } => {
             let ids = ids
                 .as_deref()
@@ -466,6 +502,11 @@ fn run(command: &Command) -> Result<u8, Failure> {
         } => {
             let ids = hw::parse_ids(ids).map_err(|e| usage(anyhow::anyhow!(e)))?;
             vsa_core::error::positive("rate_hz", *rate).map_err(usage)?;
+            if *samples == Some(0) {
+                return Err(usage(anyhow::anyhow!(
+                    "--samples 0 is out of range: must be ≥ 1 (omit it to read until Ctrl-C)"
+                )));
+            }
             let opts = hw::ReadOptions {
                 ids,
                 rate_hz: *rate,
@@ -486,6 +527,12 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 let mut v = serde_json::to_value(&report).map_err(failure)?;
                 if let serde_json::Value::Object(m) = &mut v {
                     m.remove("samples");
+                    // Nothing to say when the run completed; the reason when it did not.
+                    if m.get("stopped_early")
+                        .is_some_and(serde_json::Value::is_null)
+                    {
+                        m.remove("stopped_early");
+                    }
                 }
                 emit(false, &v);
             }
@@ -601,8 +648,30 @@ fn serve_cmd(
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let counters = server.stop().map_err(failure)?;
-    eprintln!("{counters:?}");
+    eprintln!("{}", served_summary(&counters));
     Ok(0)
+}
+
+/// One readable line of what `vsa serve` served, every counter by name.
+fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
+    format!(
+        "served: {} requests, {} replies ({} dropped, {} corrupted, {} delayed), \
+         {} bytes in, {} bytes out, {} bytes lost, {} collisions, {} writes \
+         (late by {} µs on average, {} µs at most){}",
+        c.requests,
+        c.replies_sent,
+        c.replies_dropped,
+        c.replies_corrupted,
+        c.replies_delayed,
+        c.bytes_in,
+        c.bytes_out,
+        c.bytes_lost,
+        c.collisions,
+        c.writes,
+        c.mean_write_late_ns() / 1000,
+        c.write_late_max_ns / 1000,
+        if c.disconnected { ", disconnected" } else { "" },
+    )
 }
 
 fn main() -> ExitCode {

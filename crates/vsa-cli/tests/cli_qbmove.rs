@@ -397,6 +397,16 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // On exit, one readable summary line (not a Debug dump).
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("Counters"), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("served: "))
+        .unwrap_or_else(|| panic!("a summary line: {err}"));
+    for what in ["requests", "replies", "dropped", "bytes in", "collisions"] {
+        assert!(line.contains(what), "{line}");
+    }
     // Bad flags name the field.
     let o = run(&["serve", "--faults", "drop=1.5"]);
     assert_eq!(o.status.code(), Some(2));
@@ -409,6 +419,15 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
 fn ports_lists_serial_ports_as_json() {
     let v = json(&run(&["ports", "--json"]));
     assert!(v["ports"].is_array(), "{v}");
+    // Without --json: a table (or a sentence), not JSON.
+    let o = run(&["ports"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(serde_json::from_str::<Value>(&out).is_err(), "{out}");
+    assert!(
+        out.starts_with("PATH") || out.starts_with("no serial ports found"),
+        "{out}"
+    );
     // An unknown port is a typed error naming it.
     let o = run(&["ping", "--port", "/dev/no-such-port"]);
     assert_eq!(o.status.code(), Some(1));
@@ -495,4 +514,65 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
     assert_eq!(cube.watchdog_offs, 0, "{cube:?}");
     let summary = finalized_summary(&out);
     assert!(summary.stats.expect("stats").message_count > 10);
+}
+
+#[test]
+fn read_refuses_zero_samples() {
+    // Refused before the port is opened: no bus needed.
+    let o = run(&["read", "--port", "/dev/no-such-port", "--samples", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--samples") && e.contains('0') && e.contains("≥ 1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn read_reports_the_rate_over_intervals() {
+    // 10 samples at 100 Hz are 9 intervals of 10 ms: about 100 Hz, not 10 / 90 ms = 111 Hz.
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let v = json(&run(&with_port(
+        &p,
+        &[
+            "read",
+            "--ids",
+            "1",
+            "--rate",
+            "100",
+            "--samples",
+            "10",
+            "--json",
+        ],
+    )));
+    assert_eq!(v["attempted"], 10);
+    let r = v["achieved_rate_hz"].as_f64().expect("rate");
+    assert!((r - 100.0).abs() < 5.0, "achieved_rate_hz {r}");
+}
+
+#[test]
+fn plain_read_output_says_nothing_of_stopping_early_when_it_did_not() {
+    let s = server(&[1], "");
+    let p = s.path().to_owned();
+    let o = run(&with_port(&p, &["read", "--ids", "1", "--samples", "3"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("attempted: 3"), "{out}");
+    assert!(!out.contains("stopped_early"), "{out}");
+    assert!(!out.contains("null"), "{out}");
+    // A run that stopped early says why.
+    let s = server(&[1], "disconnect=after:50");
+    let p = s.path().to_owned();
+    let o = run(&with_port(
+        &p,
+        &["read", "--ids", "1", "--samples", "500", "--rate", "500"],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let reason = out
+        .lines()
+        .find_map(|l| l.strip_prefix("stopped_early: "))
+        .unwrap_or_else(|| panic!("the reason: {out}"));
+    assert!(reason != "null" && !reason.is_empty(), "{out}");
 }
