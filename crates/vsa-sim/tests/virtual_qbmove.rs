@@ -398,3 +398,39 @@ fn delayed_replies_come_late_and_a_client_can_reconnect() {
     assert_eq!(c.replies_delayed, late);
     assert!((8..=32).contains(&late), "{late} of 40 delayed");
 }
+
+#[test]
+fn an_impact_hits_after_the_client_activates_not_after_the_server_starts() {
+    let _serial = one_at_a_time();
+    let mut config = ServeConfig::with_ids(&[1]);
+    let (id, impact) = ServeConfig::parse_impact("id=1,at=0.05s,impulse=0.0683").expect("valid");
+    config.set_impact(id, impact).expect("served");
+    let server = serve(config).expect("pty");
+    // Long past `at` from the start of the server: nothing, since nothing activated the cube.
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(server.applied_impacts().is_empty());
+    let before = server.snapshot()[0];
+    assert!(
+        before.t_secs > 0.1 && before.shaft_rad_per_sec == 0.0,
+        "{before:?}"
+    );
+    let mut port = open(&server);
+    port.write_all(&frame(Request::Activate(true), 1))
+        .expect("write");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let applied = loop {
+        let applied = server.applied_impacts();
+        if !applied.is_empty() || Instant::now() > deadline {
+            break applied;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(applied.len(), 1, "{applied:?}");
+    let hit = applied[0];
+    assert_eq!((hit.id, hit.activation), (1, 1));
+    assert_eq!(hit.since_activation_secs, 0.05);
+    // The activation came after `before` was taken, so the hit is at least `at` after it.
+    assert!(hit.at_secs >= before.t_secs + 0.05, "{hit:?} vs {before:?}");
+    assert!(server.snapshot()[0].motors_on);
+    server.stop().expect("clean stop");
+}

@@ -65,6 +65,12 @@
 //!   about 8.8 s and finds ≈ 3000 wire ticks. Bytes arriving while the receiver is off are lost
 //!   (the real UART keeps up to 32 in its ring); the watchdog is not checked meanwhile.
 //! - **BOOTLOADER**: ACK, then the cube is deaf for good (the real one jumps to its bootloader).
+//! - **Impact** (not firmware: the test bench): a cube's [`PlantConfig::impact`] is armed at
+//!   every activation, i.e. every time its motors go from off to on (ACTIVATE with a nonzero
+//!   byte, or the calibration routine powering them), `impact.at_secs` after it on the plant's
+//!   clock, and hits once per activation (see the [plant docs](super::plant)). Each impact the
+//!   plant applied is recorded as an [`AppliedImpact`] ([`VirtualCube::applied_impacts`],
+//!   [`VirtualBus::applied_impacts`]).
 //! - **SET_BAUDRATE** stores the divider only: the bus keeps pacing at [`BusConfig::baud_rate`].
 //!
 //! Not emulated: PWM and current control modes (the references are stored; the motors hold),
@@ -77,6 +83,7 @@ use super::SplitMix64;
 use super::plant::{CubePlant, PlantConfig, RAD_PER_INTERNAL_TICK, encoder_raw};
 use thiserror::Error;
 use vsa_core::ConfigError;
+use vsa_core::disturbance::Impact;
 use vsa_qbmove::codec::{ACK_OK, MAX_FRAME, cmd, encode_frame};
 
 /// The firmware's control cycle (ns): 1 kHz.
@@ -403,6 +410,22 @@ enum Calibration {
 
 type Emitted = (Vec<u8>, ReplyFormat);
 
+/// An impact a cube's plant applied to its link (see [`PlantConfig::impact`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppliedImpact {
+    /// The cube's (listening) ID when it was hit.
+    pub id: u8,
+    /// The activation that armed it (1 for the first time the motors went on).
+    pub activation: u32,
+    /// When it hit (plant time, s): for a pulse, when the pulse started.
+    pub at_secs: f64,
+    /// Time from the activation that armed it (s): the configured `impact.at_secs`.
+    pub since_activation_secs: f64,
+    /// The impact as applied (its `at_secs` on the plant's clock, equal to
+    /// [`at_secs`](Self::at_secs)).
+    pub impact: Impact,
+}
+
 /// One emulated cube: the firmware's state and the plant behind it. See the [module
 /// docs](self). Build a bus of them with [`VirtualBus`].
 #[derive(Clone, Debug)]
@@ -442,6 +465,7 @@ pub struct VirtualCube {
     counts: [u16; 20],
     cycles: u64,
     watchdog_offs: u64,
+    applied: Vec<AppliedImpact>,
 }
 
 impl VirtualCube {
@@ -490,6 +514,7 @@ impl VirtualCube {
             counts: [0; 20],
             cycles: 0,
             watchdog_offs: 0,
+            applied: Vec::new(),
         })
     }
 
@@ -572,6 +597,11 @@ impl VirtualCube {
         self.watchdog_offs
     }
 
+    /// The impacts its plant has applied so far, oldest first (one per activation at most).
+    pub fn applied_impacts(&self) -> &[AppliedImpact] {
+        &self.applied
+    }
+
     fn watchdog_ns(&self) -> Option<u64> {
         (self.g.watchdog_period > 0).then(|| u64::from(self.g.watchdog_period) * WATCHDOG_UNIT_NS)
     }
@@ -580,7 +610,15 @@ impl VirtualCube {
 
     /// One firmware cycle at `t_ns` (`function_scheduler` plus the main loop's watchdog).
     fn cycle(&mut self, t_ns: u64) {
-        self.plant.advance_to(t_ns as f64 * 1e-9);
+        if let Some(hit) = self.plant.advance_to(t_ns as f64 * 1e-9) {
+            self.applied.push(AppliedImpact {
+                id: self.c.id,
+                activation: hit.activation,
+                at_secs: hit.impact.at_secs,
+                since_activation_secs: self.plant.config().impact.at_secs,
+                impact: hit.impact,
+            });
+        }
         let m = self.plant.motors_rad();
         let angles = [m[0], m[1], self.plant.shaft_rad()];
         for (i, &angle) in angles.iter().enumerate() {
@@ -1582,6 +1620,18 @@ impl VirtualBus {
         self.collisions
     }
 
+    /// The impacts the cubes' plants have applied so far, all cubes, in the order they hit
+    /// (by [`AppliedImpact::at_secs`]; ties in the order of the cubes).
+    pub fn applied_impacts(&self) -> Vec<AppliedImpact> {
+        let mut all: Vec<AppliedImpact> = self
+            .cubes
+            .iter()
+            .flat_map(|c| c.applied_impacts().iter().copied())
+            .collect();
+        all.sort_by(|a, b| a.at_secs.total_cmp(&b.at_secs));
+        all
+    }
+
     /// Run the firmware cycles and the plants up to `t_ns` (never backwards).
     pub fn advance_to(&mut self, t_ns: u64) {
         while self.next_cycle_ns <= t_ns {
@@ -2167,17 +2217,173 @@ mod tests {
 
     #[test]
     fn an_impact_on_the_link_shows_in_the_shaft_reading() {
+        // Timed from the activation (the 2 ms cycle after ACTIVATE at 1 ms): the hit is at
+        // 202 ms, not at 200 ms from the start of the bus.
         let mut cfg = BusConfig::with_ids(&[1]);
-        cfg.cubes[0].plant.impact = vsa_core::disturbance::Impact::PAPER_IMPULSE;
+        cfg.cubes[0].plant.impact = Impact::PAPER_IMPULSE;
         let mut b = VirtualBus::new(&cfg).expect("valid");
         ask(&mut b, MS, &req(Request::Activate(true), 1));
-        let before = measurements(&mut b, 199 * MS, 1);
-        assert!(before[2].abs() <= 8);
+        // The reading of the 201 ms cycle: at rest within the noise (the activation took the
+        // motors' noisy readings as references: a count or two; the hit gives thousands).
+        let before = measurements(&mut b, 202 * MS, 1);
+        assert!(before[2].abs() <= 24, "{before:?}");
         let mut peak = 0i16;
-        for k in 200..400 {
+        for k in 203..400 {
             peak = peak.max(measurements(&mut b, k * MS + 500_000, 1)[2].abs());
         }
         assert!(peak > 1000, "the impulse moved the link: {peak}");
+    }
+
+    /// J / I of the paper's impulse on the default link (rad/s).
+    const PAPER_DQD: f64 = 0.0683 / 0.00326;
+
+    fn impact_bus(impact: Impact) -> VirtualBus {
+        let mut cfg = BusConfig::with_ids(&[1, 2]);
+        for c in &mut cfg.cubes {
+            c.plant.encoder_noise_counts = 0;
+        }
+        cfg.cubes[0].plant.impact = impact;
+        VirtualBus::new(&cfg).expect("valid")
+    }
+
+    fn shaft_velocity(b: &VirtualBus, id: u8) -> f64 {
+        b.cube(id).expect("cube").plant().joint().qd_rad_per_sec()
+    }
+
+    #[test]
+    fn no_impact_before_the_activation_even_long_past_its_time() {
+        let mut b = impact_bus(Impact::PAPER_IMPULSE);
+        b.advance_to(3000 * MS);
+        let c = b.cube(1).expect("cube");
+        assert_eq!(c.plant().activations(), 0);
+        assert_eq!(c.plant().armed_impact(), None);
+        assert_eq!(shaft_velocity(&b, 1), 0.0);
+        assert_eq!(c.plant().shaft_rad(), 0.0);
+        assert!(b.applied_impacts().is_empty());
+        // Activating the other cube does not arm cube 1.
+        ask(&mut b, 3000 * MS, &req(Request::Activate(true), 2));
+        b.advance_to(4000 * MS);
+        assert_eq!(b.cube(1).expect("cube").plant().activations(), 0);
+        assert_eq!(b.cube(2).expect("cube").plant().activations(), 1);
+        assert_eq!(shaft_velocity(&b, 1), 0.0);
+        assert!(b.applied_impacts().is_empty());
+    }
+
+    #[test]
+    fn the_shaft_is_hit_at_the_impacts_time_after_the_activation() {
+        let mut b = impact_bus(Impact::PAPER_IMPULSE);
+        b.advance_to(2000 * MS);
+        // ACTIVATE arrives at 2000.1 ms; the motors go on at the 2001 ms cycle.
+        ask(
+            &mut b,
+            2000 * MS + 100_000,
+            &req(Request::Activate(true), 1),
+        );
+        b.advance_to(2001 * MS);
+        let armed = *b
+            .cube(1)
+            .expect("cube")
+            .plant()
+            .armed_impact()
+            .expect("armed");
+        let t0 = armed.activated_at_secs;
+        assert!((t0 - 2.001).abs() < 1e-12, "{t0}");
+        assert_eq!(armed.activation, 1);
+        assert!(
+            (armed.impact.at_secs - (t0 + 0.2)).abs() < 1e-12,
+            "{armed:?}"
+        );
+        assert!(!armed.applied);
+        // Nothing until t0 + 0.2 s (motors on where they are, at rest: exactly still).
+        b.advance_to(2200 * MS);
+        assert!(
+            shaft_velocity(&b, 1).abs() < 1e-9,
+            "{}",
+            shaft_velocity(&b, 1)
+        );
+        assert!(b.applied_impacts().is_empty());
+        // By the 2202 ms cycle the plant has integrated past 2.201 s: Δq̇ = J/I ≈ 20.95 rad/s.
+        b.advance_to(2202 * MS);
+        let qd = shaft_velocity(&b, 1);
+        assert!((qd - PAPER_DQD).abs() < 0.3, "{qd} vs {PAPER_DQD}");
+        assert!(
+            b.cube(1)
+                .expect("cube")
+                .plant()
+                .armed_impact()
+                .expect("armed")
+                .applied
+        );
+        let applied = b.applied_impacts();
+        assert_eq!(applied.len(), 1, "{applied:?}");
+        let hit = applied[0];
+        assert_eq!((hit.id, hit.activation), (1, 1));
+        assert_eq!(hit.since_activation_secs, 0.2);
+        assert!((hit.at_secs - (t0 + 0.2)).abs() < 1e-12, "{hit:?}");
+        assert_eq!(hit.impact.at_secs, hit.at_secs);
+        assert_eq!(hit.impact.kind, Impact::PAPER_IMPULSE.kind);
+        // Seen from the host: 0.2 s after its ACTIVATE, within one firmware cycle.
+        let after_request = hit.at_secs - 2.0001;
+        assert!(
+            (0.2..0.2 + 1e-3).contains(&after_request),
+            "{after_request}"
+        );
+        assert_eq!(b.cube(1).expect("cube").applied_impacts(), &applied[..]);
+        // Once per activation.
+        b.advance_to(4000 * MS);
+        assert_eq!(b.applied_impacts().len(), 1);
+    }
+
+    #[test]
+    fn a_reactivation_hits_the_link_again() {
+        let mut b = impact_bus(Impact::PAPER_IMPULSE);
+        ask(&mut b, 100 * MS, &req(Request::Activate(true), 1));
+        b.advance_to(400 * MS);
+        assert_eq!(b.applied_impacts().len(), 1);
+        ask(&mut b, 500 * MS, &req(Request::Activate(false), 1));
+        // Off: the motors hold, the link rings down (ζω = b/2I ≈ 1.5/s).
+        b.advance_to(8000 * MS);
+        assert!(!b.cube(1).expect("cube").motors_on());
+        assert!(
+            shaft_velocity(&b, 1).abs() < 0.1,
+            "{}",
+            shaft_velocity(&b, 1)
+        );
+        assert_eq!(b.applied_impacts().len(), 1, "switching off does not hit");
+        ask(
+            &mut b,
+            8000 * MS + 300_000,
+            &req(Request::Activate(true), 1),
+        );
+        b.advance_to(8001 * MS);
+        let t1 = b
+            .cube(1)
+            .expect("cube")
+            .plant()
+            .armed_impact()
+            .expect("armed")
+            .activated_at_secs;
+        assert!((t1 - 8.001).abs() < 1e-12, "{t1}");
+        b.advance_to(8200 * MS);
+        let before = shaft_velocity(&b, 1);
+        assert!(before.abs() < 0.1, "{before}");
+        assert_eq!(b.applied_impacts().len(), 1);
+        b.advance_to(8202 * MS);
+        let jump = shaft_velocity(&b, 1) - before;
+        assert!((jump - PAPER_DQD).abs() < 0.3, "{jump}");
+        let applied = b.applied_impacts();
+        assert_eq!(applied.len(), 2, "{applied:?}");
+        let first_t0 = 0.101;
+        for (hit, (activation, t0)) in applied.iter().zip([(1, first_t0), (2, t1)]) {
+            assert_eq!((hit.id, hit.activation), (1, activation));
+            assert_eq!(hit.since_activation_secs, 0.2);
+            // Within one plant sub-step of `at` after the activation (exact here).
+            assert!(
+                (hit.at_secs - t0 - 0.2).abs() < PlantConfig::default().max_step_secs,
+                "{hit:?}"
+            );
+        }
+        assert_eq!(b.cube(1).expect("cube").plant().activations(), 2);
     }
 
     #[test]

@@ -9,7 +9,9 @@
 //! - [`plant`]: the physics of one cube: a [`JointPlant`](vsa_core::model::joint::JointPlant) with
 //!   the spring of D3.2.2 eq. (87) ([`plant::CubeSpring`]), both motors as critically damped
 //!   servos, the link (default the damping link: `I = 0.00326` kg m², `b = 0.01`), 4096-count
-//!   encoders with ±1 count noise, and a motor-current model.
+//!   encoders with ±1 count noise, a motor-current model, and an optional impact on the link
+//!   timed from each activation of the motors (armed `at_secs` after every off → on, once per
+//!   activation; never before the first one).
 //! - [`firmware`]: a **pure, deterministic** emulation of the firmware, with no I/O and no wall
 //!   clock: [`firmware::VirtualCube`] (one ID) and [`firmware::VirtualBus`] (several cubes on one
 //!   bus) take host bytes with the simulated time they arrive at and return the reply bytes with
@@ -39,9 +41,10 @@ pub mod server;
 
 pub use faults::{CorruptScope, Disconnect, Fate, FaultConfig, FaultInjector, FaultParseError};
 pub use firmware::{
-    BusConfig, BusConfigError, CubeConfig, Memory, Reply, ReplyFormat, VirtualBus, VirtualCube,
+    AppliedImpact, BusConfig, BusConfigError, CubeConfig, Memory, Reply, ReplyFormat, VirtualBus,
+    VirtualCube,
 };
-pub use plant::{CubePlant, CubeSpring, PlantConfig};
+pub use plant::{ArmedImpact, CubePlant, CubeSpring, PlantConfig};
 #[cfg(unix)]
 pub use server::{Counters, CubeSnapshot, ServeConfig, ServeError, VirtualBusServer, serve};
 

@@ -2,8 +2,15 @@
 //!
 //! - **Link**: [`JointPlant`] with inertia `I` and viscous friction `b` (default the damping
 //!   link of D3.2.2 §2.4.1: `I = 0.00326` kg m², `b = 0.01` N m s/rad), integrated with RK4 in
-//!   sub-steps of at most [`PlantConfig::max_step_secs`], an [`Impact`] on the link at a given
-//!   time through [`JointPlant::advance_to`].
+//!   sub-steps of at most [`PlantConfig::max_step_secs`], an [`Impact`] on the link through
+//!   [`JointPlant::advance_to`].
+//! - **Impact**: [`PlantConfig::impact`] is timed *relative to each activation*: every time the
+//!   motors go from off to on ([`CubePlant::set_powered`]; on the cube, ACTIVATE or the
+//!   calibration routine powering them) the impact is armed at `activation + impact.at_secs` on
+//!   the plant's clock ([`CubePlant::armed_impact`]), and it hits once per activation. A plant
+//!   whose motors never go on is never hit. Switching the motors off does not disarm a pending
+//!   impact (it is an external blow on the link); a new activation before it hit re-arms it from
+//!   the new activation (the pending one is dropped), and a pulse still running is cut short.
 //! - **Spring**: D3.2.2 eq. (87) with the constants of [`QbmoveSpring::PAPER_EQ_87`], wrapped in
 //!   [`CubeSpring`] so that the preset may be *negative* (the firmware accepts negative
 //!   stiffness words, and `SET_INPUTS` may put motor 2 above motor 1; `cosh` is even, so the
@@ -32,7 +39,7 @@
 
 use super::SplitMix64;
 use vsa_core::ConfigError;
-use vsa_core::disturbance::Impact;
+use vsa_core::disturbance::{DisturbanceKind, Impact};
 use vsa_core::error::{non_negative, positive};
 use vsa_core::hal::Interval;
 use vsa_core::model::actuation::{Actuation, ActuatorState};
@@ -136,7 +143,8 @@ pub struct PlantConfig {
     /// Motor torque per ampere (N m/A) of the current model; `None` for the default
     /// (calibration threshold at the factory maximum preset).
     pub torque_constant_nm_per_a: Option<f64>,
-    /// An external impact on the link (time from the start of the bus).
+    /// An external impact on the link, its `at_secs` counted from each activation (each time
+    /// the motors go from off to on); [`Impact::NONE`] for none. See the [module docs](self).
     pub impact: Impact,
 }
 
@@ -165,6 +173,21 @@ impl PlantConfig {
     }
 }
 
+/// The impact an activation armed, on the plant's clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmedImpact {
+    /// Which activation armed it (1 for the first time the motors went on).
+    pub activation: u32,
+    /// Plant time of that activation (s).
+    pub activated_at_secs: f64,
+    /// The impact as the plant applies it: [`PlantConfig::impact`] with `at_secs` moved to
+    /// `activated_at_secs + impact.at_secs` (plant time).
+    pub impact: Impact,
+    /// Whether it has been applied: the plant has integrated past `impact.at_secs` (for a
+    /// pulse: the pulse has started).
+    pub applied: bool,
+}
+
 /// One cube's plant with its held motor targets. See the [module docs](self).
 #[derive(Clone, Debug)]
 pub struct CubePlant {
@@ -174,6 +197,8 @@ pub struct CubePlant {
     target: JointTarget,
     powered: bool,
     diverged: u32,
+    activations: u32,
+    armed: Option<ArmedImpact>,
 }
 
 impl CubePlant {
@@ -227,6 +252,8 @@ impl CubePlant {
             },
             powered: false,
             diverged: 0,
+            activations: 0,
+            armed: None,
         })
     }
 
@@ -267,8 +294,33 @@ impl CubePlant {
         self.diverged
     }
 
-    /// Power the motors on or off. Off: the actuators stop where they are and hold.
+    /// How many times the motors went from off to on.
+    pub fn activations(&self) -> u32 {
+        self.activations
+    }
+
+    /// The impact the latest activation armed (applied or not); `None` before the first
+    /// activation or without an impact ([`PlantConfig::impact`] of kind `None`).
+    pub fn armed_impact(&self) -> Option<&ArmedImpact> {
+        self.armed.as_ref()
+    }
+
+    /// Power the motors on or off. Off: the actuators stop where they are and hold. Off → on is
+    /// an activation: it arms [`PlantConfig::impact`] at `now + impact.at_secs`.
     pub fn set_powered(&mut self, on: bool) {
+        if !self.powered && on {
+            self.activations = self.activations.saturating_add(1);
+            let relative = self.config.impact;
+            self.armed = (relative.kind != DisturbanceKind::None).then_some(ArmedImpact {
+                activation: self.activations,
+                activated_at_secs: self.joint.t_secs,
+                impact: Impact {
+                    at_secs: self.joint.t_secs + relative.at_secs,
+                    ..relative
+                },
+                applied: false,
+            });
+        }
         if self.powered && !on {
             self.joint.equilibrium[0] = ActuatorState::at_rest(self.joint.equilibrium[0].value);
             self.joint.stiffness[0] = ActuatorState::at_rest(self.joint.stiffness[0].value);
@@ -292,20 +344,30 @@ impl CubePlant {
         }
     }
 
-    /// Integrate to `t_secs` with the held targets (and the impact).
-    pub fn advance_to(&mut self, t_secs: f64) {
+    /// Integrate to `t_secs` with the held targets (and the armed impact, if any). Returns the
+    /// armed impact if it was applied in this interval (the plant's time passed its time).
+    pub fn advance_to(&mut self, t_secs: f64) -> Option<ArmedImpact> {
         if t_secs <= self.joint.t_secs {
-            return;
+            return None;
         }
-        let impact = self.config.impact;
+        let impact = self.armed.map_or(Impact::NONE, |a| a.impact);
         self.joint
             .advance_to(t_secs, self.config.max_step_secs, &[self.target], &impact);
+        let mut hit = None;
+        if let Some(armed) = self.armed.as_mut()
+            && !armed.applied
+            && self.joint.t_secs > armed.impact.at_secs
+        {
+            armed.applied = true;
+            hit = Some(*armed);
+        }
         if !self.joint.is_finite() {
             // Blown up (an absurd impact): restart at rest where the motors are.
             self.diverged += 1;
             self.joint.x.q[0] = self.joint.equilibrium[0].value;
             self.joint.x.qd[0] = 0.0;
         }
+        hit
     }
 
     /// The modelled motor currents (mA, firmware sign), clamped to ±`limit_ma`; 0 when off.
@@ -419,5 +481,62 @@ mod tests {
             "{i:?}"
         );
         assert!(p.shaft_rad().abs() < 1e-3);
+    }
+
+    #[test]
+    fn an_impact_is_armed_by_each_activation_and_applied_once() {
+        // A pulse of 1 N m for 68 ms, 0.1 s after each activation.
+        let pulse = DisturbanceKind::Pulse {
+            torque_nm: 1.0,
+            duration_secs: 0.068,
+        };
+        let config = PlantConfig {
+            encoder_noise_counts: 0,
+            impact: Impact {
+                at_secs: 0.1,
+                joint: 0,
+                kind: pulse,
+            },
+            ..PlantConfig::default()
+        };
+        let mut p = CubePlant::new(config, 1500.0).expect("valid");
+        // Never powered: never hit, however long it runs.
+        assert_eq!(p.advance_to(1.0), None);
+        assert_eq!((p.activations(), p.armed_impact()), (0, None));
+        assert_eq!(p.joint().qd_rad_per_sec(), 0.0);
+        p.set_powered(true);
+        p.set_powered(true);
+        assert_eq!(p.activations(), 1, "on → on is not an activation");
+        let armed = *p.armed_impact().expect("armed");
+        assert_eq!(armed.activated_at_secs, 1.0);
+        assert!((armed.impact.at_secs - 1.1).abs() < 1e-12, "{armed:?}");
+        assert_eq!(armed.impact.kind, pulse);
+        assert_eq!(p.advance_to(1.099), None);
+        assert_eq!(p.joint().qd_rad_per_sec(), 0.0);
+        // Applied as soon as the pulse has started: after 1 ms of it, q̇ ≈ τ·t/I.
+        let hit = p.advance_to(1.101).expect("the pulse started");
+        assert!(hit.applied && hit.activation == 1, "{hit:?}");
+        let qd = p.joint().qd_rad_per_sec();
+        assert!((qd - 1e-3 / 0.00326).abs() < 0.01, "{qd}");
+        assert_eq!(p.advance_to(1.5), None, "once per activation");
+        // Off (the pending or running impact stays armed), then on again: armed anew.
+        p.set_powered(false);
+        p.advance_to(2.0);
+        p.set_powered(true);
+        assert_eq!(p.activations(), 2);
+        let again = *p.armed_impact().expect("armed");
+        assert_eq!((again.activation, again.activated_at_secs), (2, 2.0));
+        assert!(!again.applied);
+        let hit = p.advance_to(2.2).expect("hit again");
+        assert!((hit.impact.at_secs - 2.1).abs() < 1e-12, "{hit:?}");
+    }
+
+    #[test]
+    fn without_an_impact_activations_arm_nothing() {
+        let mut p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
+        p.set_powered(true);
+        assert_eq!(p.activations(), 1);
+        assert_eq!(p.armed_impact(), None);
+        assert_eq!(p.advance_to(1.0), None);
     }
 }

@@ -22,11 +22,18 @@
 //! client, unlike on a real `ttyUSB`: serialport clears it when it closes the port, qbAPI does
 //! not, so a non-root qbAPI client cannot reopen the same server's path (root can).
 //!
+//! An impact ([`ServeConfig::set_impact`], `vsa serve --impact`) is timed from each activation
+//! of the cube's motors, not from the start of the server: a client that starts seconds later
+//! and activates the cube sees the hit `at` after its ACTIVATE (within the 1 ms cycle).
+//! [`VirtualBusServer::applied_impacts`] lists the impacts that hit so far.
+//!
 //! Faults ([`FaultConfig`]) apply to each reply; a disconnect closes both ends: the client's
 //! next read or poll reports a hang-up (an I/O error), and the server thread ends.
 
 use super::faults::{Fate, FaultConfig, FaultInjector, parse_duration};
-use super::firmware::{BusConfig, BusConfigError, VirtualBus};
+use super::firmware::{AppliedImpact, BusConfig, BusConfigError, VirtualBus};
+#[cfg(doc)]
+use super::plant::PlantConfig;
 use serialport::{SerialPort, TTYPort};
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Read, Write};
@@ -111,10 +118,12 @@ impl ServeConfig {
         Ok(ids)
     }
 
-    /// Parse an `--impact` spec: comma-separated `key=value` with `at` (a duration from the
-    /// start, e.g. `0.2s`), exactly one of `impulse` (N m s), `pulse` (`torque:duration`, N m,
-    /// e.g. `1.0:68ms`) or `release` (deflection, rad), and optionally `id` (the cube; default
-    /// the first). Example: `id=2,at=0.2s,impulse=0.0683` (the damping experiment's default).
+    /// Parse an `--impact` spec: comma-separated `key=value` with `at` (a duration after each
+    /// activation of the cube's motors, e.g. `0.2s`; see [`PlantConfig::impact`]), exactly one
+    /// of `impulse` (N m s), `pulse` (`torque:duration`, N m, e.g. `1.0:68ms`) or `release`
+    /// (deflection, rad), and optionally `id` (the cube; default the first). Example:
+    /// `id=2,at=0.2s,impulse=0.0683` (the damping experiment's default: hit 0.2 s after the
+    /// client's ACTIVATE).
     pub fn parse_impact(s: &str) -> Result<(Option<u8>, Impact), ServeError> {
         let bad = |allowed: &'static str| ServeError::Impact {
             value: s.to_owned(),
@@ -185,7 +194,8 @@ impl ServeConfig {
         ))
     }
 
-    /// Put `impact` on cube `id` (the first cube if `None`).
+    /// Put `impact` on cube `id` (the first cube if `None`); its `at_secs` counts from each
+    /// activation of that cube's motors.
     pub fn set_impact(&mut self, id: Option<u8>, impact: Impact) -> Result<(), ServeError> {
         let cube = match id {
             None => self.bus.cubes.first_mut(),
@@ -315,6 +325,7 @@ struct Shared {
     disconnect: AtomicBool,
     counters: Mutex<Counters>,
     snapshot: Mutex<Vec<CubeSnapshot>>,
+    applied: Mutex<Vec<AppliedImpact>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -389,6 +400,12 @@ impl VirtualBusServer {
     /// The cubes' states, refreshed every millisecond.
     pub fn snapshot(&self) -> Vec<CubeSnapshot> {
         lock(&self.shared.snapshot).clone()
+    }
+
+    /// The impacts that have hit the cubes' links so far, in the order they hit (see
+    /// [`VirtualBus::applied_impacts`]), refreshed every millisecond.
+    pub fn applied_impacts(&self) -> Vec<AppliedImpact> {
+        lock(&self.shared.applied).clone()
     }
 
     /// Whether the thread still serves (false after a disconnect or an error).
@@ -472,6 +489,7 @@ impl Worker {
             .max(1);
         let mut buf = vec![0u8; 4096];
         let mut last_snapshot_ns = 0;
+        let mut applied_seen = 0;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let now = now_ns();
             let requests = self.bus.requests_seen();
@@ -488,6 +506,16 @@ impl Worker {
             self.bus.advance_to(now);
             if now >= last_snapshot_ns + 1_000_000 {
                 *lock(&self.shared.snapshot) = snapshot(&self.bus);
+                let applied: usize = self
+                    .bus
+                    .cubes()
+                    .iter()
+                    .map(|c| c.applied_impacts().len())
+                    .sum();
+                if applied != applied_seen {
+                    *lock(&self.shared.applied) = self.bus.applied_impacts();
+                    applied_seen = applied;
+                }
                 last_snapshot_ns = now;
             }
             let next_due = self.queue.front().map(|c| c.due_ns);
