@@ -518,8 +518,39 @@ pub enum SetTarget {
     },
 }
 
-/// `vsa set`: check the target against the cube's limits (read from it), then send it.
+/// The flag of `vsa set` that gave the driver's field (`equilibrium_rad` is `--position`).
+fn set_flag(field: &'static str) -> &'static str {
+    match field {
+        "equilibrium_rad" => "--position",
+        "stiffness_fraction" => "--stiffness",
+        "motor_1_rad" => "--motors (motor 1)",
+        "motor_2_rad" => "--motors (motor 2)",
+        other => other,
+    }
+}
+
+/// `vsa set`: check the target against the cube's limits (read from it), then send it. A value
+/// out of range is named by its flag (`--position = 5 is out of range …`).
 pub fn set(bus: &BusOptions, id: u8, target: SetTarget) -> Result<serde_json::Value, QbError> {
+    set_on_bus(bus, id, target).map_err(|e| match e {
+        QbError::Limit {
+            id,
+            field,
+            value,
+            min,
+            max,
+        } => QbError::Limit {
+            id,
+            field: set_flag(field),
+            value,
+            min,
+            max,
+        },
+        other => other,
+    })
+}
+
+fn set_on_bus(bus: &BusOptions, id: u8, target: SetTarget) -> Result<serde_json::Value, QbError> {
     let mut b = bus.open()?;
     let mut dev = Device::new(id);
     dev.load_limits(&mut b)?;

@@ -1,21 +1,27 @@
-//! The experiment runner's CLI side: a thin layer over the core's tick loop
+//! The experiment runner's library side: a thin layer over the core's tick loop
 //! ([`vsa_core::run`]), generic over [`Actuator`] + [`Clock`].
 //!
 //! The loop itself, its contract (`k = 0 … n`, the last tick only reads and observes; motors on
-//! before the first tick and off after the last, also on failure or Ctrl-C; tolerated read
-//! errors; overruns) and the [`Observer`] trait live in [`vsa_core::run`] and are re-exported
-//! here. What this module adds is what a CLI wants around it:
+//! before the first tick and off after the last, also on failure or when the stop flag is set;
+//! tolerated read errors; overruns) and the [`Observer`] trait live in [`vsa_core::run`] and are
+//! re-exported here. What this module adds:
 //! - [`run`]: one-joint laws (one per joint, [`PerJoint`]) on any device, with the state and
 //!   command buffers allocated here;
-//! - [`RunOutcome`] / [`StopReason`]: the core's typed outcome with the device's and the
-//!   controller's errors turned into a kind and a message, so runs on different devices (the
-//!   simulator, a qbmove bus) report in one type, for summaries, logs and JSON.
+//! - [`RunOutcome`] / [`StopReason`]: the core's outcome with the device's or controller's error
+//!   kept as a typed [`RunFailure`] (its [`ErrorKind`], the operation, the time and the error
+//!   itself as the source, downcastable to the device's type), so runs on different devices
+//!   report in one type without parsing messages.
+//!
+//! The stop flag is the caller's: the `vsa` binary sets it from Ctrl-C; a library user sets it
+//! from wherever it likes. Nothing here installs a handler or exits the process.
 //!
 //! As in the core, a device error does not lose what was observed: the run ends with
 //! [`StopReason::Failed`] and the caller still finalizes its log. Observer errors (e.g. a full
 //! disk) end the run the same way and are returned as `Err` after the motors are off.
 
-use std::fmt::Display;
+use std::error::Error as StdError;
+use std::fmt;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use vsa_core::control::{JointController, PerJoint};
@@ -23,26 +29,94 @@ use vsa_core::hal::{Actuator, Clock, ErrorKind, JointCommand, JointState};
 use vsa_core::run::{DeviceOp, RunError};
 pub use vsa_core::run::{FailedRead, Observer, RunSpec, Tick, Tolerate};
 
+/// Why a run failed, typed: when, which kind, in which device operation, and the error itself.
+#[derive(Clone, Debug)]
+pub struct RunFailure {
+    /// When (ns since the run's start).
+    pub t_ns: u64,
+    /// The error's kind.
+    pub kind: ErrorKind,
+    /// The device operation that failed (`None` for the controller, or a controller that did
+    /// not fit the device).
+    pub op: Option<DeviceOp>,
+    /// The error: the device's own (e.g. [`vsa_qbmove::error::Error`], an
+    /// [`EnvelopeViolation`](crate::safety::EnvelopeViolation)), the controller's, or the core's
+    /// [`RunError`] when the controller did not fit.
+    pub error: Arc<dyn StdError + Send + Sync + 'static>,
+}
+
+impl RunFailure {
+    /// The error as `T`, if it is one (it may also be `T` further down its source chain).
+    pub fn find<T: StdError + 'static>(&self) -> Option<&T> {
+        let mut e: Option<&(dyn StdError + 'static)> = Some(self.error.as_ref());
+        while let Some(err) = e {
+            if let Some(t) = err.downcast_ref::<T>() {
+                return Some(t);
+            }
+            e = err.source();
+        }
+        None
+    }
+}
+
+impl fmt::Display for RunFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.op {
+            Some(DeviceOp::Disable) => write!(f, "switching the motors off: {}", self.error),
+            Some(DeviceOp::Enable) => write!(f, "switching the motors on: {}", self.error),
+            _ => write!(f, "{}", self.error),
+        }
+    }
+}
+
+impl StdError for RunFailure {
+    fn source(&self) -> Option<&(dyn StdError + 'static)> {
+        Some(self.error.as_ref())
+    }
+}
+
 /// Why a run ended.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub enum StopReason {
     /// All periods ran.
     Completed,
     /// The stop flag was set (Ctrl-C).
     Interrupted,
     /// The device (or the controller) failed, or the controller did not fit the device.
-    Failed {
-        /// When (ns since the run's start).
-        t_ns: u64,
-        /// The error's kind.
-        kind: ErrorKind,
-        /// The error's message.
-        message: String,
-    },
+    Failed(RunFailure),
+}
+
+impl StopReason {
+    /// `completed`, `interrupted` or `failed`: stable for JSON and tables.
+    pub fn label(&self) -> &'static str {
+        match self {
+            StopReason::Completed => "completed",
+            StopReason::Interrupted => "interrupted",
+            StopReason::Failed(_) => "failed",
+        }
+    }
+
+    /// The failure, if the run failed.
+    pub fn failure(&self) -> Option<&RunFailure> {
+        match self {
+            StopReason::Failed(f) => Some(f),
+            _ => None,
+        }
+    }
+}
+
+/// A sentence for logs and JSON: `completed`, `interrupted`, `failed at 0.301 s: …`.
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopReason::Failed(e) => write!(f, "failed at {:.3} s: {e}", e.t_ns as f64 * 1e-9),
+            other => f.write_str(other.label()),
+        }
+    }
 }
 
 /// What a run did.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct RunOutcome {
     /// Ticks observed.
     pub ticks: u64,
@@ -58,38 +132,50 @@ pub struct RunOutcome {
 impl RunOutcome {
     /// Whether every period ran.
     pub fn completed(&self) -> bool {
-        self.stop == StopReason::Completed
+        matches!(self.stop, StopReason::Completed)
     }
 }
 
-/// The message of a failed run: the device's (or controller's) own, with the operation named
-/// where it is not the tick's read or command.
-fn message<A: Display, C: Display>(e: &RunError<A, C>) -> String {
-    match e {
-        RunError::Device {
-            op: DeviceOp::Disable,
-            error,
-            ..
-        } => format!("switching the motors off: {error}"),
-        RunError::Device { error, .. } => error.to_string(),
-        RunError::Controller { error, .. } => error.to_string(),
-        RunError::JointCount { device, controller } => {
-            format!("{controller} controllers for {device} joints")
+impl<A, C> From<RunError<A, C>> for RunFailure
+where
+    A: vsa_core::hal::Error + Send + Sync + 'static,
+    C: StdError + Send + Sync + 'static,
+{
+    fn from(e: RunError<A, C>) -> Self {
+        let (t_ns, kind) = (e.t_ns(), e.kind());
+        match e {
+            RunError::Device { op, error, .. } => RunFailure {
+                t_ns,
+                kind,
+                op: Some(op),
+                error: Arc::new(error),
+            },
+            RunError::Controller { error, .. } => RunFailure {
+                t_ns,
+                kind,
+                op: None,
+                error: Arc::new(error),
+            },
+            other => RunFailure {
+                t_ns,
+                kind,
+                op: None,
+                error: Arc::new(other),
+            },
         }
-        RunError::BufferLength { .. } => e.to_string(),
     }
 }
 
-impl<A: vsa_core::hal::Error, C: Display> From<vsa_core::run::RunOutcome<A, C>> for RunOutcome {
+impl<A, C> From<vsa_core::run::RunOutcome<A, C>> for RunOutcome
+where
+    A: vsa_core::hal::Error + Send + Sync + 'static,
+    C: StdError + Send + Sync + 'static,
+{
     fn from(o: vsa_core::run::RunOutcome<A, C>) -> Self {
-        let stop = match &o.stop {
+        let stop = match o.stop {
             vsa_core::run::StopReason::Completed => StopReason::Completed,
             vsa_core::run::StopReason::Interrupted => StopReason::Interrupted,
-            vsa_core::run::StopReason::Failed(e) => StopReason::Failed {
-                t_ns: e.t_ns(),
-                kind: e.kind(),
-                message: message(e),
-            },
+            vsa_core::run::StopReason::Failed(e) => StopReason::Failed(e.into()),
         };
         Self {
             ticks: o.ticks,
@@ -118,6 +204,7 @@ pub fn run<D, C, O>(
 ) -> Result<RunOutcome, O::Error>
 where
     D: Actuator + Clock,
+    D::Error: Send + Sync + 'static,
     C: JointController,
     O: Observer,
 {
@@ -192,7 +279,7 @@ mod tests {
             &mut Count(0, 0),
         )
         .expect("ok");
-        assert_eq!(out.stop, StopReason::Interrupted);
+        assert!(matches!(out.stop, StopReason::Interrupted));
         assert!(!dev.is_enabled());
     }
 
@@ -204,10 +291,22 @@ mod tests {
         let spec = spec_1khz(1_000_000_000);
         let mut obs = Count(0, 0);
         let out = run(&mut dev, &mut law, &spec, &AtomicBool::new(false), &mut obs).expect("ok");
-        match out.stop {
-            StopReason::Failed { kind, t_ns, .. } => {
-                assert_eq!(kind, ErrorKind::Limit);
-                assert!(t_ns > 200_000_000, "fails after the impact, at {t_ns}");
+        match &out.stop {
+            StopReason::Failed(f) => {
+                assert_eq!(f.kind, ErrorKind::Limit);
+                assert!(
+                    f.t_ns > 200_000_000,
+                    "fails after the impact, at {}",
+                    f.t_ns
+                );
+                assert_eq!(f.op, Some(DeviceOp::Command));
+                // The device's own error, typed, not a message.
+                assert!(f.find::<vsa_sim::SimError>().is_some(), "{f:?}");
+                assert!(
+                    out.stop.to_string().starts_with("failed at 0."),
+                    "{}",
+                    out.stop
+                );
             }
             other => panic!("{other:?}"),
         }

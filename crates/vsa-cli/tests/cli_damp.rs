@@ -260,7 +260,8 @@ fn an_unwritable_output_path_fails_before_anything_runs() {
         "--duration",
         "1000",
     ]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    // A usage error like every other bad input (exit 2; it was 1 before issue 9).
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("/no/such/dir/damp.mcap"),
         "{}",

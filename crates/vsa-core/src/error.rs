@@ -114,8 +114,18 @@ impl fmt::Write for Buf<'_> {
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {} is out of range: ", self.field, self.value)?;
-        match self.allowed {
+        write!(
+            f,
+            "{} = {} is out of range: {}",
+            self.field, self.value, self.allowed
+        )
+    }
+}
+
+/// What was allowed, as the end of an error sentence: `must be a finite number > 0`.
+impl fmt::Display for Allowed {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
             Allowed::Positive => write!(f, "must be a finite number > 0"),
             Allowed::NonNegative => write!(f, "must be a finite number ≥ 0"),
             Allowed::Finite => write!(f, "must be a finite number"),

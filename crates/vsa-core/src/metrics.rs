@@ -140,6 +140,11 @@ impl SwitchCounter {
 pub struct ResponseMeters {
     joint: usize,
     target_rad: f64,
+    band_rad: f64,
+    /// Waiting for the first sample outside the band to start measuring
+    /// ([`Self::from_departure`]).
+    awaiting_departure: bool,
+    from_secs: f64,
     settling: SettlingMeter,
     peak_error: PeakMeter,
     peak_deflection: PeakMeter,
@@ -154,6 +159,9 @@ impl ResponseMeters {
         Self {
             joint,
             target_rad,
+            band_rad,
+            awaiting_departure: false,
+            from_secs,
             settling: SettlingMeter::new(band_rad, from_secs),
             peak_error: PeakMeter::new(from_secs),
             peak_deflection: PeakMeter::new(from_secs),
@@ -165,11 +173,34 @@ impl ResponseMeters {
         }
     }
 
+    /// Meters for a disturbance the run does not know of (a real cube hit by hand): they count
+    /// from the first sample whose error `|q − q̂|` leaves the band (the departure), which
+    /// [`Self::disturbance_at_secs`] then reports. Until then nothing is measured (no settling
+    /// time, zero peaks).
+    pub const fn from_departure(joint: usize, target_rad: f64, band_rad: f64) -> Self {
+        let mut m = Self::new(joint, target_rad, band_rad, f64::INFINITY);
+        m.awaiting_departure = true;
+        m
+    }
+
+    /// When measuring starts (s): the impact given to [`Self::new`], or the detected departure
+    /// of [`Self::from_departure`] (`None` while none was seen).
+    pub fn disturbance_at_secs(&self) -> Option<f64> {
+        (!self.awaiting_departure && self.from_secs.is_finite()).then_some(self.from_secs)
+    }
+
     /// Feed the joint's `state` at `t_secs` and the command it was given (`None` when nothing
     /// was commanded).
     #[inline]
     pub fn update(&mut self, t_secs: f64, state: &JointState, command: Option<&JointCommand>) {
         let e = state.shaft_rad - self.target_rad;
+        if self.awaiting_departure && (e.is_nan() || e.abs() > self.band_rad) {
+            self.awaiting_departure = false;
+            self.from_secs = t_secs;
+            self.settling = SettlingMeter::new(self.band_rad, t_secs);
+            self.peak_error = PeakMeter::new(t_secs);
+            self.peak_deflection = PeakMeter::new(t_secs);
+        }
         self.settling.update(t_secs, e);
         self.peak_error.update(t_secs, e);
         self.peak_deflection.update(t_secs, state.deflection_rad());
@@ -249,6 +280,32 @@ mod tests {
             s.update(v);
         }
         assert_eq!(s.count(), 3);
+    }
+
+    #[test]
+    fn from_departure_counts_from_the_first_sample_outside_the_band() {
+        let at = |q| JointState {
+            shaft_rad: q,
+            ..JointState::default()
+        };
+        let mut m = ResponseMeters::from_departure(0, 0.0, 0.05);
+        m.update(0.0, &at(0.01), None);
+        m.update(0.1, &at(-0.02), None);
+        assert_eq!(m.disturbance_at_secs(), None);
+        assert_eq!(m.settling_time_secs(), None);
+        assert_eq!(m.peak_error_rad(), 0.0);
+        m.update(0.2, &at(0.5), None); // the hit
+        m.update(0.3, &at(-0.3), None);
+        m.update(0.4, &at(0.0), None); // in at 0.3 + 0.1·0.25/0.3
+        assert_eq!(m.disturbance_at_secs(), Some(0.2));
+        assert_eq!(m.peak_error_rad(), 0.5);
+        let t = m.settling_time_secs().expect("settled");
+        assert!((t - (0.1 + 0.1 * 0.25 / 0.3)).abs() < 1e-12, "{t}");
+        // A known impact reports its own time.
+        assert_eq!(
+            ResponseMeters::new(0, 0.0, 0.05, 0.2).disturbance_at_secs(),
+            Some(0.2)
+        );
     }
 
     #[test]

@@ -33,9 +33,11 @@ pub struct JointParams<S> {
 
 impl JointParams<LinearSpring> {
     /// The §2.4.1 simulation: `m = 0.226` kg at `d = 0.1` m plus `I_rot = 0.001` kg m², so
-    /// `I = I_rot + m d² = 0.00326` kg m²; `b = 0.01`; `k ∈ [0.3, 1]` N m/rad.
+    /// `I = I_rot + m d² = 0.00326` kg m²; `b = 0.01`; `k ∈ [0.3, 1]` N m/rad. The inertia is
+    /// the literal `0.00326` (what a user types, and prints back as such), not the expression
+    /// `0.001 + 0.226·0.1²`, which rounds to `0.0032600000000000003` in binary floating point.
     pub const PAPER_2_4_1: Self = Self {
-        inertia_kg_m2: 0.001 + 0.226 * 0.1 * 0.1,
+        inertia_kg_m2: 0.00326,
         damping_nm_s_per_rad: 0.01,
         spring: LinearSpring::PAPER_2_4_1,
     };
@@ -262,7 +264,10 @@ mod tests {
 
     #[test]
     fn paper_inertia_is_0_00326() {
-        assert!((JointParams::PAPER_2_4_1.inertia_kg_m2 - 0.00326).abs() < 1e-15);
+        let i = JointParams::PAPER_2_4_1.inertia_kg_m2;
+        // I_rot + m d², and exactly what a user types (so it prints as 0.00326).
+        assert!((i - (0.001 + 0.226 * 0.1 * 0.1)).abs() < 1e-15);
+        assert_eq!(i, 0.00326);
     }
 
     #[test]

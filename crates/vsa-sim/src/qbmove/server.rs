@@ -80,7 +80,7 @@ impl ServeConfig {
         }
     }
 
-    /// Parse an `--ids` list: `1,2,3`, ranges allowed (`1-3,7`); IDs 1 … 255, each once.
+    /// Parse an `--ids` list: `1,2,3`, ranges allowed (`1-3,7`); IDs 1–254 (the IDs qbmove clients scan and ping), each once.
     pub fn parse_ids(s: &str) -> Result<Vec<u8>, ServeError> {
         let bad = |allowed: &'static str| ServeError::Ids {
             value: s.to_owned(),
@@ -88,8 +88,8 @@ impl ServeConfig {
         };
         let one = |t: &str| -> Result<u8, ServeError> {
             match t.trim().parse::<u8>() {
-                Ok(0) | Err(_) => Err(bad(
-                    "IDs are integers 1 … 255 (0 is the broadcast address), e.g. 1,2,3 or 1-3",
+                Ok(0 | 255) | Err(_) => Err(bad(
+                    "IDs are integers 1–254 (0 is the broadcast address; clients scan 1–254), e.g. 1,2,3 or 1-3",
                 )),
                 Ok(id) => Ok(id),
             }
@@ -141,8 +141,8 @@ impl ServeConfig {
                     id = Some(
                         v.parse::<u8>()
                             .ok()
-                            .filter(|&i| i != 0)
-                            .ok_or_else(|| bad("id must be a cube ID 1 … 255"))?,
+                            .filter(|&i| i != 0 && i != 255)
+                            .ok_or_else(|| bad("id must be a cube ID 1–254"))?,
                     )
                 }
                 "at" => {

@@ -1,4 +1,4 @@
-//! Ctrl-C: the first press asks the running experiment to stop at the next tick (the log is
+//! Ctrl-C for the `vsa` binary (the library only takes a stop flag): the first press asks the running experiment to stop at the next tick (the log is
 //! finalized and the motors switched off); a second press exits at once with code 3.
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -6,9 +6,13 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
-use clap::{Args, Parser, Subcommand};
-use vsa_cli::damp::{self, ActuationKind, DampConfig, ImpactKind, LawChoice, SpringKind};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
+use vsa_cli::damp::DampConfig;
+
+mod args;
+mod damp;
+mod interrupt;
+mod progress;
 
 #[derive(Parser)]
 #[command(
@@ -61,9 +65,12 @@ enum Command {
         /// Stop after N samples (default: until Ctrl-C).
         #[arg(long, value_name = "N")]
         samples: Option<u64>,
-        /// Also read the motor currents (one more request per cube and sample).
-        #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+        /// Read the motor currents too (the default: one more request per cube and sample).
+        #[arg(long, overrides_with = "no_currents")]
         currents: bool,
+        /// Do not read the motor currents (halves the requests per sample).
+        #[arg(long)]
+        no_currents: bool,
         /// Record to this MCAP file.
         #[arg(long, value_name = "PATH")]
         out: Option<PathBuf>,
@@ -117,7 +124,8 @@ enum Command {
         /// Faults to inject, e.g. `drop=0.05,corrupt=0.01,delay=0.02:5ms,disconnect=after:1000,seed=7`.
         #[arg(long, value_name = "SPEC")]
         faults: Option<String>,
-        /// An external impact on a cube's link, e.g. `id=1,at=0.2s,impulse=0.0683`.
+        /// An external impact on a cube's link, `at` after the cube's motors are switched on
+        /// (again after each switch-on), e.g. `id=1,at=0.2s,impulse=0.0683`.
         #[arg(long, value_name = "SPEC")]
         impact: Option<String>,
         /// Reply latency of the emulated firmware (µs).
@@ -141,7 +149,7 @@ enum Command {
         allow_negative_numbers = true,
         after_help = "Examples:\n  vsa damp\n  vsa damp --law all --impact release --json\n  vsa damp --spring qbmove --stiffness-actuation servo --law anticipated\n\nThe defaults are D3.2.2 §2.4.1: I = 0.00326 kg m², b = 0.01 N m s/rad, k ∈ [0.3, 1] N m/rad,\nan impulse of 0.0683 N m s at 0.2 s, settling band 0.05 rad, 5 s at 1 kHz."
     )]
-    Damp(Box<DampArgs>),
+    Damp(Box<damp::DampArgs>),
 }
 
 /// How to reach a qbmove bus.
@@ -186,219 +194,24 @@ struct CubeArgs {
     json: bool,
 }
 
-/// Flags of `vsa damp`; each overrides the same key of `--config`.
-#[derive(Args)]
-struct DampArgs {
-    /// TOML file with the experiment's configuration (keys as in docs/damp.md).
-    #[arg(long, value_name = "PATH")]
-    config: Option<PathBuf>,
-    /// Which law to run, or `all` for a comparison table.
-    #[arg(long, value_enum)]
-    law: Option<LawChoice>,
-    /// Run length per law (s).
-    #[arg(long, value_name = "SECS")]
-    duration: Option<f64>,
-    /// Output MCAP file.
-    #[arg(long, value_name = "PATH")]
-    out: Option<PathBuf>,
-    /// Control rate (Hz).
-    #[arg(long, value_name = "HZ")]
-    rate: Option<f64>,
-    /// Integration step (s); default the control period.
-    #[arg(long, value_name = "SECS")]
-    dt: Option<f64>,
-    /// Settling band around the target (rad).
-    #[arg(long, value_name = "RAD")]
-    band: Option<f64>,
-    /// Spring model of the simulated joint.
-    #[arg(long, value_enum)]
-    spring: Option<SpringKind>,
-    /// Link inertia about the joint (kg m²).
-    #[arg(long, value_name = "KG_M2")]
-    inertia: Option<f64>,
-    /// Viscous friction (N m s/rad).
-    #[arg(long, value_name = "NMS_PER_RAD")]
-    damping: Option<f64>,
-    /// Minimum stiffness (N m/rad).
-    #[arg(long, value_name = "NM_PER_RAD")]
-    k_min: Option<f64>,
-    /// Maximum stiffness (N m/rad).
-    #[arg(long, value_name = "NM_PER_RAD")]
-    k_max: Option<f64>,
-    /// How the stiffness follows its command.
-    #[arg(long, value_enum)]
-    stiffness_actuation: Option<ActuationKind>,
-    /// Time from minimum to maximum stiffness for `rate` / `servo` (s).
-    #[arg(long, value_name = "SECS")]
-    stiffness_change_time: Option<f64>,
-    /// Encoder resolution of reported positions (counts per turn).
-    #[arg(long, value_name = "N")]
-    counts_per_turn: Option<u32>,
-    /// Disturbance model.
-    #[arg(long, value_enum)]
-    impact: Option<ImpactKind>,
-    /// When the disturbance happens (s).
-    #[arg(long, value_name = "SECS")]
-    impact_at: Option<f64>,
-    /// Impulse of `--impact impulse` (N m s).
-    #[arg(long, value_name = "NMS")]
-    impulse: Option<f64>,
-    /// Torque of `--impact pulse` (N m).
-    #[arg(long, value_name = "NM")]
-    torque: Option<f64>,
-    /// Length of `--impact pulse` (s).
-    #[arg(long, value_name = "SECS")]
-    pulse_duration: Option<f64>,
-    /// Deflection of `--impact release` (rad).
-    #[arg(long, value_name = "RAD")]
-    release_deflection: Option<f64>,
-    /// Anticipation horizon of the `anticipated` law (s).
-    #[arg(long, value_name = "SECS")]
-    anticipation: Option<f64>,
-    /// Run on the cube(s) of a real or virtual qbmove bus at this port instead of the simulator
-    /// (the spring model is then the qbmove's; the experiment drives the first of `--ids`).
-    #[arg(long, value_name = "PATH")]
-    port: Option<String>,
-    /// Cube IDs on the bus given with `--port`.
-    #[arg(long, value_name = "IDS", default_value = "1", requires = "port")]
-    ids: String,
-    /// Baud rate of the bus given with `--port`.
-    #[arg(long, value_name = "BAUD", default_value = "2000000", value_parser = vsa_cli::hw::parse_baud, requires = "port")]
-    baud: vsa_qbmove::transport::BaudRate,
-    /// Closed-loop pole of the PID tuning (rad/s).
-    #[arg(long, value_name = "RAD_PER_SEC")]
-    pid_omega: Option<f64>,
-    /// Print the summary as one JSON object on stdout instead of a table.
-    #[arg(long)]
-    json: bool,
-}
-
-impl DampArgs {
-    fn config(&self) -> anyhow::Result<DampConfig> {
-        let mut c = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading the configuration {}", path.display()))?;
-                toml::from_str::<DampConfig>(&text)
-                    .with_context(|| format!("in the configuration {}", path.display()))?
-            }
-            None => DampConfig::default(),
-        };
-        macro_rules! set {
-            ($flag:expr => $($field:tt)+) => {
-                if let Some(v) = $flag.clone() {
-                    c.$($field)+ = v;
-                }
-            };
-        }
-        set!(self.law => law);
-        set!(self.duration => duration_secs);
-        set!(self.out => out);
-        set!(self.rate => rate_hz);
-        set!(self.band => band_rad);
-        set!(self.spring => plant.spring);
-        set!(self.inertia => plant.inertia_kg_m2);
-        set!(self.damping => plant.damping_nm_s_per_rad);
-        set!(self.stiffness_actuation => plant.stiffness_actuation);
-        set!(self.stiffness_change_time => plant.stiffness_change_time_secs);
-        set!(self.impact => impact.kind);
-        set!(self.impact_at => impact.at_secs);
-        set!(self.impulse => impact.impulse_nms);
-        set!(self.torque => impact.torque_nm);
-        set!(self.pulse_duration => impact.duration_secs);
-        set!(self.release_deflection => impact.deflection_rad);
-        if self.dt.is_some() {
-            c.dt_secs = self.dt;
-        }
-        if self.k_min.is_some() {
-            c.plant.k_min_nm_per_rad = self.k_min;
-        }
-        if self.k_max.is_some() {
-            c.plant.k_max_nm_per_rad = self.k_max;
-        }
-        if self.counts_per_turn.is_some() {
-            c.plant.counts_per_turn = self.counts_per_turn;
-        }
-        if self.anticipation.is_some() {
-            c.anticipated.horizon_secs = self.anticipation;
-        }
-        if self.pid_omega.is_some() {
-            c.pid.omega_rad_per_sec = self.pid_omega;
-        }
-        if self.port.is_some() {
-            if self.spring == Some(SpringKind::Linear) {
-                anyhow::bail!("spring = linear: a qbmove bus (--port) has the qbmove spring");
-            }
-            c.plant.spring = SpringKind::Qbmove;
-        }
-        Ok(c)
-    }
-}
-
 /// An error and the exit code it maps to.
-struct Failure {
+pub(crate) struct Failure {
     code: u8,
     error: anyhow::Error,
 }
 
-fn usage(error: impl Into<anyhow::Error>) -> Failure {
+pub(crate) fn usage(error: impl Into<anyhow::Error>) -> Failure {
     Failure {
         code: 2,
         error: error.into(),
     }
 }
 
-fn failure(error: impl Into<anyhow::Error>) -> Failure {
+pub(crate) fn failure(error: impl Into<anyhow::Error>) -> Failure {
     Failure {
         code: 1,
         error: error.into(),
     }
-}
-
-fn damp_cmd(args: &DampArgs) -> Result<u8, Failure> {
-    let config = args.config().map_err(usage)?;
-    let resolved = config.resolve().map_err(usage)?;
-    let stop = vsa_cli::interrupt::stop_flag();
-    let show_progress = std::io::stderr().is_terminal();
-    let target = match &args.port {
-        None => damp::Target::Simulator,
-        Some(port) => damp::Target::Bus {
-            bus: vsa_cli::hw::BusOptions {
-                port: port.clone(),
-                baud: args.baud,
-                timeout: std::time::Duration::from_millis(4),
-                retries: 0,
-            },
-            ids: vsa_cli::hw::parse_ids(&args.ids).map_err(|e| usage(anyhow::anyhow!(e)))?,
-        },
-    };
-    let report = damp::run(&resolved, &target, stop, show_progress).map_err(|e| match e {
-        damp::RunLawError::Config(_) => usage(e),
-        other => failure(other),
-    })?;
-    if args.json {
-        let mut v = serde_json::to_value(&report).map_err(failure)?;
-        if let serde_json::Value::Object(m) = &mut v {
-            m.insert("config".into(), resolved.to_json());
-        }
-        println!("{v}");
-    } else {
-        print!("{}", damp::table(&report));
-        eprintln!("log: {}", report.out.display());
-    }
-    if report.interrupted {
-        eprintln!("interrupted: the log holds what ran so far");
-        return Ok(3);
-    }
-    if !report.completed {
-        for (law, s) in &report.laws {
-            if !s.completed {
-                eprintln!("error: {law}: {}", s.stop);
-            }
-        }
-        return Ok(1);
-    }
-    Ok(0)
 }
 
 /// `vsa ports` as a table: one port a line, or a sentence when there is none.
@@ -466,7 +279,7 @@ fn confirm(question: &str) -> Result<(), Failure> {
     }
 }
 
-fn run(command: &Command) -> Result<u8, Failure> {
+fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
         Command::Ports { json } => {
@@ -495,7 +308,8 @@ fn run(command: &Command) -> Result<u8, Failure> {
             ids,
             rate,
             samples,
-            currents,
+            currents: _,
+            no_currents,
             out,
             max_consecutive_errors,
             json,
@@ -511,11 +325,11 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 ids,
                 rate_hz: *rate,
                 samples: *samples,
-                currents: *currents,
+                currents: !*no_currents,
                 keep_samples: *json,
                 max_consecutive_errors: (*max_consecutive_errors).max(1),
             };
-            let stop = vsa_cli::interrupt::stop_flag();
+            let stop = interrupt::stop_flag();
             let report =
                 hw::read(&bus.options()?, &opts, out.as_deref(), stop).map_err(|e| match e {
                     hw::ReadError::Config(_) => usage(e),
@@ -535,6 +349,13 @@ fn run(command: &Command) -> Result<u8, Failure> {
                     }
                 }
                 emit(false, &v);
+            }
+            if report.overruns > 0 {
+                eprintln!(
+                    "warning: {} of {} samples overran their period: the bus achieved {:.1} Hz of \
+                     the {rate} Hz asked (fewer cubes, --no-currents or a lower --rate keep up)",
+                    report.overruns, report.attempted, report.achieved_rate_hz
+                );
             }
             if report.stopped_early.as_deref() == Some("interrupted") {
                 return Ok(3);
@@ -601,7 +422,12 @@ fn run(command: &Command) -> Result<u8, Failure> {
                 *json,
             );
         }
-        Command::Damp(args) => return damp_cmd(args),
+        Command::Damp(args) => {
+            let sub = matches
+                .subcommand_matches("damp")
+                .ok_or_else(|| failure(anyhow::anyhow!("no damp arguments")))?;
+            return damp::run(args, sub);
+        }
     }
     Ok(0)
 }
@@ -643,7 +469,7 @@ fn serve_cmd(
     use std::io::Write;
     let _ = std::io::stdout().flush();
     eprintln!("serving cubes {ids:?} on {} until Ctrl-C", server.path());
-    let stop = vsa_cli::interrupt::stop_flag();
+    let stop = interrupt::stop_flag();
     while !stop.load(std::sync::atomic::Ordering::Relaxed) && server.is_running() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -674,9 +500,18 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
     )
 }
 
+/// The command line, with each experiment's flags defaulting to its configuration's `Default`.
+fn command() -> clap::Command {
+    Cli::command().mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = run(&cli.command);
+    let matches = command().get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    let result = run(&cli.command, &matches);
     match result {
         Ok(code) => ExitCode::from(code),
         Err(Failure { code, error }) => {
