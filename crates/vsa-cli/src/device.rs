@@ -274,6 +274,15 @@ impl<S> Device<S> {
         }
     }
 
+    /// The in-process virtual bus, if this is one (to inspect its cubes, e.g. whether their
+    /// motors are on).
+    pub fn virtual_bus(&self) -> Option<&VirtualBusServer> {
+        match &self.inner {
+            Inner::Bus { server, .. } => server.as_ref(),
+            Inner::Sim(_) => None,
+        }
+    }
+
     /// The qbmove bus, if this is one.
     pub fn cubes(&self) -> Option<&QbmoveBus<SerialTransport>> {
         match &self.inner {
@@ -303,7 +312,27 @@ impl<S: Actuator> Actuator for Device<S> {
     fn set_enabled(&mut self, on: bool) -> Result<(), Self::Error> {
         match &mut self.inner {
             Inner::Sim(s) => s.set_enabled(on).map_err(DeviceError::Sim),
-            Inner::Bus { cubes, .. } => Ok(cubes.set_enabled(on)?),
+            Inner::Bus { cubes, .. } => {
+                // Switching on is idempotent and happens once per run: a reply lost to a stall
+                // of the port (a transient kind) is tried again, twice at most, rather than
+                // losing the run. Switching off is the driver's (it tries every cube).
+                let mut attempt = 0;
+                loop {
+                    match cubes.set_enabled(on) {
+                        Err(e)
+                            if on
+                                && attempt < 2
+                                && matches!(
+                                    vsa_core::hal::Error::kind(&e),
+                                    ErrorKind::Timeout | ErrorKind::Protocol
+                                ) =>
+                        {
+                            attempt += 1;
+                        }
+                        other => return Ok(other?),
+                    }
+                }
+            }
         }
     }
 

@@ -331,8 +331,9 @@ fn a_disconnect_midway_ends_the_run_and_finalizes_the_log() {
 
 #[test]
 fn the_damping_experiment_runs_through_the_wire() {
-    // `--port` runs `vsa damp` on the virtual cube instead of the simulator; the impact comes
-    // from the virtual cube's plant (1 s after the server started).
+    // `--port` runs `vsa damp` on the cube at that port (a serial device) instead of the
+    // simulator; the impact comes from the virtual cube's plant, 1 s after its motors go on
+    // (the run's start), whatever the time between `serve` and `damp`.
     let mut config = ServeConfig::with_ids(&[1]);
     let (id, impact) = ServeConfig::parse_impact("id=1,at=1s,impulse=0.02").expect("impact");
     config.set_impact(id, impact).expect("cube 1");
@@ -369,7 +370,50 @@ fn the_damping_experiment_runs_through_the_wire() {
         "the law switched: {law}"
     );
     assert_eq!(s.snapshot()[0].activation, 0, "motors off after the run");
+    // A serial device cannot tell its impacts: none is recorded, and the settling time counts
+    // from the first sample outside the band, which is the hit 1 s after the switch-on.
+    assert_eq!(v["device"], "serial");
+    assert_eq!(law["disturbance"], "detected", "{law}");
+    let at = law["disturbance_at_secs"].as_f64().expect("detected");
+    assert!((0.95..1.1).contains(&at), "hit at {at} s: {law}");
+    assert!(
+        v["messages"]
+            .get("/damp/switching/impact")
+            .is_none_or(|n| n == 0),
+        "{}",
+        v["messages"]
+    );
     finalized_summary(out);
+}
+
+#[test]
+fn set_names_its_flags_in_range_errors() {
+    let s = server(&[1], "");
+    let o = run(&with_port(
+        s.path(),
+        &["set", "--position", "10", "--stiffness", "0.5", "--yes"],
+    ));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("--position = 10 is out of range"), "{e}");
+    assert!(!e.contains("equilibrium_rad"), "{e}");
+}
+
+#[test]
+fn read_warns_when_the_bus_cannot_keep_the_rate() {
+    let s = server(&[1], "");
+    // 5 kHz is a 200 µs period: one reply alone takes 100 µs of latency plus its bytes, and
+    // the currents are a second request.
+    let o = run(&with_port(
+        s.path(),
+        &["read", "--rate", "5000", "--samples", "50"],
+    ));
+    let e = stderr(&o);
+    assert!(
+        e.contains("warning: ") && e.contains("overran their period"),
+        "{e}"
+    );
+    assert!(e.contains("of the 5000 Hz asked"), "{e}");
 }
 
 #[test]

@@ -147,9 +147,7 @@ impl Default for DeviceConfig {
             baud: 2_000_000,
             ids: Ids(vec![1]),
             timeout_ms: 4.0,
-            // One retry of a request without side effects (counted in the bus statistics): a
-            // pty or USB stall of a few ms then costs a tick, not the run.
-            retries: 1,
+            retries: 0,
         }
     }
 }
