@@ -9,7 +9,8 @@
 #   1. cargo fmt --check (workspace and firmware)
 #   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target)
 #   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end)
-#   4. the no_std build of vsa-core for thumbv7em-none-eabihf
+#   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
+#      the no_std build of vsa-core for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
 #   6. `vsa damp` writes an MCAP that Python's `mcap` package reads back with the expected
 #      topics, schemas and message counts, every message valid against its schema file
@@ -58,6 +59,13 @@ cargo test --workspace
 step "vsa-core with its alloc feature (Box<T> controllers, Vec<J> in PerJoint)"
 cargo clippy -p vsa-core --features alloc --all-targets -- -D warnings
 cargo test -p vsa-core --features alloc --lib
+
+step "vsa-cli's library without its CLI crates (--no-default-features: no clap, indicatif, ctrlc)"
+cargo clippy -p vsa-cli --no-default-features --lib -- -D warnings
+if cargo tree -p vsa-cli --no-default-features -e normal --prefix none | grep -E '^(clap|indicatif|ctrlc) '; then
+    echo "vsa-cli's library pulls in a CLI crate without the cli feature" >&2
+    exit 1
+fi
 
 step "no_std builds of vsa-core and the vsa-qbmove codec (thumbv7em-none-eabihf)"
 cargo build -p vsa-core -p vsa-qbmove --target thumbv7em-none-eabihf --release

@@ -1,0 +1,54 @@
+//! The documentation's configuration blocks against the code: `docs/damp.md`'s *Defaults*
+//! block is what `vsa damp --print-config` prints, and its example loads and runs.
+
+mod common;
+use common::run;
+
+/// The `n`-th ```toml block after `heading` in `docs/damp.md`.
+fn toml_block(heading: &str) -> String {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/damp.md"))
+        .expect("docs/damp.md");
+    let at = text
+        .find(heading)
+        .unwrap_or_else(|| panic!("no {heading:?}"));
+    let rest = &text[at..];
+    let start = rest.find("```toml\n").expect("a toml block") + "```toml\n".len();
+    let end = rest[start..].find("```").expect("closed") + start;
+    rest[start..end].to_owned()
+}
+
+#[test]
+fn the_documented_defaults_are_what_print_config_prints() {
+    let documented: toml::Table = toml_block("### Defaults").parse().expect("valid TOML");
+    let o = run(&["damp", "--print-config"]);
+    assert!(o.status.success());
+    let printed: toml::Table = String::from_utf8(o.stdout)
+        .expect("utf8")
+        .parse()
+        .expect("TOML");
+    assert_eq!(documented, printed);
+}
+
+#[test]
+fn the_documented_example_loads_and_differs_from_the_defaults() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("example.toml");
+    std::fs::write(&file, toml_block("### An example")).expect("write");
+    let o = run(&[
+        "damp",
+        "--config",
+        file.to_str().expect("utf8"),
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed: toml::Table = String::from_utf8(o.stdout)
+        .expect("utf8")
+        .parse()
+        .expect("TOML");
+    assert_eq!(printed["law"].as_str(), Some("anticipated"));
+    assert_eq!(printed["plant"]["counts_per_turn"].as_integer(), Some(4096));
+    assert_eq!(
+        printed["anticipated"]["horizon_secs"].as_float(),
+        Some(0.06)
+    );
+}
