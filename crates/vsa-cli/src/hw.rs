@@ -199,6 +199,9 @@ pub struct ReadReport {
     pub achieved_rate_hz: f64,
     /// Whether the run stopped early (too many consecutive errors, disconnect, Ctrl-C).
     pub stopped_early: Option<String>,
+    /// Whether it stopped because the stop flag was set (Ctrl-C).
+    #[serde(skip)]
+    pub interrupted: bool,
     /// The samples (only with `--json`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub samples: Vec<ReadSample>,
@@ -429,6 +432,7 @@ pub fn read(
             jitter_p99_secs: 0.0,
             achieved_rate_hz: 0.0,
             stopped_early: None,
+            interrupted: false,
             samples: Vec::new(),
         },
         jitter: Vec::new(),
@@ -465,6 +469,7 @@ pub fn read(
     } = obs;
     if let Some(o) = &outcome {
         report.overruns = o.overruns;
+        report.interrupted = matches!(o.stop, StopReason::Interrupted);
         report.stopped_early = match &o.stop {
             StopReason::Completed => None,
             StopReason::Interrupted => Some("interrupted".into()),

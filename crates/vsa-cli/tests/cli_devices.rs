@@ -21,6 +21,8 @@ fn a_virtual_bus_applies_and_records_the_experiments_impact() {
         "damp",
         "--device",
         "virtual",
+        "--timeout-ms",
+        "20",
         "--law",
         "anticipated",
         "--rate",
@@ -65,6 +67,8 @@ fn leaving_the_safety_envelope_stops_the_experiment() {
         "damp",
         "--device",
         "virtual",
+        "--timeout-ms",
+        "20",
         "--law",
         "all",
         "--rate",
@@ -129,7 +133,7 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
 
     let config: DampConfig = from_toml(
         "rate_hz = 500.0\nduration_secs = 1.0\n[impact]\nimpulse_nms = 0.3\n\
-         [device]\nkind = \"virtual\"\n[safety]\nmax_shaft_speed_rad_per_sec = [20.0]\n",
+         [device]\nkind = \"virtual\"\ntimeout_ms = 20.0\n[safety]\nmax_shaft_speed_rad_per_sec = [20.0]\n",
         "test",
     )
     .expect("valid");
@@ -188,6 +192,8 @@ fn a_dry_run_never_touches_the_serial_port() {
                 "--duration",
                 "1",
                 "--dry-run",
+                "--timeout-ms",
+                "20",
                 "--json",
             ])
             .output()

@@ -357,7 +357,7 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                     report.overruns, report.attempted, report.achieved_rate_hz
                 );
             }
-            if report.stopped_early.as_deref() == Some("interrupted") {
+            if report.interrupted {
                 return Ok(3);
             }
             if report.stopped_early.is_some() {
