@@ -25,6 +25,9 @@ fn a_virtual_bus_applies_and_records_the_experiments_impact() {
         "20",
         "--law",
         "anticipated",
+        // Not this test's concern (a stalled reply can spike the velocity estimate).
+        "--max-shaft-speed",
+        "500",
         "--rate",
         "500",
         "--duration",
@@ -194,6 +197,9 @@ fn a_dry_run_never_touches_the_serial_port() {
                 "--dry-run",
                 "--timeout-ms",
                 "20",
+                // Not this test's concern (a stalled reply can spike the velocity estimate).
+                "--max-shaft-speed",
+                "500",
                 "--json",
             ])
             .output()

@@ -482,8 +482,12 @@ impl<T: Transport> Actuator for QbmoveBus<T> {
         }
         for (i, state) in out.iter_mut().enumerate() {
             let d = self.cubes[i].device;
-            let m = d.get_measurements(&mut self.bus)?;
+            // Stamped when the request leaves: the firmware samples its encoders when the request
+            // arrives, and a reply held up on the way back (a USB or pty stall of a few ms) must
+            // not shrink the interval of the velocity's backward difference (a stall of 1.8 ms
+            // in a 2 ms period made it ten times too large).
             let stamp_ns = self.now();
+            let m = d.get_measurements(&mut self.bus)?;
             let currents_a = if self.config.read_currents {
                 d.get_currents(&mut self.bus)?.amps
             } else {
