@@ -33,6 +33,7 @@
 //! println!("{} requests, {} replies", counters.requests, counters.replies_sent);
 //! ```
 
+pub mod chain;
 pub mod faults;
 pub mod firmware;
 pub mod plant;
