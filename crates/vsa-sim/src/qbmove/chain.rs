@@ -118,14 +118,15 @@ impl ChainConfig {
 type Arm<const N: usize> =
     vsa_core::model::plant::VsaPlant<PlanarArm<N, CubeSpring>, N, CoulombFriction<N>>;
 
+/// The arm of each size (boxed: a 6-joint arm with its cached step map is a few kB).
 #[derive(Clone, Debug)]
 enum Body {
-    C1(Arm<1>),
-    C2(Arm<2>),
-    C3(Arm<3>),
-    C4(Arm<4>),
-    C5(Arm<5>),
-    C6(Arm<6>),
+    C1(Box<Arm<1>>),
+    C2(Box<Arm<2>>),
+    C3(Box<Arm<3>>),
+    C4(Box<Arm<4>>),
+    C5(Box<Arm<5>>),
+    C6(Box<Arm<6>>),
 }
 
 /// Run `$body` with `$p` bound to the arm of whatever size.
@@ -212,12 +213,12 @@ impl ChainPlant {
         };
         let act = Actuation::servo_from_transition(config.servo_transition_secs)?;
         let body = match n {
-            1 => Body::C1(build::<1>(&config, spring, act)?),
-            2 => Body::C2(build::<2>(&config, spring, act)?),
-            3 => Body::C3(build::<3>(&config, spring, act)?),
-            4 => Body::C4(build::<4>(&config, spring, act)?),
-            5 => Body::C5(build::<5>(&config, spring, act)?),
-            _ => Body::C6(build::<6>(&config, spring, act)?),
+            1 => Body::C1(Box::new(build::<1>(&config, spring, act)?)),
+            2 => Body::C2(Box::new(build::<2>(&config, spring, act)?)),
+            3 => Body::C3(Box::new(build::<3>(&config, spring, act)?)),
+            4 => Body::C4(Box::new(build::<4>(&config, spring, act)?)),
+            5 => Body::C5(Box::new(build::<5>(&config, spring, act)?)),
+            _ => Body::C6(Box::new(build::<6>(&config, spring, act)?)),
         };
         Ok(Self {
             body,
