@@ -317,6 +317,24 @@ pub enum Error {
         /// Entries given.
         got: usize,
     },
+    /// Going home ([`crate::home`]): a cube did not settle at its home pose in time (its motors
+    /// were switched off).
+    #[error(
+        "ID {id} did not settle at home within {waited_secs:.2} s: shaft {error_rad:+.4} rad from \
+         home (tolerance {tolerance_rad} rad), moving at {speed_rad_per_sec:+.3} rad/s; motors off"
+    )]
+    NotSettled {
+        /// The cube.
+        id: u8,
+        /// Its shaft's distance from home (rad).
+        error_rad: f64,
+        /// Its shaft's speed (rad/s).
+        speed_rad_per_sec: f64,
+        /// The tolerance it had to reach (rad).
+        tolerance_rad: f64,
+        /// How long it was given (s).
+        waited_secs: f64,
+    },
 }
 
 impl Error {
@@ -364,7 +382,9 @@ impl hal::Error for Error {
             | Error::BadId { .. }
             | Error::WrongCount { .. }
             | Error::Mode { .. } => ErrorKind::Unsupported,
-            Error::Activation { .. } | Error::MotorsOn { .. } => ErrorKind::Other,
+            Error::Activation { .. } | Error::MotorsOn { .. } | Error::NotSettled { .. } => {
+                ErrorKind::Other
+            }
         }
     }
 }

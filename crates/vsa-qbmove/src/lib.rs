@@ -48,6 +48,8 @@ pub mod device;
 #[cfg(feature = "std")]
 pub mod error;
 #[cfg(feature = "std")]
+pub mod home;
+#[cfg(feature = "std")]
 pub mod info;
 #[cfg(feature = "std")]
 pub mod params;
