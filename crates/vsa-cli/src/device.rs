@@ -29,7 +29,7 @@ use crate::safety::{Envelope, EnvelopeViolation};
 #[derive(Clone, Debug)]
 pub struct DeviceSetup {
     /// The virtual cubes' link and spring (their impact is set from [`Self::impact`]).
-    pub cube: vsa_sim::qbmove::PlantConfig,
+    pub cube: vsa_sim::qbmove::CubePlantConfig,
     /// The impact the virtual bus applies to joint [`Impact::joint`]'s cube, `at_secs` after
     /// the motors are switched on (ignored by the simulator, which has its own, and by serial
     /// devices, which cannot apply one).
@@ -46,7 +46,7 @@ impl DeviceSetup {
     /// A setup with the qbmove's default cube, no impact, the given period and safety.
     pub fn new(period: Duration, safety: SafetyConfig) -> Self {
         Self {
-            cube: vsa_sim::qbmove::PlantConfig::default(),
+            cube: vsa_sim::qbmove::CubePlantConfig::default(),
             impact: Impact::NONE,
             spring: QbmoveSpring::PAPER_EQ_87,
             period,

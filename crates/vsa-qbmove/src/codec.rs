@@ -11,7 +11,10 @@
 //! | 5 … 4+N | payload, multi-byte values big-endian |
 //! | 5+N | XOR of bytes 4 … 4+N |
 //!
-//! [`Request::encode`] writes every request the qbmove firmwares (ADV, maker pro) handle;
+//! [`Request`] is the one vocabulary of requests, shared by the host driver and the virtual
+//! firmware (vsa-sim): [`Request::encode`] writes every request the qbmove firmwares (ADV, maker
+//! pro) handle, [`Request::parse`] (and [`Request::from_frame`]) reads them back, field by field
+//! as the firmware reads them;
 //! [`Decoder`] parses a byte stream into [`Frame`]s, checking header, LEN (2 … 128, as the
 //! firmware does) and checksum, and resynchronizes after garbage, truncation or corruption by
 //! rescanning from the byte after a failed start. [`Reply`] interprets a frame as the answer to a
@@ -55,6 +58,36 @@ pub mod cmd {
     pub const GET_COUNTERS: u8 = 138;
     pub const SET_WATCHDOG: u8 = 143;
     pub const SET_BAUDRATE: u8 = 144;
+
+    /// The qbAPI name (without the `CMD_` prefix) of a command the qbmove firmware handles, or
+    /// `None` for any other byte.
+    pub const fn name(command: u8) -> Option<&'static str> {
+        Some(match command {
+            PING => "PING",
+            SET_ZEROS => "SET_ZEROS",
+            STORE_PARAMS => "STORE_PARAMS",
+            STORE_DEFAULT_PARAMS => "STORE_DEFAULT_PARAMS",
+            RESTORE_PARAMS => "RESTORE_PARAMS",
+            GET_INFO => "GET_INFO",
+            BOOTLOADER => "BOOTLOADER",
+            INIT_MEM => "INIT_MEM",
+            CALIBRATE => "CALIBRATE",
+            GET_PARAM_LIST => "GET_PARAM_LIST",
+            ACTIVATE => "ACTIVATE",
+            GET_ACTIVATE => "GET_ACTIVATE",
+            SET_INPUTS => "SET_INPUTS",
+            GET_INPUTS => "GET_INPUTS",
+            GET_MEASUREMENTS => "GET_MEASUREMENTS",
+            GET_CURRENTS => "GET_CURRENTS",
+            GET_CURR_AND_MEAS => "GET_CURR_AND_MEAS",
+            SET_POS_STIFF => "SET_POS_STIFF",
+            GET_VELOCITIES => "GET_VELOCITIES",
+            GET_COUNTERS => "GET_COUNTERS",
+            SET_WATCHDOG => "SET_WATCHDOG",
+            SET_BAUDRATE => "SET_BAUDRATE",
+            _ => return None,
+        })
+    }
 }
 
 /// Acknowledgement values: `ACK_ERROR = 0`, `ACK_OK = 1` (there is no NACK).
@@ -117,6 +150,10 @@ pub enum Request<'a> {
     },
     /// `CMD_ACTIVATE`: both motors on (`0x03`) or off (`0x00`).
     Activate(bool),
+    /// `CMD_ACTIVATE` with any other byte (the driver never sends one): the firmware powers
+    /// both motors for any nonzero byte, and GET_ACTIVATE reports the byte as sent.
+    /// [`Request::parse`] reads `0x03` and `0x00` as [`Request::Activate`].
+    ActivateRaw(u8),
     /// `CMD_GET_ACTIVATE`.
     GetActivate,
     /// `CMD_SET_INPUTS`: motor references (wire ticks in position mode).
@@ -184,6 +221,50 @@ impl fmt::Display for EncodeError {
 
 impl core::error::Error for EncodeError {}
 
+/// Why bytes are not a request the qbmove firmware handles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParseError {
+    /// There is no command byte.
+    Empty,
+    /// A command the qbmove firmware does not handle (it ignores it and sends nothing).
+    UnknownCommand {
+        /// The command byte.
+        command: u8,
+    },
+    /// Fewer payload bytes than the command's fields take.
+    TooShort {
+        /// The command byte.
+        command: u8,
+        /// Payload bytes its fields take.
+        needed: usize,
+        /// Payload bytes given.
+        got: usize,
+    },
+}
+
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            ParseError::Empty => write!(f, "empty request: no command byte"),
+            ParseError::UnknownCommand { command } => write!(
+                f,
+                "command {command} is not one the qbmove firmware handles"
+            ),
+            ParseError::TooShort {
+                command,
+                needed,
+                got,
+            } => write!(
+                f,
+                "{} ({command}) request has {got} payload bytes, its fields take {needed}",
+                cmd::name(command).unwrap_or("unknown")
+            ),
+        }
+    }
+}
+
+impl core::error::Error for ParseError {}
+
 /// A small stack buffer for payloads.
 struct Payload {
     bytes: [u8; MAX_PAYLOAD],
@@ -228,7 +309,7 @@ impl Request<'_> {
             Request::InitMem => cmd::INIT_MEM,
             Request::Calibrate => cmd::CALIBRATE,
             Request::GetParamList | Request::SetParam { .. } => cmd::GET_PARAM_LIST,
-            Request::Activate(_) => cmd::ACTIVATE,
+            Request::Activate(_) | Request::ActivateRaw(_) => cmd::ACTIVATE,
             Request::GetActivate => cmd::GET_ACTIVATE,
             Request::SetInputs(_) => cmd::SET_INPUTS,
             Request::GetInputs => cmd::GET_INPUTS,
@@ -265,6 +346,7 @@ impl Request<'_> {
             Request::GetParamList => ReplyKind::LongFrame,
             Request::SetParam { .. }
             | Request::Activate(_)
+            | Request::ActivateRaw(_)
             | Request::SetInputs(_)
             | Request::SetPosStiff { .. }
             | Request::SetWatchdog(_)
@@ -287,6 +369,7 @@ impl Request<'_> {
                 p.push(value)?;
             }
             Request::Activate(on) => p.push(&[if on { 0x03 } else { 0x00 }])?,
+            Request::ActivateRaw(b) => p.push(&[b])?,
             Request::SetInputs([a, b]) => {
                 p.push(&a.to_be_bytes())?;
                 p.push(&b.to_be_bytes())?;
@@ -310,6 +393,110 @@ impl Request<'_> {
     pub fn encode(&self, id: u8, out: &mut [u8]) -> Result<usize, EncodeError> {
         let p = self.payload()?;
         encode_frame(id, self.command(), p.as_slice(), out)
+    }
+}
+
+impl<'a> Request<'a> {
+    /// Parse a frame body: the command byte, then the payload. Each field is read at the
+    /// offset the firmware reads it from, and bytes after the command's fields (the checksum,
+    /// or anything else) are ignored, as the firmware ignores them; only the value of a
+    /// [`SetParam`](Request::SetParam) takes everything after its index (give exactly the
+    /// payload there, as [`from_frame`](Self::from_frame) does). The checksum is not checked
+    /// (the [`Decoder`] has).
+    ///
+    /// `parse` reads back what [`encode`](Self::encode) wrote: `Request::parse` of an encoded
+    /// request's command and payload gives the request again, except for the two spellings
+    /// that share bytes with another: [`ActivateRaw`](Request::ActivateRaw) of `0x03` or
+    /// `0x00` (read as [`Activate`](Request::Activate)) and a `SetParam` with index 0 (read as
+    /// [`GetParamList`](Request::GetParamList)).
+    pub fn parse(body: &'a [u8]) -> Result<Self, ParseError> {
+        match body.split_first() {
+            Some((&command, payload)) => Self::from_parts(command, payload),
+            None => Err(ParseError::Empty),
+        }
+    }
+
+    /// Parse a decoded frame's command and payload (see [`parse`](Self::parse)).
+    pub fn from_frame(frame: &'a Frame) -> Result<Self, ParseError> {
+        Self::from_parts(frame.command, frame.payload())
+    }
+
+    /// Parse a command byte and the payload after it (see [`parse`](Self::parse)).
+    pub fn from_parts(command: u8, payload: &'a [u8]) -> Result<Self, ParseError> {
+        let need = |needed: usize| {
+            if payload.len() >= needed {
+                Ok(())
+            } else {
+                Err(ParseError::TooShort {
+                    command,
+                    needed,
+                    got: payload.len(),
+                })
+            }
+        };
+        let i16_at = |at: usize| i16::from_be_bytes([payload[at], payload[at + 1]]);
+        Ok(match command {
+            cmd::PING => Request::Ping,
+            cmd::SET_ZEROS => {
+                need(6)?;
+                Request::SetZeros([i16_at(0), i16_at(2), i16_at(4)])
+            }
+            cmd::STORE_PARAMS => Request::StoreParams,
+            cmd::STORE_DEFAULT_PARAMS => Request::StoreDefaultParams,
+            cmd::RESTORE_PARAMS => Request::RestoreParams,
+            cmd::GET_INFO => {
+                need(2)?;
+                Request::GetInfo(u16::from_be_bytes([payload[0], payload[1]]))
+            }
+            cmd::BOOTLOADER => Request::Bootloader,
+            cmd::INIT_MEM => Request::InitMem,
+            cmd::CALIBRATE => Request::Calibrate,
+            cmd::GET_PARAM_LIST => {
+                need(2)?;
+                match u16::from_be_bytes([payload[0], payload[1]]) {
+                    0 => Request::GetParamList,
+                    index => Request::SetParam {
+                        index,
+                        value: &payload[2..],
+                    },
+                }
+            }
+            cmd::ACTIVATE => {
+                need(1)?;
+                match payload[0] {
+                    0x03 => Request::Activate(true),
+                    0x00 => Request::Activate(false),
+                    b => Request::ActivateRaw(b),
+                }
+            }
+            cmd::GET_ACTIVATE => Request::GetActivate,
+            cmd::SET_INPUTS => {
+                need(4)?;
+                Request::SetInputs([i16_at(0), i16_at(2)])
+            }
+            cmd::GET_INPUTS => Request::GetInputs,
+            cmd::GET_MEASUREMENTS => Request::GetMeasurements,
+            cmd::GET_CURRENTS => Request::GetCurrents,
+            cmd::GET_CURR_AND_MEAS => Request::GetCurrAndMeas,
+            cmd::SET_POS_STIFF => {
+                need(4)?;
+                Request::SetPosStiff {
+                    position: i16_at(0),
+                    stiffness: i16_at(2),
+                }
+            }
+            cmd::GET_VELOCITIES => Request::GetVelocities,
+            cmd::GET_COUNTERS => Request::GetCounters,
+            cmd::SET_WATCHDOG => {
+                need(1)?;
+                Request::SetWatchdog(payload[0])
+            }
+            cmd::SET_BAUDRATE => {
+                need(1)?;
+                Request::SetBaudrate(payload[0])
+            }
+            command => return Err(ParseError::UnknownCommand { command }),
+        })
     }
 }
 
@@ -1087,6 +1274,78 @@ mod tests {
         let (frames, errors) =
             decode_all(&[0x3A, 0x3A, 0x01, 0x81, 0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00]);
         assert_eq!((frames.len, errors), (1, 1));
+    }
+
+    #[test]
+    fn requests_parse_back_as_the_firmware_reads_them_and_errors_name_the_command() {
+        let (b, n) = enc(Request::SetInputs([1000, -1000]));
+        // The body without the checksum, with it, and the decoded frame read alike.
+        assert_eq!(
+            Request::parse(&b[4..n - 1]),
+            Ok(Request::SetInputs([1000, -1000]))
+        );
+        assert_eq!(
+            Request::parse(&b[4..n]),
+            Ok(Request::SetInputs([1000, -1000]))
+        );
+        let (frames, _) = decode_all(&b[..n]);
+        let f = frames.items[0].expect("frame");
+        assert_eq!(
+            Request::from_frame(&f),
+            Ok(Request::SetInputs([1000, -1000]))
+        );
+        assert_eq!(
+            Request::parse(&[cmd::ACTIVATE, 0x01]),
+            Ok(Request::ActivateRaw(1))
+        );
+        assert_eq!(
+            Request::parse(&[cmd::ACTIVATE, 0x03]),
+            Ok(Request::Activate(true))
+        );
+        assert_eq!(
+            Request::parse(&[cmd::GET_PARAM_LIST, 0, 0, 9]),
+            Ok(Request::GetParamList)
+        );
+        assert_eq!(
+            Request::parse(&[cmd::GET_PARAM_LIST, 0, 13, 0x05, 0xDC]),
+            Ok(Request::SetParam {
+                index: 13,
+                value: &[0x05, 0xDC]
+            })
+        );
+        assert_eq!(Request::parse(&[]), Err(ParseError::Empty));
+        let e = Request::parse(&[136]).expect_err("GET_EMG");
+        assert_eq!(e, ParseError::UnknownCommand { command: 136 });
+        let e = Request::parse(&[cmd::SET_POS_STIFF, 1, 2]).expect_err("short");
+        assert_eq!(
+            e,
+            ParseError::TooShort {
+                command: cmd::SET_POS_STIFF,
+                needed: 4,
+                got: 2
+            }
+        );
+        let mut text = [0u8; 96];
+        let mut w = Buf(&mut text, 0);
+        core::fmt::write(&mut w, format_args!("{e}")).expect("fits");
+        let n = w.1;
+        assert_eq!(
+            core::str::from_utf8(&text[..n]).expect("utf-8"),
+            "SET_POS_STIFF (135) request has 2 payload bytes, its fields take 4"
+        );
+    }
+
+    struct Buf<'a>(&'a mut [u8], usize);
+    impl core::fmt::Write for Buf<'_> {
+        fn write_str(&mut self, s: &str) -> core::fmt::Result {
+            let end = self.1 + s.len();
+            self.0
+                .get_mut(self.1..end)
+                .ok_or(core::fmt::Error)?
+                .copy_from_slice(s.as_bytes());
+            self.1 = end;
+            Ok(())
+        }
     }
 
     #[test]

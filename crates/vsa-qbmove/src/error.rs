@@ -21,32 +21,11 @@ use crate::transport::RequestStats;
 pub struct Command(pub u8);
 
 impl Command {
-    /// The qbAPI name without the `CMD_` prefix, or `"unknown"`.
+    /// The qbAPI name without the `CMD_` prefix ([`cmd::name`]), or `"unknown"`.
     pub const fn name(self) -> &'static str {
-        match self.0 {
-            cmd::PING => "PING",
-            cmd::SET_ZEROS => "SET_ZEROS",
-            cmd::STORE_PARAMS => "STORE_PARAMS",
-            cmd::STORE_DEFAULT_PARAMS => "STORE_DEFAULT_PARAMS",
-            cmd::RESTORE_PARAMS => "RESTORE_PARAMS",
-            cmd::GET_INFO => "GET_INFO",
-            cmd::BOOTLOADER => "BOOTLOADER",
-            cmd::INIT_MEM => "INIT_MEM",
-            cmd::CALIBRATE => "CALIBRATE",
-            cmd::GET_PARAM_LIST => "GET_PARAM_LIST",
-            cmd::ACTIVATE => "ACTIVATE",
-            cmd::GET_ACTIVATE => "GET_ACTIVATE",
-            cmd::SET_INPUTS => "SET_INPUTS",
-            cmd::GET_INPUTS => "GET_INPUTS",
-            cmd::GET_MEASUREMENTS => "GET_MEASUREMENTS",
-            cmd::GET_CURRENTS => "GET_CURRENTS",
-            cmd::GET_CURR_AND_MEAS => "GET_CURR_AND_MEAS",
-            cmd::SET_POS_STIFF => "SET_POS_STIFF",
-            cmd::GET_VELOCITIES => "GET_VELOCITIES",
-            cmd::GET_COUNTERS => "GET_COUNTERS",
-            cmd::SET_WATCHDOG => "SET_WATCHDOG",
-            cmd::SET_BAUDRATE => "SET_BAUDRATE",
-            _ => "unknown",
+        match cmd::name(self.0) {
+            Some(name) => name,
+            None => "unknown",
         }
     }
 }

@@ -1,8 +1,11 @@
 //! Property tests of the frame codec: encode → decode round trips; arbitrary bytes never panic
-//! the decoder, and a valid frame after any garbage is still found.
+//! the decoder, and a valid frame after any garbage is still found; requests encode → parse
+//! round trips.
 
 use proptest::prelude::*;
-use vsa_qbmove::codec::{Decoder, Frame, MAX_FRAME, MAX_PAYLOAD, encode_frame};
+use vsa_qbmove::codec::{
+    Decoder, Frame, MAX_FRAME, MAX_PAYLOAD, ParseError, Request, cmd, encode_frame,
+};
 
 fn decode_stream(bytes: &[u8]) -> (Vec<Frame>, usize) {
     let mut d = Decoder::new();
@@ -25,8 +28,116 @@ fn encode(id: u8, command: u8, payload: &[u8]) -> Vec<u8> {
     buf[..n].to_vec()
 }
 
+/// A request of any variant but `SetParam` (whose value is borrowed: built in the test).
+fn fixed_request() -> impl Strategy<Value = Request<'static>> {
+    prop_oneof![
+        Just(Request::Ping),
+        any::<[i16; 3]>().prop_map(Request::SetZeros),
+        Just(Request::StoreParams),
+        Just(Request::StoreDefaultParams),
+        Just(Request::RestoreParams),
+        any::<u16>().prop_map(Request::GetInfo),
+        Just(Request::Bootloader),
+        Just(Request::InitMem),
+        Just(Request::Calibrate),
+        Just(Request::GetParamList),
+        any::<bool>().prop_map(Request::Activate),
+        any::<u8>().prop_map(Request::ActivateRaw),
+        Just(Request::GetActivate),
+        any::<[i16; 2]>().prop_map(Request::SetInputs),
+        Just(Request::GetInputs),
+        Just(Request::GetMeasurements),
+        Just(Request::GetCurrents),
+        Just(Request::GetCurrAndMeas),
+        any::<(i16, i16)>().prop_map(|(position, stiffness)| Request::SetPosStiff {
+            position,
+            stiffness
+        }),
+        Just(Request::GetVelocities),
+        Just(Request::GetCounters),
+        any::<u8>().prop_map(Request::SetWatchdog),
+        any::<u8>().prop_map(Request::SetBaudrate),
+    ]
+}
+
+/// Whether `r` is the one spelling of its bytes (`ActivateRaw` of 0x03/0x00 and `SetParam`
+/// index 0 read back as `Activate` and `GetParamList`).
+fn canonical(r: &Request<'_>) -> bool {
+    match *r {
+        Request::ActivateRaw(b) => b != 0x03 && b != 0x00,
+        Request::SetParam { index, .. } => index != 0,
+        _ => true,
+    }
+}
+
+fn encode_request(r: &Request<'_>, id: u8) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME];
+    let n = r.encode(id, &mut buf).expect("fits");
+    buf[..n].to_vec()
+}
+
+/// Encode `r`, decode the frame and parse it back: the request must come out again (when it is
+/// canonical), and encoding what came out must give the same bytes (always).
+fn check_round_trip(r: &Request<'_>, id: u8) -> Result<(), TestCaseError> {
+    let bytes = encode_request(r, id);
+    let (frames, errors) = decode_stream(&bytes);
+    prop_assert_eq!((frames.len(), errors), (1, 0));
+    let f = frames[0];
+    prop_assert_eq!(f.id, id);
+    let parsed = Request::from_frame(&f).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    // The body as the firmware holds it (command, payload, no checksum) reads alike.
+    let body = Request::parse(&bytes[4..bytes.len() - 1]);
+    prop_assert_eq!(body, Ok(parsed));
+    if canonical(r) {
+        prop_assert_eq!(&parsed, r);
+    }
+    prop_assert_eq!(encode_request(&parsed, id), bytes);
+    prop_assert_eq!(parsed.command(), r.command());
+    prop_assert_eq!(parsed.reply_kind(), r.reply_kind());
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn requests_encode_then_parse_round_trip(id in any::<u8>(), r in fixed_request()) {
+        check_round_trip(&r, id)?;
+    }
+
+    #[test]
+    fn set_param_encodes_then_parses_round_trip(
+        id in any::<u8>(),
+        index in any::<u16>(),
+        value in proptest::collection::vec(any::<u8>(), 0..=MAX_PAYLOAD - 2),
+    ) {
+        check_round_trip(&Request::SetParam { index, value: &value }, id)?;
+    }
+
+    #[test]
+    fn arbitrary_bodies_parse_without_panics_to_what_they_hold_or_a_named_refusal(
+        body in proptest::collection::vec(any::<u8>(), 0..40),
+    ) {
+        match Request::parse(&body) {
+            Ok(r) => {
+                // What was read re-encodes to the fields it read: a prefix of the payload.
+                prop_assert_eq!(r.command(), body[0]);
+                let bytes = encode_request(&r, 1);
+                let payload = &bytes[5..bytes.len() - 1];
+                prop_assert!(body[1..].starts_with(payload), "{:?} from {:02X?}", r, body);
+            }
+            Err(ParseError::Empty) => prop_assert!(body.is_empty()),
+            Err(ParseError::UnknownCommand { command }) => {
+                prop_assert_eq!(command, body[0]);
+                prop_assert_eq!(cmd::name(command), None);
+            }
+            Err(ParseError::TooShort { command, needed, got }) => {
+                prop_assert_eq!(command, body[0]);
+                prop_assert_eq!(got, body.len() - 1);
+                prop_assert!(got < needed);
+            }
+        }
+    }
 
     #[test]
     fn encode_then_decode_round_trips(

@@ -41,10 +41,10 @@ pub mod server;
 
 pub use faults::{CorruptScope, Disconnect, Fate, FaultConfig, FaultInjector, FaultParseError};
 pub use firmware::{
-    AppliedImpact, BusConfig, BusConfigError, CubeConfig, Memory, Reply, ReplyFormat, VirtualBus,
-    VirtualCube,
+    AppliedImpact, CubeConfig, DueReply, Memory, ReplyFormat, VirtualBus, VirtualBusConfig,
+    VirtualBusConfigError, VirtualCube,
 };
-pub use plant::{ArmedImpact, CubePlant, CubeSpring, PlantConfig};
+pub use plant::{ArmedImpact, CubePlant, CubePlantConfig, CubeSpring};
 #[cfg(unix)]
 pub use server::{Counters, CubeSnapshot, ServeConfig, ServeError, VirtualBusServer, serve};
 

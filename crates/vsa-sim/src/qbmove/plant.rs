@@ -2,9 +2,9 @@
 //!
 //! - **Link**: [`JointPlant`] with inertia `I` and viscous friction `b` (default the damping
 //!   link of D3.2.2 §2.4.1: `I = 0.00326` kg m², `b = 0.01` N m s/rad), integrated with RK4 in
-//!   sub-steps of at most [`PlantConfig::max_step_secs`], an [`Impact`] on the link through
+//!   sub-steps of at most [`CubePlantConfig::max_step_secs`], an [`Impact`] on the link through
 //!   [`JointPlant::advance_to`].
-//! - **Impact**: [`PlantConfig::impact`] is timed *relative to each activation*: every time the
+//! - **Impact**: [`CubePlantConfig::impact`] is timed *relative to each activation*: every time the
 //!   motors go from off to on ([`CubePlant::set_powered`]; on the cube, ACTIVATE or the
 //!   calibration routine powering them) the impact is armed at `activation + impact.at_secs` on
 //!   the plant's clock ([`CubePlant::armed_impact`]), and it hits once per activation. A plant
@@ -17,7 +17,7 @@
 //!   spring is the same, and the motors are reported where they are).
 //! - **Motors**: `(r, d) = ((m1 + m2)/2, (m1 − m2)/2)` each follow their command through the
 //!   critically damped servo [`Actuation::servo_from_transition`] with
-//!   [`PlantConfig::servo_transition_secs`] (default 0.1 s: the qbmove needs about 0.1 s from
+//!   [`CubePlantConfig::servo_transition_secs`] (default 0.1 s: the qbmove needs about 0.1 s from
 //!   minimum to maximum stiffness, D3.2.2 §2.4.2; a linear servo reaches 95 % of any step in the
 //!   same time, so this is also the motors' step time), optionally rate limited. Acting on
 //!   `(r, d)` with equal linear servos is acting on `(m1, m2)`.
@@ -124,7 +124,7 @@ impl Spring for CubeSpring {
 
 /// How one cube's plant is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlantConfig {
+pub struct CubePlantConfig {
     /// Link inertia (kg m²).
     pub inertia_kg_m2: f64,
     /// Viscous friction on the link (N m s/rad).
@@ -148,7 +148,7 @@ pub struct PlantConfig {
     pub impact: Impact,
 }
 
-impl Default for PlantConfig {
+impl Default for CubePlantConfig {
     fn default() -> Self {
         Self {
             inertia_kg_m2: 0.00326,
@@ -164,7 +164,7 @@ impl Default for PlantConfig {
     }
 }
 
-impl PlantConfig {
+impl CubePlantConfig {
     /// The default torque constant: `k·sinh(a·d_factory) / 1 A`, so that at rest at the factory
     /// maximum preset each motor draws the calibration threshold, 1000 mA.
     pub fn default_torque_constant(spring: &QbmoveSpring) -> f64 {
@@ -180,7 +180,7 @@ pub struct ArmedImpact {
     pub activation: u32,
     /// Plant time of that activation (s).
     pub activated_at_secs: f64,
-    /// The impact as the plant applies it: [`PlantConfig::impact`] with `at_secs` moved to
+    /// The impact as the plant applies it: [`CubePlantConfig::impact`] with `at_secs` moved to
     /// `activated_at_secs + impact.at_secs` (plant time).
     pub impact: Impact,
     /// Whether it has been applied: the plant has integrated past `impact.at_secs` (for a
@@ -192,7 +192,7 @@ pub struct ArmedImpact {
 #[derive(Clone, Debug)]
 pub struct CubePlant {
     joint: JointPlant<CubeSpring>,
-    config: PlantConfig,
+    config: CubePlantConfig,
     torque_constant_nm_per_a: f64,
     target: JointTarget,
     powered: bool,
@@ -203,7 +203,7 @@ pub struct CubePlant {
 
 impl CubePlant {
     /// At rest at zero, motors off. `current_limit_ma` sets the stall preset.
-    pub fn new(config: PlantConfig, current_limit_ma: f64) -> Result<Self, ConfigError> {
+    pub fn new(config: CubePlantConfig, current_limit_ma: f64) -> Result<Self, ConfigError> {
         positive("inertia_kg_m2", config.inertia_kg_m2)?;
         non_negative("damping_nm_s_per_rad", config.damping_nm_s_per_rad)?;
         positive("max_step_secs", config.max_step_secs)?;
@@ -223,7 +223,7 @@ impl CubePlant {
         )?;
         let kt = match config.torque_constant_nm_per_a {
             Some(kt) => positive("torque_constant_nm_per_a", kt)?,
-            None => PlantConfig::default_torque_constant(&spring),
+            None => CubePlantConfig::default_torque_constant(&spring),
         };
         // The stall: k·sinh(a·d) = K_t·I_limit.
         let preset_limit_rad =
@@ -263,7 +263,7 @@ impl CubePlant {
     }
 
     /// The configuration.
-    pub fn config(&self) -> &PlantConfig {
+    pub fn config(&self) -> &CubePlantConfig {
         &self.config
     }
 
@@ -300,13 +300,13 @@ impl CubePlant {
     }
 
     /// The impact the latest activation armed (applied or not); `None` before the first
-    /// activation or without an impact ([`PlantConfig::impact`] of kind `None`).
+    /// activation or without an impact ([`CubePlantConfig::impact`] of kind `None`).
     pub fn armed_impact(&self) -> Option<&ArmedImpact> {
         self.armed.as_ref()
     }
 
     /// Power the motors on or off. Off: the actuators stop where they are and hold. Off → on is
-    /// an activation: it arms [`PlantConfig::impact`] at `now + impact.at_secs`.
+    /// an activation: it arms [`CubePlantConfig::impact`] at `now + impact.at_secs`.
     pub fn set_powered(&mut self, on: bool) {
         if !self.powered && on {
             self.activations = self.activations.saturating_add(1);
@@ -431,7 +431,7 @@ mod tests {
 
     #[test]
     fn cube_spring_is_even_in_the_preset_and_stalls_at_the_current_limit() {
-        let p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
+        let p = CubePlant::new(CubePlantConfig::default(), 1500.0).expect("valid");
         let s = p.joint().links.spring;
         assert_eq!(s.torque(0.1, 0.3), s.torque(0.1, -0.3));
         // 1500 mA: sinh(a·d) = 1.5·sinh(a·0.5752) → d ≈ 0.6354 rad.
@@ -440,13 +440,13 @@ mod tests {
             "{}",
             s.preset_limit_rad
         );
-        let kt = PlantConfig::default_torque_constant(&QbmoveSpring::PAPER_EQ_87);
+        let kt = CubePlantConfig::default_torque_constant(&QbmoveSpring::PAPER_EQ_87);
         assert!((kt - 0.5337).abs() < 1e-3, "{kt}");
     }
 
     #[test]
     fn motors_follow_targets_with_the_servo_time_and_hold_when_off() {
-        let mut p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
+        let mut p = CubePlant::new(CubePlantConfig::default(), 1500.0).expect("valid");
         p.set_motor_targets([0.5, 0.1]);
         p.advance_to(0.2);
         assert_eq!(p.motors_rad(), [0.0, 0.0], "off: targets are ignored");
@@ -470,7 +470,7 @@ mod tests {
 
     #[test]
     fn currents_reach_the_calibration_threshold_at_the_factory_preset() {
-        let mut p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
+        let mut p = CubePlant::new(CubePlantConfig::default(), 1500.0).expect("valid");
         p.set_powered(true);
         let d = FACTORY_MAX_PRESET_RAD;
         p.set_motor_targets([-d, d]);
@@ -490,14 +490,14 @@ mod tests {
             torque_nm: 1.0,
             duration_secs: 0.068,
         };
-        let config = PlantConfig {
+        let config = CubePlantConfig {
             encoder_noise_counts: 0,
             impact: Impact {
                 at_secs: 0.1,
                 joint: 0,
                 kind: pulse,
             },
-            ..PlantConfig::default()
+            ..CubePlantConfig::default()
         };
         let mut p = CubePlant::new(config, 1500.0).expect("valid");
         // Never powered: never hit, however long it runs.
@@ -533,7 +533,7 @@ mod tests {
 
     #[test]
     fn without_an_impact_activations_arm_nothing() {
-        let mut p = CubePlant::new(PlantConfig::default(), 1500.0).expect("valid");
+        let mut p = CubePlant::new(CubePlantConfig::default(), 1500.0).expect("valid");
         p.set_powered(true);
         assert_eq!(p.activations(), 1);
         assert_eq!(p.armed_impact(), None);

@@ -5,10 +5,11 @@
 //! bytes from the master, feeds them to the bus at the simulated time they arrived at (simulated
 //! time is the monotonic clock since the start), advances the plants (the firmware's 1 ms cycle,
 //! RK4 sub-steps ≤ 0.5 ms) at least every [`ServeConfig::idle_tick`], and writes each reply
-//! when it is due: [`BusConfig::latency_ns`] after its request's last byte (default 100 µs), paced
-//! at 10 bits per byte at [`BusConfig::baud_rate`] (2 Mbaud: 5 µs per byte). A reply is written
-//! in chunks of at most [`ServeConfig::chunk_bytes`], each when its last byte would have arrived,
-//! so a 12-byte reply lands whole 60 µs after it started and a long one streams.
+//! when it is due: [`VirtualBusConfig::latency_ns`] after its request's last byte (default
+//! 100 µs), paced at 10 bits per byte at [`VirtualBusConfig::baud_rate`] (2 Mbaud: 5 µs per
+//! byte). A reply is written in chunks of at most [`ServeConfig::chunk_bytes`], each when its
+//! last byte would have arrived, so a 12-byte reply lands whole 60 µs after it started and a
+//! long one streams.
 //!
 //! Waiting is `ppoll` on the master with a timeout (no busy loop) down to
 //! [`ServeConfig::spin_threshold`] before a deadline, then a short spin for precision; bytes that
@@ -31,9 +32,9 @@
 //! next read or poll reports a hang-up (an I/O error), and the server thread ends.
 
 use super::faults::{Fate, FaultConfig, FaultInjector, parse_duration};
-use super::firmware::{AppliedImpact, BusConfig, BusConfigError, VirtualBus};
+use super::firmware::{AppliedImpact, VirtualBus, VirtualBusConfig, VirtualBusConfigError};
 #[cfg(doc)]
-use super::plant::PlantConfig;
+use super::plant::CubePlantConfig;
 use serialport::{SerialPort, TTYPort};
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Read, Write};
@@ -48,7 +49,7 @@ use vsa_core::disturbance::{DisturbanceKind, Impact};
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServeConfig {
     /// The cubes, baud rate and latency.
-    pub bus: BusConfig,
+    pub bus: VirtualBusConfig,
     /// Faults to inject.
     pub faults: FaultConfig,
     /// Spin (instead of sleeping) for the last stretch before a write deadline. Default 80 µs,
@@ -71,7 +72,7 @@ impl ServeConfig {
     /// Cubes with these IDs on a 2 Mbaud bus, 100 µs latency, no faults.
     pub fn with_ids(ids: &[u8]) -> Self {
         Self {
-            bus: BusConfig::with_ids(ids),
+            bus: VirtualBusConfig::with_ids(ids),
             faults: FaultConfig::default(),
             spin_threshold: Duration::from_micros(80),
             idle_tick: Duration::from_millis(1),
@@ -119,7 +120,7 @@ impl ServeConfig {
     }
 
     /// Parse an `--impact` spec: comma-separated `key=value` with `at` (a duration after each
-    /// activation of the cube's motors, e.g. `0.2s`; see [`PlantConfig::impact`]), exactly one
+    /// activation of the cube's motors, e.g. `0.2s`; see [`CubePlantConfig::impact`]), exactly one
     /// of `impulse` (N m s), `pulse` (`torque:duration`, N m, e.g. `1.0:68ms`) or `release`
     /// (deflection, rad), and optionally `id` (the cube; default the first). Example:
     /// `id=2,at=0.2s,impulse=0.0683` (the damping experiment's default: hit 0.2 s after the
@@ -225,7 +226,7 @@ pub enum ServeError {
     Pty(#[from] serialport::Error),
     /// The bus configuration is invalid.
     #[error(transparent)]
-    Bus(#[from] BusConfigError),
+    Bus(#[from] VirtualBusConfigError),
     /// Reading or writing the pty failed.
     #[error("pseudo-terminal I/O failed: {0}")]
     Io(#[from] std::io::Error),
