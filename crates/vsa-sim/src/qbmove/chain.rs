@@ -24,7 +24,7 @@ use vsa_core::model::joint::JointTarget;
 use vsa_core::model::spring::QbmoveSpring;
 use vsa_core::model::torque::CoulombFriction;
 
-use super::plant::{CubeSpring, FACTORY_MAX_PRESET_RAD, PlantConfig as CubePlantConfig};
+use super::plant::{CubePlantConfig, CubeSpring, FACTORY_MAX_PRESET_RAD};
 
 /// The most cubes a chain may have.
 pub const MAX_CHAIN_CUBES: usize = 6;
