@@ -24,7 +24,8 @@ use vsa_core::model::joint::JointTarget;
 use vsa_core::model::spring::QbmoveSpring;
 use vsa_core::model::torque::CoulombFriction;
 
-use super::plant::{CubePlantConfig, CubeSpring, FACTORY_MAX_PRESET_RAD};
+use super::plant::{ArmedImpact, CubePlantConfig, CubeSpring, FACTORY_MAX_PRESET_RAD};
+use vsa_core::disturbance::DisturbanceKind;
 
 /// The most cubes a chain may have.
 pub const MAX_CHAIN_CUBES: usize = 6;
@@ -178,6 +179,11 @@ pub struct ChainPlant {
     powered: Vec<bool>,
     torque_constant_nm_per_a: f64,
     diverged: u32,
+    /// Each joint's impact, timed from its cube's activations (`Impact::NONE`: none).
+    impacts: Vec<Impact>,
+    activations: Vec<u32>,
+    /// The impact armed last, on which joint (one at a time: the core's step takes one).
+    armed: Option<(usize, ArmedImpact)>,
 }
 
 impl ChainPlant {
@@ -232,6 +238,9 @@ impl ChainPlant {
             powered: vec![false; n],
             torque_constant_nm_per_a: kt,
             diverged: 0,
+            impacts: vec![Impact::NONE; n],
+            activations: vec![0; n],
+            armed: None,
             config,
         })
     }
@@ -272,8 +281,46 @@ impl ChainPlant {
         self.powered[j]
     }
 
-    /// Power cube `j`'s motors on or off; off: its actuators stop where they are and hold.
+    /// Put `impact` (its `at_secs` relative to an activation, its `joint` ignored) on joint `j`:
+    /// as on a single cube ([`CubePlantConfig::impact`]), each time cube `j`'s motors go on it
+    /// is armed `at_secs` later and hits once. One impact is armed at a time in the chain: a
+    /// later activation's replaces a pending one.
+    pub fn set_impact(&mut self, j: usize, impact: Impact) {
+        self.impacts[j] = Impact { joint: j, ..impact };
+    }
+
+    /// The impact armed last and its joint (applied or not).
+    pub fn armed_impact(&self) -> Option<(usize, &ArmedImpact)> {
+        self.armed.as_ref().map(|(j, a)| (*j, a))
+    }
+
+    /// How many times cube `j`'s motors went on.
+    pub fn activations(&self, j: usize) -> u32 {
+        self.activations[j]
+    }
+
+    /// Power cube `j`'s motors on or off; off: its actuators stop where they are and hold. Off
+    /// → on is an activation: it arms joint `j`'s impact ([`Self::set_impact`]).
     pub fn set_powered(&mut self, j: usize, on: bool) {
+        if !self.powered[j] && on {
+            self.activations[j] = self.activations[j].saturating_add(1);
+            let relative = self.impacts[j];
+            if relative.kind != DisturbanceKind::None {
+                let now = self.t_secs();
+                self.armed = Some((
+                    j,
+                    ArmedImpact {
+                        activation: self.activations[j],
+                        activated_at_secs: now,
+                        impact: Impact {
+                            at_secs: now + relative.at_secs,
+                            ..relative
+                        },
+                        applied: false,
+                    },
+                ));
+            }
+        }
         if self.powered[j] && !on {
             with_arm!(&mut self.body, p => {
                 p.equilibrium[j] = ActuatorState::at_rest(p.equilibrium[j].value);
@@ -334,10 +381,26 @@ impl ChainPlant {
         out
     }
 
-    /// Integrate the whole chain to `t_secs` with the held targets and `impact` (on joint
-    /// `impact.joint`). A chain whose state stopped being finite (an absurd impact) restarts at
-    /// rest where its motors are; the count is [`Self::divergences`].
-    pub fn advance_to(&mut self, t_secs: f64, impact: &Impact) {
+    /// Integrate the whole chain to `t_secs` with the held targets and the armed impact, if any.
+    /// Returns the joint and the impact if it was applied in this interval. A chain whose state
+    /// stopped being finite (an absurd impact) restarts at rest where its motors are; the count
+    /// is [`Self::divergences`].
+    pub fn advance_to(&mut self, t_secs: f64) -> Option<(usize, ArmedImpact)> {
+        let impact = self.armed.map_or(Impact::NONE, |(_, a)| a.impact);
+        self.advance_with(t_secs, &impact);
+        let now = self.t_secs();
+        match self.armed.as_mut() {
+            Some((j, a)) if !a.applied && now > a.impact.at_secs => {
+                a.applied = true;
+                Some((*j, *a))
+            }
+            _ => None,
+        }
+    }
+
+    /// Integrate the whole chain to `t_secs` under `impact` (on joint `impact.joint`), whatever
+    /// is armed.
+    pub fn advance_with(&mut self, t_secs: f64, impact: &Impact) {
         let step = self.config.max_step_secs;
         let held = &self.targets;
         let blown = with_arm!(&mut self.body, p => {
@@ -368,7 +431,7 @@ mod tests {
 
     fn settle(p: &mut ChainPlant, secs: f64) {
         let t = p.t_secs() + secs;
-        p.advance_to(t, &Impact::NONE);
+        p.advance_with(t, &Impact::NONE);
     }
 
     #[test]
@@ -454,7 +517,7 @@ mod tests {
             kind: DisturbanceKind::Impulse { impulse_nms: 0.05 },
         };
         let t = p.t_secs() + 0.1;
-        p.advance_to(t, &hit);
+        p.advance_with(t, &hit);
         assert!(
             p.shaft_rad(0).abs() > 1e-4,
             "the base joint moved: {}",
@@ -509,5 +572,39 @@ mod tests {
             ChainPlant::new(c, 1500.0).expect_err("friction").field,
             "chain.coulomb_nm"
         );
+    }
+}
+
+#[cfg(test)]
+mod impact_tests {
+    use super::*;
+
+    #[test]
+    fn an_impact_is_armed_by_its_cubes_activation_and_hits_its_joint_once() {
+        let mut p = ChainPlant::new(
+            ChainConfig::qbmove_chain(2, Orientation::Horizontal),
+            1500.0,
+        )
+        .expect("valid");
+        p.set_impact(
+            1,
+            Impact {
+                at_secs: 0.2,
+                joint: 0,
+                kind: DisturbanceKind::Impulse { impulse_nms: 0.02 },
+            },
+        );
+        assert_eq!(p.advance_to(1.0), None, "no activation, no hit");
+        p.set_powered(0, true);
+        assert_eq!(p.advance_to(2.0), None, "cube 1's activation arms nothing");
+        p.set_powered(1, true);
+        assert!(p.advance_to(2.1).is_none());
+        assert!(p.shaft_rad_per_sec(1).abs() < 1e-12);
+        let (j, hit) = p.advance_to(2.3).expect("hit at 2.2");
+        assert_eq!((j, hit.activation), (1, 1));
+        assert!((hit.impact.at_secs - 2.2).abs() < 1e-12);
+        assert!(p.shaft_rad_per_sec(1).abs() > 0.1);
+        assert!(p.advance_to(3.0).is_none(), "once per activation");
+        assert_eq!(p.activations(1), 1);
     }
 }

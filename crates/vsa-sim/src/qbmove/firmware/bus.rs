@@ -5,6 +5,7 @@
 use super::cube::{AppliedImpact, CYCLE_NS, CubeConfig, VirtualCube};
 use super::receiver::FrameCounter;
 use super::{Emitted, ReplyFormat};
+use crate::qbmove::chain::{ChainConfig, ChainPlant};
 use thiserror::Error;
 use vsa_core::ConfigError;
 
@@ -18,6 +19,12 @@ pub struct VirtualBusConfig {
     /// Time from the last byte of a request to the first byte of its reply (ns). Default
     /// 100 µs.
     pub latency_ns: u64,
+    /// Run the cubes as one arm ([`ChainPlant`]): one link per cube, in the order of
+    /// [`Self::cubes`] (base first), each cube answering for its own joint. `None` (the
+    /// default): independent cubes, each on its own plant. In a chain a cube's link, friction
+    /// and servo come from the chain; its own plant configuration gives its impact (armed by
+    /// its activations) and encoder noise.
+    pub chain: Option<ChainConfig>,
 }
 
 impl VirtualBusConfig {
@@ -27,6 +34,7 @@ impl VirtualBusConfig {
             cubes: ids.iter().map(|&id| CubeConfig::new(id)).collect(),
             baud_rate: 2_000_000,
             latency_ns: 100_000,
+            chain: None,
         }
     }
 }
@@ -64,6 +72,19 @@ pub enum VirtualBusConfigError {
     /// The baud rate is 0.
     #[error("baud_rate = 0 is out of range: must be > 0")]
     BaudRate,
+    /// A chain whose links are not the bus's cubes (one link per cube).
+    #[error(
+        "the chain has {links} links for {cubes} cubes on the bus: give one link per cube, base first"
+    )]
+    ChainCubes {
+        /// Links in the chain.
+        links: usize,
+        /// Cubes on the bus.
+        cubes: usize,
+    },
+    /// The chain's parameters out of range.
+    #[error("chain: {0}")]
+    Chain(ConfigError),
 }
 
 /// Bytes a cube puts on the wire, with the simulated time they are due (the bus's answer to
@@ -91,6 +112,7 @@ impl DueReply {
 #[derive(Clone, Debug)]
 pub struct VirtualBus {
     cubes: Vec<VirtualCube>,
+    chain: Option<ChainPlant>,
     now_ns: u64,
     next_cycle_ns: u64,
     byte_ns: u64,
@@ -126,8 +148,30 @@ impl VirtualBus {
                     .map_err(|source| VirtualBusConfigError::Plant { id: c.id, source })?,
             );
         }
+        let chain = match &config.chain {
+            None => None,
+            Some(c) if c.links.len() != cubes.len() => {
+                return Err(VirtualBusConfigError::ChainCubes {
+                    links: c.links.len(),
+                    cubes: cubes.len(),
+                });
+            }
+            Some(c) => {
+                let limit = cubes
+                    .first()
+                    .map_or(1500.0, |cube| f64::from(cube.memory().current_limit));
+                let mut plant =
+                    ChainPlant::new(c.clone(), limit).map_err(VirtualBusConfigError::Chain)?;
+                for (j, (cube, cfg)) in cubes.iter_mut().zip(&config.cubes).enumerate() {
+                    cube.joint = Some(j);
+                    plant.set_impact(j, cfg.plant.impact);
+                }
+                Some(plant)
+            }
+        };
         Ok(Self {
             cubes,
+            chain,
             now_ns: 0,
             next_cycle_ns: 0,
             byte_ns: (10_000_000_000u64).div_ceil(u64::from(config.baud_rate)),
@@ -191,12 +235,30 @@ impl VirtualBus {
         all
     }
 
-    /// Run the firmware cycles and the plants up to `t_ns` (never backwards).
+    /// The chain, when the bus runs its cubes as one arm ([`VirtualBusConfig::chain`]).
+    pub fn chain(&self) -> Option<&ChainPlant> {
+        self.chain.as_ref()
+    }
+
+    /// Run the firmware cycles and the plants up to `t_ns` (never backwards). In a chain the arm
+    /// is integrated once per cycle, then each cube reads and commands its joint.
     pub fn advance_to(&mut self, t_ns: u64) {
         while self.next_cycle_ns <= t_ns {
             let t = self.next_cycle_ns;
+            if let Some(ch) = self.chain.as_mut()
+                && let Some((j, hit)) = ch.advance_to(t as f64 * 1e-9)
+                && let Some(cube) = self.cubes.get_mut(j)
+            {
+                cube.record_impact(AppliedImpact {
+                    id: cube.id(),
+                    activation: hit.activation,
+                    at_secs: hit.impact.at_secs,
+                    since_activation_secs: hit.impact.at_secs - hit.activated_at_secs,
+                    impact: hit.impact,
+                });
+            }
             for c in &mut self.cubes {
-                c.cycle(t);
+                c.cycle(t, self.chain.as_mut());
             }
             self.next_cycle_ns += CYCLE_NS;
         }
@@ -292,5 +354,117 @@ mod tests {
         cfg.cubes[0].plant.inertia_kg_m2 = -1.0;
         let e = VirtualBus::new(&cfg).expect_err("refused");
         assert!(e.to_string().contains("cube 3: inertia_kg_m2"), "{e}");
+    }
+
+    mod chain {
+        use crate::qbmove::chain::{ChainConfig, Orientation};
+        use crate::qbmove::firmware::test_util::*;
+        use vsa_core::disturbance::DisturbanceKind;
+
+        fn chain_bus(ids: &[u8], orientation: Orientation) -> VirtualBus {
+            let mut cfg = VirtualBusConfig::with_ids(ids);
+            for c in &mut cfg.cubes {
+                c.plant.encoder_noise_counts = 0;
+            }
+            let mut chain = ChainConfig::qbmove_chain(ids.len(), orientation);
+            chain.damping_nm_s_per_rad = 0.2;
+            cfg.chain = Some(chain);
+            VirtualBus::new(&cfg).expect("valid")
+        }
+
+        /// The shaft reading (rad) of cube `id` over the wire.
+        fn shaft(b: &mut VirtualBus, t: u64, id: u8) -> f64 {
+            // Wire ticks are internal ticks (65536 per turn) shifted right by the resolution.
+            let res = b.cube(id).expect("cube").memory().res[2];
+            let per_tick = core::f64::consts::TAU / 65536.0 * f64::from(1u32 << res);
+            f64::from(measurements(b, t, id)[2]) * per_tick
+        }
+
+        #[test]
+        fn each_cube_answers_for_its_joint_of_a_vertical_chain() {
+            let mut b = chain_bus(&[1, 2, 3], Orientation::Vertical);
+            for id in 1..=3 {
+                ask(
+                    &mut b,
+                    MS + u64::from(id) * 100_000,
+                    &req(Request::Activate(true), id),
+                );
+                // Stiff: the factory maximum preset (stiffness 32767 = max), at r = 0.
+                ask(
+                    &mut b,
+                    2 * MS + u64::from(id) * 100_000,
+                    &req(
+                        Request::SetPosStiff {
+                            position: 0,
+                            stiffness: 32767,
+                        },
+                        id,
+                    ),
+                );
+            }
+            let t = 8000 * MS;
+            let q: Vec<f64> = (1..=3)
+                .map(|id| shaft(&mut b, t + u64::from(id) * MS, id))
+                .collect();
+            let chain = b.chain().expect("a chain");
+            // Gravity pulls every link down (q < 0), the base joint carries the most.
+            assert!(q[0] < q[1] && q[1] < q[2] && q[2] < 0.0, "{q:?}");
+            for (j, qj) in q.iter().enumerate() {
+                // The wire reads the chain's joint, to the encoder's count (1.5 mrad).
+                assert!(
+                    (qj - chain.shaft_rad(j)).abs() < 3e-3,
+                    "joint {j}: {qj} vs {}",
+                    chain.shaft_rad(j)
+                );
+            }
+            // Every cube's own plant stands still: the chain is the physics.
+            assert_eq!(b.cube(2).expect("cube").plant().shaft_rad(), 0.0);
+            assert_eq!(b.cube(2).expect("cube").joint(), Some(1));
+        }
+
+        #[test]
+        fn a_hit_on_the_tip_cube_moves_the_base_cube_through_the_links() {
+            let mut cfg = VirtualBusConfig::with_ids(&[1, 2]);
+            cfg.cubes[1].plant.impact = Impact {
+                at_secs: 0.2,
+                joint: 0,
+                kind: DisturbanceKind::Impulse { impulse_nms: 0.05 },
+            };
+            cfg.chain = Some(ChainConfig::qbmove_chain(2, Orientation::Horizontal));
+            let mut b = VirtualBus::new(&cfg).expect("valid");
+            ask(&mut b, MS, &req(Request::Activate(true), 1));
+            ask(&mut b, MS + 200_000, &req(Request::Activate(true), 2));
+            let before = b.chain().expect("chain").shaft_rad(0);
+            b.advance_to(400 * MS);
+            let hits = b.applied_impacts();
+            assert_eq!(hits.len(), 1, "{hits:?}");
+            assert_eq!(hits[0].id, 2);
+            assert!(
+                (hits[0].since_activation_secs - 0.2).abs() < 1e-9,
+                "{hits:?}"
+            );
+            let after = b.chain().expect("chain").shaft_rad(0);
+            assert!(
+                (after - before).abs() > 1e-3,
+                "the base joint moved: {before} → {after}"
+            );
+        }
+
+        #[test]
+        fn a_chain_that_does_not_match_the_cubes_is_refused() {
+            let mut cfg = VirtualBusConfig::with_ids(&[1, 2]);
+            cfg.chain = Some(ChainConfig::qbmove_chain(3, Orientation::Vertical));
+            let e = VirtualBus::new(&cfg).expect_err("3 links, 2 cubes");
+            assert_eq!(e, VirtualBusConfigError::ChainCubes { links: 3, cubes: 2 });
+            assert!(e.to_string().contains("3 links for 2 cubes"), "{e}");
+            let mut cfg = VirtualBusConfig::with_ids(&[1]);
+            let mut chain = ChainConfig::qbmove_chain(1, Orientation::Vertical);
+            chain.coulomb_nm = -1.0;
+            cfg.chain = Some(chain);
+            assert!(matches!(
+                VirtualBus::new(&cfg),
+                Err(VirtualBusConfigError::Chain(_))
+            ));
+        }
     }
 }

@@ -9,6 +9,7 @@ use super::memory::{INPUT_MODE_ENCODER3, Memory, control_mode};
 use super::receiver::{Received, Receiver};
 use super::{Emitted, ReplyFormat, asr};
 use crate::qbmove::SplitMix64;
+use crate::qbmove::chain::ChainPlant;
 use crate::qbmove::plant::{CubePlant, CubePlantConfig, RAD_PER_INTERNAL_TICK, encoder_raw};
 use vsa_core::ConfigError;
 use vsa_core::disturbance::Impact;
@@ -113,6 +114,8 @@ pub struct VirtualCube {
     cycles: u64,
     watchdog_offs: u64,
     applied: Vec<AppliedImpact>,
+    /// Its joint in the bus's chain ([`VirtualBus`] run as one arm); `None`: its own plant.
+    pub(super) joint: Option<usize>,
 }
 
 impl VirtualCube {
@@ -155,6 +158,7 @@ impl VirtualCube {
             cycles: 0,
             watchdog_offs: 0,
             applied: Vec::new(),
+            joint: None,
         })
     }
 
@@ -179,9 +183,20 @@ impl VirtualCube {
         self.motor_on_off != 0
     }
 
-    /// The plant (exact physical state).
+    /// Its own plant (exact physical state). In a chain ([`Self::joint`]) the cube's joint is
+    /// the chain's ([`VirtualBus::chain`]) and this plant stands still.
     pub fn plant(&self) -> &CubePlant {
         &self.plant
+    }
+
+    /// Its joint in the bus's chain, if the bus runs its cubes as one arm.
+    pub fn joint(&self) -> Option<usize> {
+        self.joint
+    }
+
+    /// Record an impact the bus's chain applied to this cube's joint.
+    pub(super) fn record_impact(&mut self, a: AppliedImpact) {
+        self.applied.push(a);
     }
 
     /// The working parameter memory (`g_mem`).
@@ -232,26 +247,35 @@ impl VirtualCube {
     // ---------------------------------------------------------------- the 1 kHz cycle
 
     /// One firmware cycle at `t_ns` (`function_scheduler` plus the main loop's watchdog).
-    pub(super) fn cycle(&mut self, t_ns: u64) {
-        if let Some(hit) = self.plant.advance_to(t_ns as f64 * 1e-9) {
-            self.applied.push(AppliedImpact {
-                id: self.c.id,
-                activation: hit.activation,
-                at_secs: hit.impact.at_secs,
-                since_activation_secs: self.plant.config().impact.at_secs,
-                impact: hit.impact,
-            });
-        }
-        let m = self.plant.motors_rad();
-        let angles = [m[0], m[1], self.plant.shaft_rad()];
+    pub(super) fn cycle(&mut self, t_ns: u64, mut chain: Option<&mut ChainPlant>) {
+        let (m, q) = match (self.joint, chain.as_deref_mut()) {
+            // In a chain the bus advanced the arm already; this cube reads its joint.
+            (Some(j), Some(ch)) => (ch.motors_rad(j), ch.shaft_rad(j)),
+            _ => {
+                if let Some(hit) = self.plant.advance_to(t_ns as f64 * 1e-9) {
+                    self.applied.push(AppliedImpact {
+                        id: self.c.id,
+                        activation: hit.activation,
+                        at_secs: hit.impact.at_secs,
+                        since_activation_secs: self.plant.config().impact.at_secs,
+                        impact: hit.impact,
+                    });
+                }
+                (self.plant.motors_rad(), self.plant.shaft_rad())
+            }
+        };
+        let angles = [m[0], m[1], q];
         for (i, &angle) in angles.iter().enumerate() {
             let noise = self.plant.noise_counts(&mut self.rng);
             let raw = encoder_raw(angle, if i == 2 { 1 } else { -1 }, noise);
             self.encoder_reading(i, raw);
         }
-        self.motor_control();
+        self.motor_control(chain.as_deref_mut());
         let limit = f64::from(self.c.current_limit.max(0));
-        let cur = self.plant.currents_ma(limit);
+        let cur = match (self.joint, chain) {
+            (Some(j), Some(ch)) => ch.currents_ma(j, limit),
+            _ => self.plant.currents_ma(limit),
+        };
         self.meas.curr = [libm::round(cur[0]) as i32, libm::round(cur[1]) as i32];
         self.calibration_tick();
         if !self.is_deaf()
@@ -312,9 +336,12 @@ impl VirtualCube {
 
     /// The motor control: the plant's servos replace the firmware's PID; this turns the
     /// references (firmware sign, with offsets) into host motor angles.
-    fn motor_control(&mut self) {
+    fn motor_control(&mut self, mut chain: Option<&mut ChainPlant>) {
         let powered = self.motor_on_off != 0;
-        self.plant.set_powered(powered);
+        match (self.joint, chain.as_deref_mut()) {
+            (Some(j), Some(ch)) => ch.set_powered(j, powered),
+            _ => self.plant.set_powered(powered),
+        }
         if !powered {
             return;
         }
@@ -347,7 +374,10 @@ impl VirtualCube {
             }
             *h = (f64::from(self.g.m_off[i]) - f64::from(native[i]) / mult) * RAD_PER_INTERNAL_TICK;
         }
-        self.plant.set_motor_targets(host);
+        match (self.joint, chain) {
+            (Some(j), Some(ch)) => ch.set_motor_targets(j, host),
+            _ => self.plant.set_motor_targets(host),
+        }
     }
 
     // ---------------------------------------------------------------- the bus side
