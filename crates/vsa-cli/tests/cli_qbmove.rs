@@ -459,6 +459,68 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// `vsa serve --arm vertical`: the cubes are one arm under gravity. With the motors off the
+/// soft springs let it sag, and a plain client reads each joint through the protocol: the base
+/// joint, which carries the whole arm, sags the most.
+#[test]
+fn vsa_serve_runs_a_chain_of_cubes_as_one_arm() {
+    use std::io::{BufRead, BufReader};
+    let mut child = vsa()
+        .args(["serve", "--ids", "1,2,3", "--arm", "vertical", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn vsa serve");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("the port line");
+    let v: Value = serde_json::from_str(&line).expect("JSON");
+    let port = v["port"].as_str().expect("port").to_owned();
+    // Let it sag for a while (the chain settles within a few seconds).
+    std::thread::sleep(Duration::from_secs(3));
+    let r = json(&run(&with_port(
+        &port,
+        &["read", "--ids", "1,2,3", "--samples", "2", "--json"],
+    )));
+    let q = |id: &str| {
+        r["samples"][1]["devices"][id]["shaft_rad"]
+            .as_f64()
+            .expect("q")
+    };
+    let (q1, q2, q3) = (q("1"), q("2"), q("3"));
+    // (Lightly damped, the outer joints may still swing; the base carries the most.)
+    assert!(
+        q1 < -0.1 && q1.abs() > q2.abs() && q1.abs() > q3.abs(),
+        "sags: {q1} {q2} {q3}"
+    );
+    ctrl_c(&child);
+    let out = child.wait_with_output().expect("exit");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("as one arm (3 links, gravity 9.81"), "{err}");
+    // A chain file whose links are not the bus's cubes is a usage error naming the key.
+    let dir = tmp();
+    let f = dir.path().join("chain.toml");
+    std::fs::write(
+        &f,
+        "[[links]]\nmass_kg = 0.6\ncom_m = 0.05\ninertia_kg_m2 = 0.001\nlength_m = 0.1\n",
+    )
+    .expect("write");
+    let o = run(&[
+        "serve",
+        "--ids",
+        "1,2",
+        "--arm-config",
+        f.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("links = 1 tables do not match the bus"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[test]
 fn ports_lists_serial_ports_as_json() {
     let v = json(&run(&["ports", "--json"]));

@@ -13,6 +13,7 @@
 //! Unknown keys are errors (every table is `deny_unknown_fields`; no `#[serde(flatten)]`, which
 //! would silently disable that).
 
+pub mod chain;
 pub mod device;
 pub mod impact;
 pub mod plant;

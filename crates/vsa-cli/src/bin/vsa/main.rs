@@ -115,7 +115,7 @@ enum Command {
     Activate(CubeArgs),
     /// Serve a virtual qbmove bus on a pseudo-terminal (prints its path; Ctrl-C stops it).
     #[command(
-        after_help = "Examples:\n  vsa serve --ids 1,2,3\n  vsa serve --faults drop=0.05,corrupt=0.01,seed=7\n  vsa serve --impact id=1,at=2s,impulse=0.0683\n\nThen point any qbmove client at the printed path, e.g. vsa read --port PATH --ids 1,2,3."
+        after_help = "Examples:\n  vsa serve --ids 1,2,3\n  vsa serve --ids 1,2,3 --arm vertical\n  vsa serve --faults drop=0.05,corrupt=0.01,seed=7\n  vsa serve --impact id=1,at=2s,impulse=0.0683\n\nThen point any qbmove client at the printed path, e.g. vsa read --port PATH --ids 1,2,3."
     )]
     Serve {
         /// Cube IDs on the bus, e.g. `1,2,3` or `1-3`.
@@ -138,6 +138,15 @@ enum Command {
         /// no wake-up delays; use it when measuring loop rates.
         #[arg(long)]
         busy_poll: bool,
+        /// Run the cubes as one arm (cube 1 the base joint), each answering for its joint:
+        /// the ILC experiments' chain (0.6 kg cubes, axes 0.1 m apart, a 0.1 kg bar at the end)
+        /// in a vertical plane under gravity, or a horizontal one.
+        #[arg(long, value_enum, value_name = "PLANE")]
+        arm: Option<vsa_cli::config::chain::ArmOrientation>,
+        /// A chain from a TOML file (links, gravity, viscous and Coulomb friction; see
+        /// `vsa_cli::config::chain`); `--arm` overrides its orientation.
+        #[arg(long, value_name = "PATH")]
+        arm_config: Option<PathBuf>,
         /// Print the path as one JSON object (`{"port": …}`).
         #[arg(long)]
         json: bool,
@@ -412,6 +421,8 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
             latency_us,
             baud,
             busy_poll,
+            arm,
+            arm_config,
             json,
         } => {
             return serve_cmd(
@@ -419,6 +430,7 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 faults.as_deref(),
                 impact.as_deref(),
                 (*latency_us, *baud, *busy_poll),
+                (*arm, arm_config.as_deref()),
                 *json,
             );
         }
@@ -437,6 +449,10 @@ fn serve_cmd(
     faults: Option<&str>,
     impact: Option<&str>,
     (latency_us, baud, busy_poll): (u64, u32, bool),
+    (arm, arm_config): (
+        Option<vsa_cli::config::chain::ArmOrientation>,
+        Option<&std::path::Path>,
+    ),
     json: bool,
 ) -> Result<u8, Failure> {
     use vsa_sim::qbmove::{FaultConfig, ServeConfig};
@@ -457,6 +473,32 @@ fn serve_cmd(
     config.bus.baud_rate = baud;
     config.bus.latency_ns = latency_us.saturating_mul(1000);
     config.busy_poll = busy_poll;
+    let mut chain_text = String::new();
+    if arm.is_some() || arm_config.is_some() {
+        let mut file = match arm_config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| {
+                    usage(anyhow::anyhow!("reading the chain {}: {e}", path.display()))
+                })?;
+                vsa_cli::config::from_toml::<vsa_cli::config::chain::ChainFile>(
+                    &text,
+                    &path.display().to_string(),
+                )
+                .map_err(usage)?
+            }
+            None => vsa_cli::config::chain::ChainFile::default(),
+        };
+        if let Some(o) = arm {
+            file.orientation = o;
+        }
+        let chain = file.chain(ids.len()).map_err(usage)?;
+        chain_text = format!(
+            " as one arm ({} links, gravity {} m/s²)",
+            chain.links.len(),
+            chain.gravity_m_per_s2
+        );
+        config.bus.chain = Some(chain);
+    }
     let server = vsa_sim::qbmove::serve(config).map_err(failure)?;
     if json {
         println!(
@@ -468,7 +510,10 @@ fn serve_cmd(
     }
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    eprintln!("serving cubes {ids:?} on {} until Ctrl-C", server.path());
+    eprintln!(
+        "serving cubes {ids:?}{chain_text} on {} until Ctrl-C",
+        server.path()
+    );
     let stop = interrupt::stop_flag();
     while !stop.load(std::sync::atomic::Ordering::Relaxed) && server.is_running() {
         std::thread::sleep(std::time::Duration::from_millis(20));
