@@ -20,13 +20,13 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use vsa::core::closed_loop::damping_reference;
-use vsa::core::integrate::{Dynamics, OdeState, rk4_step};
-use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmPlant, Link, PlanarArm};
-use vsa::core::model::joint::{JointParams, JointPlant, JointTarget};
-use vsa::core::model::links::{LinkInput, LinkState};
-use vsa::core::model::spring::{LinearSpring, QbmoveSpring, Spring};
+use vsa::base::closed_loop::damping_reference;
+use vsa::base::integrate::{Dynamics, OdeState, rk4_step};
+use vsa::base::model::actuation::Actuation;
+use vsa::base::model::arm::{ArmPlant, Link, PlanarArm};
+use vsa::base::model::joint::{JointParams, JointPlant, JointTarget};
+use vsa::base::model::links::{LinkInput, LinkState};
+use vsa::base::model::spring::{LinearSpring, QbmoveSpring, Spring};
 
 /// Control period and integration step (s): the 1 kHz of every experiment.
 const DT_SECS: f64 = 1e-3;

@@ -62,7 +62,7 @@ fn codec(c: &mut Criterion) {
 /// the start jitter (p50, p99, max), failed ticks and overruns, and the bus's exchange times.
 /// Then criterion times back-to-back ticks against the busy-polling server.
 fn control_loop(c: &mut Criterion) {
-    use vsa::core::hal::{Actuator, Clock, JointCommand, JointState};
+    use vsa::base::hal::{Actuator, Clock, JointCommand, JointState};
     use vsa::qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
     use vsa::qbmove::transport::{BaudRate, Bus};
     use vsa::sim::qbmove::{ServeConfig, VirtualBusServer, serve};

@@ -4,12 +4,12 @@
 //! `mps2-an386` and `mps2-an500` with several impulse magnitudes, writes what each printed to
 //! `target/firmware/an386.txt` and `target/firmware/an500.txt` (or `$VSA_FIRMWARE_OUT_DIR`), and
 //! then runs this test, which recomputes every run with
-//! [`vsa::core::closed_loop::damping_reference`] on the host and compares the bit patterns.
+//! [`vsa::base::closed_loop::damping_reference`] on the host and compares the bit patterns.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use vsa::core::closed_loop::{RunSummary, damping_reference};
+use vsa::base::closed_loop::{RunSummary, damping_reference};
 
 /// The machines and what runs on them.
 const MACHINES: [(&str, &str); 2] = [

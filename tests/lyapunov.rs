@@ -40,14 +40,14 @@
 use std::sync::OnceLock;
 
 use nalgebra::{Matrix2, Vector2};
-use vsa::core::control::damping::DampingLaw;
-use vsa::core::integrate::{Dynamics, Filippov, rk4_step_sliding};
-use vsa::core::metrics::SettlingMeter;
-use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmPlant, Link, PlanarArm};
-use vsa::core::model::joint::JointTarget;
-use vsa::core::model::links::{LinkInput, LinkState};
-use vsa::core::model::spring::LinearSpring;
+use vsa::base::control::damping::DampingLaw;
+use vsa::base::integrate::{Dynamics, Filippov, rk4_step_sliding};
+use vsa::base::metrics::SettlingMeter;
+use vsa::base::model::actuation::Actuation;
+use vsa::base::model::arm::{ArmPlant, Link, PlanarArm};
+use vsa::base::model::joint::JointTarget;
+use vsa::base::model::links::{LinkInput, LinkState};
+use vsa::base::model::spring::LinearSpring;
 
 type Plant = ArmPlant<2, LinearSpring>;
 
@@ -187,7 +187,7 @@ fn attracts(arm: &PlanarArm<2, LinearSpring>, x: &LinkState<2>, i: usize, k_othe
 }
 
 /// The arm sliding on `q̇_i = 0`: the core's Filippov combination
-/// ([`vsa::core::integrate::Filippov`]) of joint `i` at `k_min` and at `k_max`, the other joint
+/// ([`vsa::base::integrate::Filippov`]) of joint `i` at `k_min` and at `k_max`, the other joint
 /// at `k_other`. The arm with linear springs is affine in `k_i`, so the combination is the arm
 /// under the equivalent stiffness that keeps `q̈_i = 0`.
 fn sliding_inputs(i: usize, k_other: f64) -> (LinkInput<2>, LinkInput<2>) {

@@ -2,18 +2,18 @@
 //!
 //! The paper reports 2.06 s (k_min), 2.18 s (k_max), 0.93 s (switching), from the impact, band
 //! 0.05 rad, for "an impulsive external torque of 1 N m" that it does not further specify.
-//! Two disturbance models are checked (see `vsa::core::disturbance`): an ideal impulse
+//! Two disturbance models are checked (see `vsa::base::disturbance`): an ideal impulse
 //! J = 0.0683 N m s and a release from rest at q0 = 1.59 rad. Each settling time must be within
 //! 10 % of the paper's; the switching law must settle in less than half the time of the better
 //! constant stiffness; and, as a check the models were not fitted to, at doubled inertia the
 //! switching law must still beat both constant stiffnesses (the robustness claim, Fig. 6).
 
-use vsa::core::closed_loop::{RunConfig, RunSummary, run_joint};
-use vsa::core::control::damping::{AnticipatedDamping, ConstantStiffness, DampingLaw};
-use vsa::core::control::{JointController, PerJoint};
-use vsa::core::disturbance::Impact;
-use vsa::core::model::actuation::Actuation;
-use vsa::core::model::joint::{JointParams, JointPlant};
+use vsa::base::closed_loop::{RunConfig, RunSummary, run_joint};
+use vsa::base::control::damping::{AnticipatedDamping, ConstantStiffness, DampingLaw};
+use vsa::base::control::{JointController, PerJoint};
+use vsa::base::disturbance::Impact;
+use vsa::base::model::actuation::Actuation;
+use vsa::base::model::joint::{JointParams, JointPlant};
 
 const PAPER: [(&str, f64); 3] = [("kmin", 2.06), ("kmax", 2.18), ("switching", 0.93)];
 

@@ -1,6 +1,6 @@
 //! Whole-arm full-state feedback through the one loop: an LQR `u = u* − K (x − x*)` on a
 //! vertical 2-DoF arm with a VSA in each joint, computed from the discrete model's Jacobians,
-//! run by `vsa::core::run::run` on the core's plant-backed device, settles where the linear
+//! run by `vsa::base::run::run` on the core's plant-backed device, settles where the linear
 //! model `δx_{k+1} = (A − BK) δx_k` says it does.
 //!
 //! The arm: link 1 a qbmove cube, link 2 the D3.2.2 §2.4.1 link, gravity 9.81 m/s², linear
@@ -12,15 +12,15 @@ use std::convert::Infallible;
 use std::sync::atomic::AtomicBool;
 
 use nalgebra::{SMatrix, SVector};
-use vsa::core::control::Controller;
-use vsa::core::device::{DeviceConfig, PlantDevice};
-use vsa::core::disturbance::Impact;
-use vsa::core::hal::{JointCommand, JointState};
-use vsa::core::model::actuation::Actuation;
-use vsa::core::model::arm::{ArmPlant, PlanarArm};
-use vsa::core::model::discrete::Arm2Model;
-use vsa::core::model::spring::LinearSpring;
-use vsa::core::run::{Observer, RunSpec, Tick, run};
+use vsa::base::control::Controller;
+use vsa::base::device::{DeviceConfig, PlantDevice};
+use vsa::base::disturbance::Impact;
+use vsa::base::hal::{JointCommand, JointState};
+use vsa::base::model::actuation::Actuation;
+use vsa::base::model::arm::{ArmPlant, PlanarArm};
+use vsa::base::model::discrete::Arm2Model;
+use vsa::base::model::spring::LinearSpring;
+use vsa::base::run::{Observer, RunSpec, Tick, run};
 
 const DT_SECS: f64 = 1e-3;
 const K_HOLD: f64 = 0.65;
