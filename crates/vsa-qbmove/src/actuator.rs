@@ -38,7 +38,7 @@
 //! angle between reads; its stiffness is the model's `∂τ/∂q` at the measured preset and
 //! deflection.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use vsa_core::hal::{Actuator, Clock, Interval, JointCommand, JointLimits, JointState};
 use vsa_core::model::spring::{QbmoveSpring, Spring};
@@ -46,7 +46,7 @@ use vsa_core::model::spring::{QbmoveSpring, Spring};
 use crate::codec::{Firmware, Request};
 use crate::device::{Device, MOTORS_ON};
 use crate::error::{Command, Error};
-use crate::transport::{BaudRate, Bus, BusConfig, SerialTransport, Transport};
+use crate::transport::{BaudRate, Bus, BusConfig, SerialTransport, Transport, TransportInstant};
 
 /// What to do with a command outside the limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -142,7 +142,7 @@ pub struct QbmoveBus<T: Transport = SerialTransport> {
     cubes: Vec<Cube>,
     config: QbmoveBusConfig,
     enabled: bool,
-    origin: Instant,
+    origin: T::Instant,
     clamped: u64,
 }
 
@@ -218,11 +218,11 @@ impl<T: Transport> QbmoveBus<T> {
             cubes.push(Cube::new(device, &config));
         }
         Ok(Self {
+            origin: bus.now(),
             bus,
             cubes,
             config,
             enabled: false,
-            origin: Instant::now(),
             clamped: 0,
         })
     }
@@ -280,7 +280,8 @@ impl<T: Transport> QbmoveBus<T> {
     }
 
     fn now(&self) -> u64 {
-        u64::try_from(self.origin.elapsed().as_nanos()).unwrap_or(u64::MAX)
+        let elapsed = self.bus.now().saturating_since(self.origin);
+        u64::try_from(elapsed.as_nanos()).unwrap_or(u64::MAX)
     }
 
     fn all_off(&mut self) -> Result<(), Error> {
@@ -553,26 +554,18 @@ impl<T: Transport> Actuator for QbmoveBus<T> {
     }
 }
 
+/// The transport's clock, from the moment of [`QbmoveBus::connect`]: over a serial port the
+/// wall clock (waiting sleeps, then spins for the last 100 µs), over a virtual transport its
+/// virtual time (waiting advances it and the simulated cubes: a tick loop runs
+/// deterministically, as fast as the simulation computes).
 impl<T: Transport> Clock for QbmoveBus<T> {
     fn now_ns(&self) -> u64 {
         self.now()
     }
 
-    /// Sleep until 100 µs before the deadline, then spin (yielding) to it.
     fn wait_until_ns(&mut self, deadline_ns: u64) {
-        let deadline = self.origin + Duration::from_nanos(deadline_ns);
-        loop {
-            let now = Instant::now();
-            if now >= deadline {
-                return;
-            }
-            let left = deadline - now;
-            if left > Duration::from_micros(200) {
-                std::thread::sleep(left - Duration::from_micros(100));
-            } else {
-                std::thread::yield_now();
-            }
-        }
+        let deadline = self.origin.after(Duration::from_nanos(deadline_ns));
+        self.bus.transport_mut().wait_until(deadline);
     }
 }
 

@@ -288,14 +288,15 @@ impl Device {
 
     /// Poll GET_ACTIVATE until the motors are on (`on`) or off, as the firmware applies
     /// CMD_ACTIVATE on its next control cycle (about 1 ms): up to 6 reads, 2 ms apart (the
-    /// official Simulink block makes 5 tries). Returns the last activation byte read.
+    /// official Simulink block makes 5 tries; the pauses are on the bus's clock, [`Bus::wait`]).
+    /// Returns the last activation byte read.
     pub fn wait_activation<T: Transport>(&self, bus: &mut Bus<T>, on: bool) -> Result<u8, Error> {
         let mut state = self.get_activation(bus)?;
         for _ in 0..5 {
             if (state & MOTORS_ON == MOTORS_ON) == on && (on || state == 0) {
                 break;
             }
-            std::thread::sleep(Duration::from_millis(2));
+            bus.wait(Duration::from_millis(2));
             state = self.get_activation(bus)?;
         }
         Ok(state)
@@ -577,7 +578,7 @@ impl Device {
         self.ack(bus, &Request::SetZeros([0; 3]))?;
         // The firmware applies offsets at its next 1 kHz cycle and answers with the previous
         // cycle's reading: give it a few cycles.
-        std::thread::sleep(Duration::from_millis(10));
+        bus.wait(Duration::from_millis(10));
         let w = self.get_measurements(bus)?.raw_ticks;
         let offsets = match self.firmware {
             Firmware::Advanced | Firmware::MakerPro => w.map(i16::wrapping_neg),

@@ -5,6 +5,11 @@
 //! [`vsa_core::hal::ErrorKind`] through [`hal::Error::kind`]. Statistics of the failed
 //! exchange ([`RequestStats`]) travel with timeouts and bad replies, so retries are never
 //! silent.
+//!
+//! A transport's own error ([`Transport::Error`]: `io::Error` for the serial port, the virtual
+//! transport's for the simulated bus) is mapped once, into [`Error::Io`]: what the driver was
+//! doing, the [`ErrorKind`] the transport gives it ([`Transport::error_kind`]) and the error
+//! itself as the `source`, so `Error` is one type whatever the transport.
 
 use core::fmt;
 use std::io;
@@ -14,7 +19,7 @@ use vsa_core::hal::{self, ErrorKind};
 
 use crate::codec::cmd;
 use crate::params::ParamError;
-use crate::transport::RequestStats;
+use crate::transport::{RequestStats, Transport};
 
 /// A command byte, displayed with its name: `GET_MEASUREMENTS (132)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -184,9 +189,12 @@ pub enum Error {
     Io {
         /// What the driver was doing (`"writing a frame"`, ...).
         op: &'static str,
-        /// The I/O error.
+        /// What kind of failure, as the transport classifies it ([`Transport::error_kind`]).
+        kind: ErrorKind,
+        /// The transport's error ([`Transport::Error`]; `io::Error` for a serial port): reach
+        /// it with `downcast_ref`.
         #[source]
-        source: io::Error,
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
     },
     /// No reply at all within the deadline, on every attempt.
     #[error(
@@ -320,8 +328,13 @@ pub enum Error {
 }
 
 impl Error {
-    pub(crate) fn io(op: &'static str, source: io::Error) -> Self {
-        Error::Io { op, source }
+    /// The driver's error for a transport error met while doing `op`.
+    pub fn io<T: Transport + ?Sized>(op: &'static str, source: T::Error) -> Self {
+        Error::Io {
+            op,
+            kind: T::error_kind(&source),
+            source: Box::new(source),
+        }
     }
 
     /// Statistics of the failed exchange, for timeouts and bad replies.
@@ -333,7 +346,8 @@ impl Error {
     }
 }
 
-fn io_kind(e: &io::Error) -> ErrorKind {
+/// How an `io::Error` of a serial port is classified: timeouts, hang-ups, the rest.
+pub(crate) fn io_kind(e: &io::Error) -> ErrorKind {
     use io::ErrorKind as K;
     match e.kind() {
         K::TimedOut | K::WouldBlock => ErrorKind::Timeout,
@@ -354,7 +368,7 @@ impl hal::Error for Error {
                 OpenErrorKind::NotFound => ErrorKind::Disconnected,
                 _ => ErrorKind::Other,
             },
-            Error::Io { source, .. } => io_kind(source),
+            Error::Io { kind, .. } => *kind,
             Error::Timeout { .. } => ErrorKind::Timeout,
             Error::BadReply { .. } | Error::Nack { .. } | Error::ParamList { .. } => {
                 ErrorKind::Protocol
@@ -414,5 +428,26 @@ mod tests {
         };
         assert_eq!(e.kind(), ErrorKind::Limit);
         assert!(e.to_string().contains("motor_1_rad = 3"), "{e}");
+    }
+
+    #[test]
+    fn a_transport_error_is_mapped_once_and_kept_as_the_source() {
+        use crate::transport::SerialTransport;
+        let e = Error::io::<SerialTransport>(
+            "reading a reply",
+            io::Error::new(io::ErrorKind::BrokenPipe, "hang-up"),
+        );
+        assert_eq!(e.kind(), ErrorKind::Disconnected);
+        assert_eq!(
+            e.to_string(),
+            "serial port failed while reading a reply: hang-up"
+        );
+        let source = std::error::Error::source(&e).expect("kept");
+        let io = source.downcast_ref::<io::Error>().expect("an io::Error");
+        assert_eq!(io.kind(), io::ErrorKind::BrokenPipe);
+        let e = Error::io::<SerialTransport>("x", io::Error::from(io::ErrorKind::TimedOut));
+        assert_eq!(e.kind(), ErrorKind::Timeout);
+        let e = Error::io::<SerialTransport>("x", io::Error::other("?"));
+        assert_eq!(e.kind(), ErrorKind::Other);
     }
 }

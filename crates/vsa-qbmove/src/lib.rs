@@ -6,15 +6,20 @@
 //! - [`units`]: wire ticks and mA to SI and back. Hardware units stay inside this crate.
 //!
 //! With feature `std`, the host-side driver:
-//! - `transport`: the [`Transport`](transport::Transport) trait, the serial port behind it,
-//!   and the [`Bus`](transport::Bus) (request/response with per-request deadlines, explicit
-//!   retries and statistics; port listing; bus scan; the USB-serial latency timer).
+//! - `transport`: the [`Transport`](transport::Transport) trait — a byte pipe that owns its
+//!   time (its instant, deadlines, waiting) and its error type — the serial port behind it,
+//!   and the [`Bus`](transport::Bus) (request/response with per-request deadlines on the
+//!   transport's clock, explicit retries and statistics; port listing; bus scan; the USB-serial
+//!   latency timer). `vsa_sim::qbmove::VirtualTransport` is the other implementation: the
+//!   virtual firmware in the same process, in virtual time, which the driver's tests run on.
 //! - `device`: one cube's API, SI at the surface and raw wire values alongside, commands
 //!   checked against the cube's limits before they are sent; the firmware quirks.
 //! - `params`, `info`: the parameter list and the GET_INFO text.
 //! - `actuator`: [`vsa_core::hal::Actuator`] + `Clock` for a bus of N cubes
-//!   (`QbmoveBus`): nothing moves on connect, motors off on drop, watchdog on during runs.
-//! - `error`: one error enum with structured fields, implementing `vsa_core::hal::Error`.
+//!   (`QbmoveBus`): nothing moves on connect, motors off on drop, watchdog on during runs; its
+//!   clock is the transport's.
+//! - `error`: one error enum with structured fields, implementing `vsa_core::hal::Error`; a
+//!   transport's error is mapped into it once, kept as the source.
 //!
 //! ```no_run
 //! # #[cfg(feature = "std")]

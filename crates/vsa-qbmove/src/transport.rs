@@ -3,8 +3,15 @@
 //!
 //! # Layers
 //! - [`Transport`]: the byte pipe (discard stale input, write one frame, read until a
-//!   deadline). [`SerialTransport`] implements it over any `serialport::SerialPort`; tests can
-//!   implement it over anything.
+//!   deadline) **and its clock**: each transport says what its time is ([`Transport::Instant`],
+//!   [`Transport::now`], [`Transport::make_deadline`], [`Transport::wait_until`]) and what its
+//!   errors are ([`Transport::Error`], [`Transport::is_timeout_error`],
+//!   [`Transport::error_kind`]); dynamixel2-rs' `SerialPort` is the model.
+//!   - [`SerialTransport`] implements it over any `serialport::SerialPort` (a USB-serial
+//!     adapter, a pseudo-terminal): wall-clock time ([`std::time::Instant`]), `io::Error`.
+//!   - `vsa_sim::qbmove::VirtualTransport` implements it over the sans-io virtual firmware in
+//!     the same process: **virtual** time that only moves when the driver waits, so a request,
+//!     a timeout or a control loop over it is deterministic and runs faster than real time.
 //! - [`Bus`]: one request at a time to one cube on a multi-drop line. For every request it
 //!   1. throws away stale input (a late reply to an earlier request must not be taken for this
 //!      one; qbAPI does the same),
@@ -21,6 +28,16 @@
 //!   Every exchange yields [`RequestStats`] (attempts, retries, skipped frames, bad checksums,
 //!   elapsed time); the bus keeps the last one ([`Bus::last_request`]) and running totals
 //!   ([`Bus::stats`]). Errors carry the stats of the failed exchange. Retries are never silent.
+//!
+//! # Time
+//! Every deadline, every elapsed time in [`RequestStats`] and every pause of the driver
+//! ([`Bus::wait`]: the polls of `Device::wait_activation`, the settling of `Device::set_zeros`)
+//! is on the transport's clock, and so is the [`vsa_core::hal::Clock`] of
+//! [`QbmoveBus`](crate::actuator::QbmoveBus). Over a [`SerialTransport`] that is the monotonic
+//! wall clock and waiting sleeps; over a virtual transport waiting advances the virtual clock
+//! (and the simulated cubes with it). A transport's errors reach the driver once, as
+//! [`Error::Io`] with the transport's error kept as its source and its
+//! [`kind`](vsa_core::hal::ErrorKind) from [`Transport::error_kind`].
 //!
 //! # Deadlines
 //! [`BusConfig::reply_timeout`] (default 4 ms, qbAPI's `READ_TIMEOUT`) is the deadline of each
@@ -56,50 +73,126 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
+use vsa_core::hal::ErrorKind;
 
 use crate::codec::{
     self, BAUD_DIVIDER_2M, BAUD_DIVIDER_460K8, BROADCAST_ID, DecodeError, Decoder, Firmware,
     MAX_FRAME, Reply, ReplyError, ReplyKind, Request, cmd,
 };
-use crate::error::{Command, Error, ReplyProblem, open_kind};
+use crate::error::{Command, Error, ReplyProblem, io_kind, open_kind};
 
-/// The byte pipe under a [`Bus`] (dynamixel2-rs style: the bus makes the deadlines, the
-/// transport only waits for bytes until one).
+/// A point in a [`Transport`]'s time: [`std::time::Instant`] for a real port, a virtual
+/// instant for a simulated one. Ordered; durations between two of them saturate at zero.
+pub trait TransportInstant: Copy + Ord + core::fmt::Debug {
+    /// `self + d` (saturating at the latest representable instant).
+    fn after(self, d: Duration) -> Self;
+    /// `self − earlier`, or zero if `earlier` is later.
+    fn saturating_since(self, earlier: Self) -> Duration;
+}
+
+impl TransportInstant for Instant {
+    fn after(self, d: Duration) -> Self {
+        // `Instant + Duration` panics on overflow; a deadline that far out is "never".
+        self.checked_add(d)
+            .or_else(|| self.checked_add(Duration::from_secs(86_400 * 365)))
+            .unwrap_or(self)
+    }
+    fn saturating_since(self, earlier: Self) -> Duration {
+        self.saturating_duration_since(earlier)
+    }
+}
+
+/// The byte pipe under a [`Bus`], with its own clock and error type (dynamixel2-rs style: the
+/// bus makes the deadlines on the transport's clock, the transport only waits for bytes until
+/// one). See the [module docs](self#time).
 pub trait Transport {
+    /// What reading, writing or configuring the port fails with. The bus keeps it as the
+    /// source of [`Error::Io`].
+    type Error: std::error::Error + Send + Sync + 'static;
+    /// A point in this transport's time.
+    type Instant: TransportInstant;
+
+    /// Now, on this transport's clock.
+    fn now(&self) -> Self::Instant;
+    /// The instant `timeout` from now.
+    fn make_deadline(&self, timeout: Duration) -> Self::Instant {
+        self.now().after(timeout)
+    }
+    /// Return at `deadline` (or, on a real clock, as soon as possible after it); a deadline in
+    /// the past returns at once. A real port sleeps; a virtual one advances its clock.
+    fn wait_until(&mut self, deadline: Self::Instant);
+    /// Whether `error` only says that a read's deadline passed (the bus then treats it as "no
+    /// bytes", like `Ok(0)`).
+    fn is_timeout_error(error: &Self::Error) -> bool;
+    /// How the driver classifies `error` ([`vsa_core::hal::Error::kind`] of [`Error::Io`]).
+    /// Default: [`ErrorKind::Timeout`] for timeout errors, else [`ErrorKind::Other`].
+    fn error_kind(error: &Self::Error) -> ErrorKind {
+        if Self::is_timeout_error(error) {
+            ErrorKind::Timeout
+        } else {
+            ErrorKind::Other
+        }
+    }
+
     /// Throw away whatever is waiting in the input; returns how many bytes were dropped (as far
     /// as the transport can tell).
-    fn discard_input(&mut self) -> io::Result<usize>;
+    fn discard_input(&mut self) -> Result<usize, Self::Error>;
     /// Write one whole frame (one write call where the platform allows).
-    fn write_frame(&mut self, frame: &[u8]) -> io::Result<()>;
+    fn write_frame(&mut self, frame: &[u8]) -> Result<(), Self::Error>;
     /// Read what is available into `buf`, waiting at most until `deadline`; `Ok(0)` when the
     /// deadline passed with nothing to read. Called past the deadline, it should still return
     /// bytes already received (without waiting): the bus makes one such call before it gives
     /// up, so a reply that arrived while the caller was descheduled is not lost.
-    fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize>;
+    fn read_until(&mut self, buf: &mut [u8], deadline: Self::Instant)
+    -> Result<usize, Self::Error>;
     /// Change the host side's baud rate (after the cubes were told with `SET_BAUDRATE`).
-    fn set_baud_rate(&mut self, baud: u32) -> io::Result<()> {
-        let _ = baud;
-        Err(io::Error::new(
-            io::ErrorKind::Unsupported,
-            "this transport cannot change its baud rate",
-        ))
-    }
+    fn set_baud_rate(&mut self, baud: u32) -> Result<(), Self::Error>;
 }
 
-impl<T: Transport + ?Sized> Transport for Box<T> {
-    fn discard_input(&mut self) -> io::Result<usize> {
-        (**self).discard_input()
-    }
-    fn write_frame(&mut self, frame: &[u8]) -> io::Result<()> {
-        (**self).write_frame(frame)
-    }
-    fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
-        (**self).read_until(buf, deadline)
-    }
-    fn set_baud_rate(&mut self, baud: u32) -> io::Result<()> {
-        (**self).set_baud_rate(baud)
-    }
+macro_rules! forward_transport {
+    ($($t:tt)*) => {
+        $($t)* {
+            type Error = T::Error;
+            type Instant = T::Instant;
+            fn now(&self) -> Self::Instant {
+                (**self).now()
+            }
+            fn make_deadline(&self, timeout: Duration) -> Self::Instant {
+                (**self).make_deadline(timeout)
+            }
+            fn wait_until(&mut self, deadline: Self::Instant) {
+                (**self).wait_until(deadline)
+            }
+            fn is_timeout_error(error: &Self::Error) -> bool {
+                T::is_timeout_error(error)
+            }
+            fn error_kind(error: &Self::Error) -> ErrorKind {
+                T::error_kind(error)
+            }
+            fn discard_input(&mut self) -> Result<usize, Self::Error> {
+                (**self).discard_input()
+            }
+            fn write_frame(&mut self, frame: &[u8]) -> Result<(), Self::Error> {
+                (**self).write_frame(frame)
+            }
+            fn read_until(
+                &mut self,
+                buf: &mut [u8],
+                deadline: Self::Instant,
+            ) -> Result<usize, Self::Error> {
+                (**self).read_until(buf, deadline)
+            }
+            fn set_baud_rate(&mut self, baud: u32) -> Result<(), Self::Error> {
+                (**self).set_baud_rate(baud)
+            }
+        }
+    };
 }
+
+forward_transport!(impl<T: Transport + ?Sized> Transport for Box<T>);
+// A bus over `&mut transport` leaves the transport with the caller (tests inspect a virtual
+// transport after the bus that used it is gone).
+forward_transport!(impl<T: Transport + ?Sized> Transport for &mut T);
 
 /// The two rates the qbmove firmware supports (fact sheet §1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -161,6 +254,39 @@ impl SerialTransport {
 }
 
 impl Transport for SerialTransport {
+    type Error = io::Error;
+    type Instant = Instant;
+
+    fn now(&self) -> Instant {
+        Instant::now()
+    }
+
+    /// Sleep until 100 µs before the deadline, then spin (yielding) to it.
+    fn wait_until(&mut self, deadline: Instant) {
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return;
+            }
+            let left = deadline - now;
+            if left > Duration::from_micros(200) {
+                std::thread::sleep(left - Duration::from_micros(100));
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+
+    /// `TimedOut` (which [`read_until`](Transport::read_until) already turns into `Ok(0)`).
+    fn is_timeout_error(error: &io::Error) -> bool {
+        error.kind() == io::ErrorKind::TimedOut
+    }
+
+    /// Timeouts, hang-ups (the adapter unplugged, the pty closed) and the rest.
+    fn error_kind(error: &io::Error) -> ErrorKind {
+        io_kind(error)
+    }
+
     fn discard_input(&mut self) -> io::Result<usize> {
         let waiting = self.port.bytes_to_read().map_err(io::Error::from)?;
         if waiting > 0 {
@@ -428,22 +554,36 @@ impl<T: Transport> Bus<T> {
     pub fn set_host_baud_rate(&mut self, baud: BaudRate) -> Result<(), Error> {
         self.transport
             .set_baud_rate(baud.bits_per_sec())
-            .map_err(|e| Error::io("changing the baud rate", e))
+            .map_err(|e| Error::io::<T>("changing the baud rate", e))
+    }
+
+    /// Now, on the transport's clock (see the [module docs](self#time)).
+    pub fn now(&self) -> T::Instant {
+        self.transport.now()
+    }
+
+    /// Pause for `d` on the transport's clock: a real port sleeps, a virtual one advances its
+    /// clock (and its simulated cubes). The driver's own pauses (activation polls, zeroing)
+    /// go through here.
+    pub fn wait(&mut self, d: Duration) {
+        let deadline = self.transport.make_deadline(d);
+        self.transport.wait_until(deadline);
     }
 
     /// End an exchange that started at `start`: its time into `stats`, `stats` into the totals
     /// and [`Bus::last_request`].
-    fn record(&mut self, stats: &mut RequestStats, start: Instant, failed: bool, timeout: bool) {
-        stats.elapsed = start.elapsed();
+    fn record(&mut self, stats: &mut RequestStats, start: T::Instant, failed: bool, timeout: bool) {
+        stats.elapsed = self.transport.now().saturating_since(start);
         self.stats.add(stats, failed, timeout);
         self.last = Some(*stats);
     }
 
     /// Start an exchange: the request's frame (and its length), the start time, empty stats.
     fn begin(
+        &self,
         id: u8,
         request: &Request<'_>,
-    ) -> Result<([u8; MAX_FRAME], usize, Instant, RequestStats), Error> {
+    ) -> Result<([u8; MAX_FRAME], usize, T::Instant, RequestStats), Error> {
         let mut frame = [0u8; MAX_FRAME];
         // The only encode failure is a payload over 126 bytes, which no request the driver
         // builds has; report it as a bad ID/command combination rather than panic.
@@ -457,7 +597,7 @@ impl<T: Transport> Bus<T> {
             command: request.command(),
             ..RequestStats::default()
         };
-        Ok((frame, n, Instant::now(), stats))
+        Ok((frame, n, self.transport.now(), stats))
     }
 
     /// A request every cube would answer at once cannot be read back.
@@ -476,12 +616,12 @@ impl<T: Transport> Bus<T> {
         let stale = self
             .transport
             .discard_input()
-            .map_err(|e| Error::io("discarding stale input", e))?;
+            .map_err(|e| Error::io::<T>("discarding stale input", e))?;
         stats.stale_bytes += stale as u32;
         self.decoder.reset();
         self.transport
             .write_frame(frame)
-            .map_err(|e| Error::io("writing a frame", e))?;
+            .map_err(|e| Error::io::<T>("writing a frame", e))?;
         stats.attempts += 1;
         stats.bytes_written += frame.len() as u32;
         Ok(())
@@ -490,7 +630,7 @@ impl<T: Transport> Bus<T> {
     /// Send a request that has no reply (set inputs, activate, watchdog, ...). Stale input is
     /// flushed first; nothing is read.
     pub fn send(&mut self, id: u8, request: &Request<'_>) -> Result<RequestStats, Error> {
-        let (frame, n, start, mut stats) = Self::begin(id, request)?;
+        let (frame, n, start, mut stats) = self.begin(id, request)?;
         let r = self.write_attempt(&frame[..n], &mut stats);
         self.record(&mut stats, start, r.is_err(), false);
         r.map(|()| stats)
@@ -541,7 +681,7 @@ impl<T: Transport> Bus<T> {
         repeats: u32,
     ) -> Result<(Reply, RequestStats), Error> {
         let command = Command(request.command());
-        let (frame, n, start, mut stats) = Self::begin(id, request)?;
+        let (frame, n, start, mut stats) = self.begin(id, request)?;
         let mut problem = None;
         for attempt in 0..=repeats {
             if attempt > 0 {
@@ -551,7 +691,7 @@ impl<T: Transport> Bus<T> {
                 self.record(&mut stats, start, true, false);
                 return Err(e);
             }
-            let deadline = Instant::now() + timeout;
+            let deadline = self.transport.make_deadline(timeout);
             match self.read_frame(id, request, firmware, deadline, &mut stats) {
                 Err(e) => {
                     self.record(&mut stats, start, true, false);
@@ -584,7 +724,7 @@ impl<T: Transport> Bus<T> {
         timeout: Duration,
         problem: Option<ReplyProblem>,
         mut stats: RequestStats,
-        start: Instant,
+        start: T::Instant,
     ) -> Error {
         self.record(&mut stats, start, true, problem.is_none());
         match problem {
@@ -603,12 +743,26 @@ impl<T: Transport> Bus<T> {
         }
     }
 
+    /// One read until `deadline`; a timeout error of the transport is "no bytes".
+    fn read_some(
+        &mut self,
+        buf: &mut [u8],
+        deadline: T::Instant,
+        op: &'static str,
+    ) -> Result<usize, Error> {
+        match self.transport.read_until(buf, deadline) {
+            Ok(n) => Ok(n),
+            Err(e) if T::is_timeout_error(&e) => Ok(0),
+            Err(e) => Err(Error::io::<T>(op, e)),
+        }
+    }
+
     fn read_frame(
         &mut self,
         id: u8,
         request: &Request<'_>,
         firmware: Firmware,
-        deadline: Instant,
+        deadline: T::Instant,
         stats: &mut RequestStats,
     ) -> Result<Attempt<Reply>, Error> {
         let mut buf = [0u8; 256];
@@ -616,11 +770,8 @@ impl<T: Transport> Bus<T> {
         loop {
             // A read that starts past the deadline is the last one (the transport still hands
             // over bytes that arrived in time; a flood of bytes cannot keep us here).
-            let last = Instant::now() >= deadline;
-            let n = self
-                .transport
-                .read_until(&mut buf, deadline)
-                .map_err(|e| Error::io("reading a reply", e))?;
+            let last = self.transport.now() >= deadline;
+            let n = self.read_some(&mut buf, deadline, "reading a reply")?;
             if n == 0 {
                 return Ok(Attempt::Failed(problem));
             }
@@ -740,7 +891,7 @@ impl<T: Transport> Bus<T> {
     ) -> Result<(Vec<u8>, RequestStats), Error> {
         let command = Command(request.command());
         Self::refuse_broadcast(id, command)?;
-        let (frame, n, start, mut stats) = Self::begin(id, request)?;
+        let (frame, n, start, mut stats) = self.begin(id, request)?;
         let mut problem = None;
         let framed = request.reply_kind() == ReplyKind::LongFrame;
         for attempt in 0..=self.config.max_repeats {
@@ -786,12 +937,11 @@ impl<T: Transport> Bus<T> {
     ) -> Result<Vec<u8>, Error> {
         let mut out = Vec::new();
         let mut buf = [0u8; 1024];
-        let mut deadline = Instant::now() + self.config.long_first_byte_timeout;
+        let mut deadline = self
+            .transport
+            .make_deadline(self.config.long_first_byte_timeout);
         while out.len() < self.config.long_max_bytes {
-            let n = self
-                .transport
-                .read_until(&mut buf, deadline)
-                .map_err(|e| Error::io("reading a long reply", e))?;
+            let n = self.read_some(&mut buf, deadline, "reading a long reply")?;
             if n == 0 {
                 break;
             }
@@ -801,7 +951,7 @@ impl<T: Transport> Bus<T> {
             if matches!(complete(&out), Some(Ok(()))) {
                 break;
             }
-            deadline = Instant::now() + self.config.quiet_gap;
+            deadline = self.transport.make_deadline(self.config.quiet_gap);
         }
         Ok(out)
     }

@@ -21,6 +21,10 @@
 //! - [`server`]: the pseudo-terminal server: [`server::serve`] opens a pty pair, prints nothing,
 //!   returns a [`server::VirtualBusServer`] whose [`path`](server::VirtualBusServer::path) is the
 //!   device a client opens; a thread advances the plants in real time and writes the replies.
+//! - [`virtual_transport`]: the same bus in the client's process, in **virtual time**:
+//!   [`VirtualTransport`] implements vsa-qbmove's `Transport`, so its driver (`Bus`, `QbmoveBus`)
+//!   talks to the firmware emulation directly — no pty, no thread, no wall clock; time moves only
+//!   when the driver waits, deterministically. The driver's own tests run on it.
 //!
 //! # Example
 //! ```no_run
@@ -38,6 +42,7 @@ pub mod firmware;
 pub mod plant;
 #[cfg(unix)]
 pub mod server;
+pub mod virtual_transport;
 
 pub use faults::{CorruptScope, Disconnect, Fate, FaultConfig, FaultInjector, FaultParseError};
 pub use firmware::{
@@ -47,6 +52,10 @@ pub use firmware::{
 pub use plant::{ArmedImpact, CubePlant, CubeSpring, PlantConfig};
 #[cfg(unix)]
 pub use server::{Counters, CubeSnapshot, ServeConfig, ServeError, VirtualBusServer, serve};
+pub use virtual_transport::{
+    DisconnectCause, HostWrite, ReplyHook, TransportCounters, VirtualInstant, VirtualTransport,
+    VirtualTransportError,
+};
 
 /// A tiny deterministic RNG (splitmix64, Steele et al. 2014): the encoder noise and the fault
 /// injection draw from it, so a seed reproduces a run bit for bit.
