@@ -24,7 +24,7 @@ use vsa_qbmove::error::{Command, Error, ReplyProblem};
 use vsa_qbmove::params::ParamValue;
 use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, Transport, TransportInstant};
 use vsa_sim::qbmove::{
-    self as vq, Disconnect, DisconnectCause, FaultConfig, Reply, ReplyFormat, VirtualInstant,
+    self as vq, Disconnect, DisconnectCause, FaultConfig, DueReply, ReplyFormat, VirtualInstant,
     VirtualTransport, VirtualTransportError,
 };
 
@@ -42,8 +42,8 @@ const LATENCY_NS: u64 = 100_000;
 const MS: Duration = Duration::from_millis(1);
 
 /// Cubes at rest at 0 without encoder noise, so that readings are exact.
-fn quiet(ids: &[u8]) -> vq::BusConfig {
-    let mut c = vq::BusConfig::with_ids(ids);
+fn quiet(ids: &[u8]) -> vq::VirtualBusConfig {
+    let mut c = vq::VirtualBusConfig::with_ids(ids);
     for cube in &mut c.cubes {
         cube.plant.encoder_noise_counts = 0;
     }
@@ -97,8 +97,8 @@ fn golden_measurements(id: u8) -> Vec<u8> {
 }
 
 /// A framed reply for a hook to put on the wire at `due_ns`.
-fn reply(cube_id: u8, due_ns: u64, bytes: Vec<u8>) -> Reply {
-    Reply {
+fn reply(cube_id: u8, due_ns: u64, bytes: Vec<u8>) -> DueReply {
+    DueReply {
         cube_id,
         due_ns,
         bytes,
@@ -226,11 +226,11 @@ fn a_long_reply_ends_at_the_first_gap_longer_than_the_quiet_gap() {
                 let r = replies.remove(0);
                 let (a, b) = r.bytes.split_at(r.bytes.len() / 2);
                 let later = r.due_ns + pause.as_nanos() as u64;
-                replies.push(Reply {
+                replies.push(DueReply {
                     bytes: a.to_vec(),
                     ..r.clone()
                 });
-                replies.push(Reply {
+                replies.push(DueReply {
                     due_ns: later,
                     bytes: b.to_vec(),
                     ..r
@@ -1288,7 +1288,7 @@ fn firmware_can_be_told_from_get_info_and_the_period_sets_the_deadline() {
 
 /// A 1 kHz loop over three cubes for one virtual second: the equilibrium follows a step.
 fn tick_loop() -> (Vec<JointState>, u64, vsa_qbmove::transport::BusStats) {
-    let mut vt = VirtualTransport::new(&vq::BusConfig::with_ids(&[1, 2, 3])).unwrap();
+    let mut vt = VirtualTransport::new(&vq::VirtualBusConfig::with_ids(&[1, 2, 3])).unwrap();
     let mut cubes = connect(&mut vt, &[1, 2, 3], QbmoveBusConfig::default());
     cubes.fit_to_period(MS);
     cubes.set_enabled(true).unwrap();

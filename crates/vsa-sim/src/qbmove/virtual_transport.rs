@@ -13,9 +13,9 @@
 //! # Wire model (as the pty server's, [`super::server`])
 //! - [`write_frame`](Transport::write_frame) returns at once (the bytes are queued, as in a
 //!   port's output buffer) and puts the bytes on the host → cube wire back to back, 10 bits per
-//!   byte at [`BusConfig::baud_rate`], after any earlier write; the firmware receives them when
+//!   byte at [`VirtualBusConfig::baud_rate`], after any earlier write; the firmware receives them when
 //!   their last byte has arrived ([`VirtualBus::receive`]).
-//! - Each reply leaves [`BusConfig::latency_ns`] after the request's last byte (the firmware's
+//! - Each reply leaves [`VirtualBusConfig::latency_ns`] after the request's last byte (the firmware's
 //!   timing), replies one after the other on the half-duplex wire, and reaches the host in
 //!   chunks of at most [`chunk_bytes`](VirtualTransport::with_chunk_bytes) (default 32), each
 //!   when its last byte has arrived, so a long reply streams and a 12-byte one lands whole.
@@ -48,10 +48,10 @@
 //! use vsa_core::hal::{Actuator, Clock, JointState};
 //! use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 //! use vsa_qbmove::transport::Bus;
-//! use vsa_sim::qbmove::{BusConfig, VirtualTransport};
+//! use vsa_sim::qbmove::{VirtualBusConfig, VirtualTransport};
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let transport = VirtualTransport::new(&BusConfig::with_ids(&[1, 2]))?;
+//! let transport = VirtualTransport::new(&VirtualBusConfig::with_ids(&[1, 2]))?;
 //! let mut cubes = QbmoveBus::connect(Bus::new(transport), &[1, 2], QbmoveBusConfig::default())?;
 //! cubes.set_enabled(true)?;
 //! let mut states = [JointState::default(); 2];
@@ -78,7 +78,7 @@ use vsa_qbmove::transport::Bus;
 use vsa_qbmove::transport::{Transport, TransportInstant};
 
 use super::faults::{Fate, FaultConfig, FaultInjector};
-use super::firmware::{BusConfig, BusConfigError, Reply, VirtualBus};
+use super::firmware::{DueReply, VirtualBus, VirtualBusConfig, VirtualBusConfigError};
 
 /// A point in a [`VirtualTransport`]'s time: ns since the transport was made (virtual time 0,
 /// when its cubes were powered on).
@@ -143,7 +143,7 @@ pub enum VirtualTransportError {
     BaudRate {
         /// The rate asked.
         requested: u32,
-        /// The bus's rate ([`BusConfig::baud_rate`]).
+        /// The bus's rate ([`VirtualBusConfig::baud_rate`]).
         bus: u32,
     },
 }
@@ -151,9 +151,9 @@ pub enum VirtualTransportError {
 /// A test's hand on the wire: called once per write with the host frame the write completed
 /// (`None` if it completed none) and the replies the firmware sent for it, before fault
 /// injection. What it leaves in the vector goes on the wire, in order, each at its
-/// [`Reply::due_ns`] or when the wire is free: it may change bytes, drop replies, delay them or
+/// [`DueReply::due_ns`] or when the wire is free: it may change bytes, drop replies, delay them or
 /// add its own. See the [module docs](self#faults-and-hooks).
-pub type ReplyHook = Box<dyn FnMut(Option<&Frame>, &mut Vec<Reply>) + Send>;
+pub type ReplyHook = Box<dyn FnMut(Option<&Frame>, &mut Vec<DueReply>) + Send>;
 
 /// One write of the host, as logged ([`VirtualTransport::with_log`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -209,7 +209,7 @@ pub struct VirtualTransport {
     hook: Option<ReplyHook>,
     host_decoder: Decoder,
     log: Option<Vec<HostWrite>>,
-    reply_log: Vec<Reply>,
+    reply_log: Vec<DueReply>,
     counters: TransportCounters,
     disconnected: Option<DisconnectCause>,
 }
@@ -229,7 +229,7 @@ impl fmt::Debug for VirtualTransport {
 
 impl VirtualTransport {
     /// The cubes of `config` at virtual time 0 (just powered on), no faults, no hook, no log.
-    pub fn new(config: &BusConfig) -> Result<Self, BusConfigError> {
+    pub fn new(config: &VirtualBusConfig) -> Result<Self, VirtualBusConfigError> {
         Ok(Self {
             bus: VirtualBus::new(config)?,
             baud_rate: config.baud_rate,
@@ -270,7 +270,7 @@ impl VirtualTransport {
     /// Install `hook` on the replies (see [`ReplyHook`]); replaces any earlier one.
     pub fn set_reply_hook(
         &mut self,
-        hook: impl FnMut(Option<&Frame>, &mut Vec<Reply>) + Send + 'static,
+        hook: impl FnMut(Option<&Frame>, &mut Vec<DueReply>) + Send + 'static,
     ) {
         self.hook = Some(Box::new(hook));
     }
@@ -338,9 +338,9 @@ impl VirtualTransport {
     }
 
     /// The replies put on the wire so far, as sent (after the hook and the faults), each with
-    /// [`Reply::due_ns`] the time its first byte went on the wire (empty unless made
+    /// [`DueReply::due_ns`] the time its first byte went on the wire (empty unless made
     /// [`with_log`](Self::with_log)).
-    pub fn replies(&self) -> &[Reply] {
+    pub fn replies(&self) -> &[DueReply] {
         &self.reply_log
     }
 
@@ -393,7 +393,7 @@ impl VirtualTransport {
     }
 
     /// Put the replies on the cube → host wire (after the faults).
-    fn schedule(&mut self, replies: Vec<Reply>) {
+    fn schedule(&mut self, replies: Vec<DueReply>) {
         let byte_ns = self.bus.byte_ns();
         let chunk = self.chunk_bytes;
         for mut reply in replies {
@@ -564,7 +564,7 @@ mod tests {
     const LATENCY_NS: u64 = 100_000;
 
     fn transport(ids: &[u8]) -> VirtualTransport {
-        let mut cfg = BusConfig::with_ids(ids);
+        let mut cfg = VirtualBusConfig::with_ids(ids);
         for c in &mut cfg.cubes {
             c.plant.encoder_noise_counts = 0;
         }
@@ -734,7 +734,7 @@ mod tests {
 
     #[test]
     fn nothing_is_logged_unless_asked() {
-        let mut t = VirtualTransport::new(&BusConfig::with_ids(&[1])).expect("valid");
+        let mut t = VirtualTransport::new(&VirtualBusConfig::with_ids(&[1])).expect("valid");
         t.write_frame(&req(Request::Ping, 1)).expect("open");
         assert!(t.writes().is_empty() && t.replies().is_empty() && t.frames().is_empty());
         assert_eq!(t.counters().writes, 1);
