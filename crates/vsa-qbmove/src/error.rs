@@ -307,13 +307,13 @@ pub enum Error {
     /// Going home ([`crate::home`]): a cube did not settle at its home pose in time (its motors
     /// were switched off).
     #[error(
-        "ID {id} did not settle at home within {waited_secs:.2} s: shaft {error_rad:+.4} rad from \
-         home (tolerance {tolerance_rad} rad), moving at {speed_rad_per_sec:+.3} rad/s; motors off"
+        "ID {id} did not settle at home within {waited_secs:.2} s: motors {error_rad:.4} rad from \
+         home (tolerance {tolerance_rad} rad), shaft moving at {speed_rad_per_sec:+.3} rad/s; motors off"
     )]
     NotSettled {
         /// The cube.
         id: u8,
-        /// Its shaft's distance from home (rad).
+        /// Its motors' distance from home: the larger of the equilibrium's and the preset's (rad).
         error_rad: f64,
         /// Its shaft's speed (rad/s).
         speed_rad_per_sec: f64,

@@ -5,10 +5,13 @@
 //! [`Error::Limit`] naming the cube, the field and the range), switches the motors on, moves each
 //! cube's equilibrium from where it is to home at no more than
 //! [`HomeConfig::max_speed_rad_per_sec`] (the preset goes straight to its home value: it does
-//! not move the link), then waits until every shaft is within [`HomeConfig::tolerance_rad`] of
-//! home and slower than [`HomeConfig::settled_speed_rad_per_sec`], for at most
-//! [`HomeConfig::timeout_secs`] ([`Error::NotSettled`] otherwise). Then the motors go off, as
-//! [`Reset::reset`] promises, and also on any error on the way.
+//! not move the link), then waits until every cube has settled, for at most
+//! [`HomeConfig::timeout_secs`] ([`Error::NotSettled`] otherwise): its measured equilibrium and
+//! preset within [`HomeConfig::tolerance_rad`] of home and its shaft slower than
+//! [`HomeConfig::settled_speed_rad_per_sec`] for [`HomeConfig::dwell_secs`] in a row. The shaft
+//! rests where the spring leaves it: at the equilibrium on a cube alone, sagging under gravity
+//! in a vertical chain. Then the motors go off, as [`Reset::reset`] promises, and also on any
+//! error on the way.
 //!
 //! It needs only [`Actuator`] + [`Clock`], so it runs on any device (the qbmove bus, a virtual
 //! chain); `impl Reset for QbmoveBus` uses [`HomeConfig::default`]: every cube at `r = 0` with
@@ -29,10 +32,14 @@ pub struct HomeConfig {
     pub preset_rad: Vec<f64>,
     /// Fastest the equilibrium moves on the way (rad/s).
     pub max_speed_rad_per_sec: f64,
-    /// How close to home a shaft must come (rad).
+    /// How close to home the measured equilibrium and preset must come (rad).
     pub tolerance_rad: f64,
-    /// How slow a shaft must be to count as settled (rad/s).
+    /// How slow a shaft must be to count as settled (rad/s). Above the velocity estimate's
+    /// noise floor: a reading is ±1 encoder count (1.5 mrad), so two readings a period apart
+    /// differ by up to 2 counts: 0.31 rad/s at the default 10 ms period.
     pub settled_speed_rad_per_sec: f64,
+    /// How long every cube must stay settled (s).
+    pub dwell_secs: f64,
     /// Longest wait for every cube to settle once the move is done (s).
     pub timeout_secs: f64,
     /// Command and check period (s).
@@ -46,7 +53,8 @@ impl Default for HomeConfig {
             preset_rad: vec![0.0],
             max_speed_rad_per_sec: 1.0,
             tolerance_rad: 0.03,
-            settled_speed_rad_per_sec: 0.2,
+            settled_speed_rad_per_sec: 0.5,
+            dwell_secs: 0.1,
             timeout_secs: 5.0,
             period_secs: 0.01,
         }
@@ -97,6 +105,7 @@ where
             home.settled_speed_rad_per_sec,
         ),
         ("home timeout_secs", home.timeout_secs),
+        ("home dwell_secs", home.dwell_secs),
         ("home period_secs", home.period_secs),
     ] {
         if !(v.is_finite() && v > 0.0) {
@@ -205,36 +214,50 @@ where
     }
     let moved = dev.now_ns();
     let deadline = moved + (home.timeout_secs * 1e9) as u64;
+    let dwell_ns = (home.dwell_secs * 1e9) as u64;
+    let mut settled_since: Option<u64> = None;
     loop {
         k += 1;
         dev.wait_until_ns(start + k * period_ns);
         dev.read(&mut states)?;
-        let worst = states
+        let unsettled = states
             .iter()
             .zip(poses)
             .enumerate()
-            .map(|(i, (st, (r, _)))| (i, st.shaft_rad - r, st.shaft_rad_per_sec))
+            .map(|(i, (st, (r, d)))| {
+                let motors = (st.equilibrium_rad() - r)
+                    .abs()
+                    .max((st.preset_rad() - d).abs());
+                (i, motors, st.shaft_rad_per_sec)
+            })
             .find(|&(_, e, v)| {
-                !(e.abs() <= home.tolerance_rad && v.abs() <= home.settled_speed_rad_per_sec)
+                e.is_nan()
+                    || v.is_nan()
+                    || e > home.tolerance_rad
+                    || v.abs() > home.settled_speed_rad_per_sec
             });
         let now = dev.now_ns();
-        match worst {
+        match unsettled {
             None => {
-                return Ok(HomeReport {
-                    move_secs: (moved - start) as f64 * 1e-9,
-                    settle_secs: (now - moved) as f64 * 1e-9,
-                });
+                let since = *settled_since.get_or_insert(now);
+                if now - since >= dwell_ns {
+                    return Ok(HomeReport {
+                        move_secs: (moved - start) as f64 * 1e-9,
+                        settle_secs: (now - moved) as f64 * 1e-9,
+                    });
+                }
             }
-            Some((i, e, v)) if now >= deadline => {
-                return Err(Error::NotSettled {
-                    id: id(i),
-                    error_rad: e,
-                    speed_rad_per_sec: v,
-                    tolerance_rad: home.tolerance_rad,
-                    waited_secs: (now - moved) as f64 * 1e-9,
-                });
-            }
-            Some(_) => {}
+            Some(_) => settled_since = None,
+        }
+        if now >= deadline {
+            let (i, e, v) = unsettled.unwrap_or((0, 0.0, states[0].shaft_rad_per_sec));
+            return Err(Error::NotSettled {
+                id: id(i),
+                error_rad: e,
+                speed_rad_per_sec: v,
+                tolerance_rad: home.tolerance_rad,
+                waited_secs: (now - moved) as f64 * 1e-9,
+            });
         }
     }
 }

@@ -24,7 +24,7 @@ use vsa_qbmove::error::{Command, Error, ReplyProblem};
 use vsa_qbmove::params::ParamValue;
 use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, Transport, TransportInstant};
 use vsa_sim::qbmove::{
-    self as vq, Disconnect, DisconnectCause, FaultConfig, DueReply, ReplyFormat, VirtualInstant,
+    self as vq, Disconnect, DisconnectCause, DueReply, FaultConfig, ReplyFormat, VirtualInstant,
     VirtualTransport, VirtualTransportError,
 };
 

@@ -9,7 +9,8 @@ use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 use vsa_qbmove::error::Error;
 use vsa_qbmove::home::{HomeConfig, go_home};
 use vsa_qbmove::transport::{BaudRate, Bus, BusConfig, SerialTransport};
-use vsa_sim::qbmove::{ServeConfig, VirtualBusServer, serve};
+use vsa_sim::qbmove::chain::{ChainConfig, Orientation};
+use vsa_sim::qbmove::{ServeConfig, VirtualBusConfig, VirtualBusServer, VirtualTransport, serve};
 
 fn connect(server: &VirtualBusServer, ids: &[u8]) -> QbmoveBus<SerialTransport> {
     // A loaded CI machine misses qbAPI's 4 ms now and then over a pty: 20 ms.
@@ -22,7 +23,7 @@ fn connect(server: &VirtualBusServer, ids: &[u8]) -> QbmoveBus<SerialTransport> 
 }
 
 /// Put the cubes somewhere away from home, then switch them off.
-fn displace(cubes: &mut QbmoveBus<SerialTransport>, r: f64) {
+fn displace<T: vsa_qbmove::transport::Transport>(cubes: &mut QbmoveBus<T>, r: f64) {
     cubes.set_enabled(true).expect("on");
     let n = cubes.joints();
     let cmd = vec![
@@ -49,10 +50,12 @@ fn reset_drives_every_cube_home_and_switches_it_off() {
         "{before:?}"
     );
     cubes.reset().expect("home");
+    // The server's snapshot follows the firmware's cycles: give it a few.
+    std::thread::sleep(Duration::from_millis(50));
     let after = server.snapshot();
     for c in &after {
         assert!(!c.motors_on, "motors off after the reset: {c:?}");
-        assert!(c.shaft_rad.abs() < 0.03, "home: {c:?}");
+        assert!(c.shaft_rad.abs() < 0.05, "home: {c:?}");
     }
     // The move took at least distance / speed = 0.6 s at the default 1 rad/s.
     assert!(after[0].t_secs - before[0].t_secs > 0.6);
@@ -118,4 +121,57 @@ fn a_cube_that_does_not_settle_in_time_is_a_typed_error_with_the_motors_off() {
     assert!(!server.snapshot()[0].motors_on);
     let mut s = [JointState::default()];
     cubes.read(&mut s).expect("still answers");
+}
+
+/// The ILC issue's trials: a vertical chain of three cubes, in virtual time (deterministic, no
+/// pty), displaced, then sent home stiff. Every joint comes to rest with its motors at home
+/// (the shafts sag under gravity, as the springs leave them), then the motors are off.
+#[test]
+fn a_vertical_chain_goes_home_in_virtual_time() {
+    let mut cfg = VirtualBusConfig::with_ids(&[1, 2, 3]);
+    let mut chain = ChainConfig::qbmove_chain(3, Orientation::Vertical);
+    // With the single cube's 0.01 N m s/rad alone the chain rings for tens of seconds (a decay
+    // time 2I/b of about 6 s); a chain of real cubes has more friction than that.
+    chain.damping_nm_s_per_rad = 0.1;
+    chain.coulomb_nm = 0.005;
+    cfg.chain = Some(chain);
+    let transport = VirtualTransport::new(&cfg).expect("virtual bus");
+    let mut cubes = QbmoveBus::connect(Bus::new(transport), &[1, 2, 3], QbmoveBusConfig::default())
+        .expect("connect");
+    displace(&mut cubes, 0.4);
+    let home = HomeConfig {
+        preset_rad: vec![0.5],
+        timeout_secs: 10.0,
+        ..HomeConfig::default()
+    };
+    let t0 = cubes.now_ns();
+    let report = go_home(&mut cubes, &[1, 2, 3], &home).expect("settles");
+    // 0.4 rad at 1 rad/s.
+    assert!((report.move_secs - 0.4).abs() < 0.02, "{report:?}");
+    let vbus = cubes.bus().transport().bus();
+    let chain = vbus.chain().expect("a chain");
+    for (j, cube) in vbus.cubes().iter().enumerate() {
+        assert!(!cube.motors_on(), "cube {} off", cube.id());
+        let m = chain.motors_rad(j);
+        assert!(
+            (0.5 * (m[0] + m[1])).abs() < 0.03,
+            "joint {j} equilibrium home: {m:?}"
+        );
+        assert!(chain.shaft_rad_per_sec(j).abs() < 0.5, "joint {j} at rest");
+    }
+    assert!(
+        chain.shaft_rad(0) < -0.01,
+        "the base sags under the arm's weight"
+    );
+    // Deterministic: the same run again takes the same virtual time.
+    let again = {
+        let transport = VirtualTransport::new(&cfg).expect("virtual bus");
+        let mut c = QbmoveBus::connect(Bus::new(transport), &[1, 2, 3], QbmoveBusConfig::default())
+            .expect("connect");
+        displace(&mut c, 0.4);
+        let t = c.now_ns();
+        go_home(&mut c, &[1, 2, 3], &home).expect("settles");
+        c.now_ns() - t
+    };
+    assert_eq!(again, cubes.now_ns() - t0);
 }
