@@ -8,7 +8,7 @@ use serialport::{SerialPort, TTYPort};
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
 use vsa_qbmove::codec::{DecodeError, Decoder, Frame, MAX_FRAME, Request};
-use vsa_sim::qbmove::{FaultConfig, ServeConfig, VirtualBusServer, serve};
+use vsa_sim::qbmove::{Counters, FaultConfig, ServeConfig, SplitMix64, VirtualBusServer, serve};
 
 /// The tests measure real time: run them one at a time (2 cores).
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -377,26 +377,40 @@ fn delayed_replies_come_late_and_a_client_can_reconnect() {
     let mut config = ServeConfig::with_ids(&[1]);
     config.faults = FaultConfig::parse("delay=0.5:3ms,seed=1").expect("valid");
     let server = serve(config).expect("pty");
-    let mut late = 0;
+    let (mut delayed, mut stalled) = (0, 0);
     for _session in 0..2 {
-        // serialport clears the pty's exclusive flag when it closes: the path opens again.
+        // serialport clears the pty's exclusive flag when it closes (the server would too).
         let mut port = open(&server);
         for _ in 0..20 {
+            let before = server.counters().replies_delayed;
             let t0 = Instant::now();
             let out = transact(
                 &mut port,
                 &frame(Request::Ping, 1),
                 Duration::from_millis(20),
             );
+            let took = t0.elapsed();
             assert!(matches!(out, Outcome::Frame(_)), "{out:?}");
-            if t0.elapsed() >= Duration::from_millis(3) {
-                late += 1;
+            // The server counts a delay when it queues the reply, before the client reads it.
+            if server.counters().replies_delayed > before {
+                delayed += 1;
+                assert!(
+                    took >= Duration::from_millis(3),
+                    "a delayed reply in {took:?}"
+                );
+            } else if took >= Duration::from_millis(3) {
+                // Not delayed, yet late: the machine stalled (a 4 ms scheduler tick under load).
+                stalled += 1;
             }
         }
     }
     let c = server.stop().expect("clean stop");
-    assert_eq!(c.replies_delayed, late);
-    assert!((8..=32).contains(&late), "{late} of 40 delayed");
+    assert_eq!(c.replies_delayed, delayed);
+    assert!(
+        stalled <= 4,
+        "{stalled} of 40 undelayed replies came after 3 ms"
+    );
+    assert!((8..=32).contains(&delayed), "{delayed} of 40 delayed");
 }
 
 #[test]
@@ -433,4 +447,294 @@ fn an_impact_hits_after_the_client_activates_not_after_the_server_starts() {
     assert!(hit.at_secs >= before.t_secs + 0.05, "{hit:?} vs {before:?}");
     assert!(server.snapshot()[0].motors_on);
     server.stop().expect("clean stop");
+}
+
+// ---- Clients that come and go ----
+
+/// Open `path` as a client without privileges does (root ignores the exclusive flag): as the
+/// user nobody (65534) when the tests run as root, else as the tests' user. `Err` holds the
+/// shell's message.
+fn open_unprivileged(path: &str) -> Result<(), String> {
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    let mut sh = std::process::Command::new("sh");
+    sh.arg("-c").arg("exec 3<>\"$0\"").arg(path);
+    if rustix::process::geteuid().is_root() {
+        // The slave is the server's (mode 0620): let nobody at it.
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o666)).expect("chmod");
+        sh.uid(65534).gid(65534);
+    }
+    let out = sh.output().expect("run sh");
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(String::from_utf8_lossy(&out.stderr).trim().to_owned())
+    }
+}
+
+/// Wait (up to 5 s) until the server's counters satisfy `done`.
+fn wait_for(server: &VirtualBusServer, what: &str, done: impl Fn(&Counters) -> bool) -> Counters {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let c = server.counters();
+        if done(&c) {
+            return c;
+        }
+        assert!(Instant::now() < deadline, "{what}: {c:?}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// A client that opens the port as qbAPI does on Linux (`open`, then `ioctl(TIOCEXCL)`, and
+/// never `TIOCNXCL`).
+fn open_and_lock(path: &str) -> rustix::fd::OwnedFd {
+    use rustix::fs::{Mode, OFlags};
+    let fd = rustix::fs::open(
+        path,
+        OFlags::RDWR | OFlags::NOCTTY | OFlags::NONBLOCK,
+        Mode::empty(),
+    )
+    .expect("open the pty slave");
+    rustix::termios::ioctl_tiocexcl(&fd).expect("TIOCEXCL");
+    fd
+}
+
+const LOCK_AND_EXIT: &str = "VSA_TEST_LOCK_AND_EXIT";
+
+/// Run by `an_exclusive_lock_goes_with_its_client_when_it_closes_or_exits` as a process of its
+/// own: lock the port, check that it is locked, exit holding it.
+#[test]
+#[ignore = "a helper, run as a child process by another test"]
+fn helper_a_client_that_locks_the_port_and_exits() {
+    let Ok(path) = std::env::var(LOCK_AND_EXIT) else {
+        return;
+    };
+    let fd = open_and_lock(&path);
+    let refused = open_unprivileged(&path).expect_err("locked");
+    assert!(refused.contains("busy"), "{refused}");
+    std::mem::forget(fd);
+    // The kernel closes the port; nothing clears the flag.
+    std::process::exit(0);
+}
+
+#[test]
+fn an_exclusive_lock_goes_with_its_client_when_it_closes_or_exits() {
+    let _serial = one_at_a_time();
+    let server = serve(ServeConfig::with_ids(&[1])).expect("pty");
+    assert!(server.tracks_clients());
+    let path = server.path().to_owned();
+    open_unprivileged(&path).expect("nobody holds the port: it opens");
+    let c = wait_for(&server, "the probe's close", |c| c.hangups == 1);
+    assert_eq!(c.opens, 1);
+
+    // A client locks the port: others are refused while it holds it ...
+    let client = open_and_lock(&path);
+    let refused = open_unprivileged(&path).expect_err("locked");
+    assert!(refused.contains("busy"), "{refused}");
+    // ... and closes it without unlocking: the next one opens.
+    drop(client);
+    wait_for(&server, "the client's close", |c| c.hangups == 2);
+    open_unprivileged(&path).expect("the lock went with its client");
+    wait_for(&server, "the probe's close", |c| c.hangups == 3);
+
+    // A client process that locks the port and exits.
+    let status = std::process::Command::new(std::env::current_exe().expect("the test binary"))
+        .args([
+            "--exact",
+            "helper_a_client_that_locks_the_port_and_exits",
+            "--ignored",
+            "--quiet",
+        ])
+        .env(LOCK_AND_EXIT, &path)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("run the client");
+    assert!(status.success(), "the client failed: {status}");
+    // Its own check opened the port once more while locked: refused, so not seen.
+    wait_for(&server, "the client's exit", |c| c.hangups == 4);
+    open_unprivileged(&path).expect("the lock went with the process");
+    // And a serial port opens it as usual.
+    let mut port = open(&server);
+    assert!(matches!(
+        transact(
+            &mut port,
+            &frame(Request::Ping, 1),
+            Duration::from_millis(20)
+        ),
+        Outcome::Frame(_)
+    ));
+    drop(port);
+    let c = wait_for(&server, "the port's close", |c| c.hangups == 6);
+    // (`opens` is a hint: an open right after the server's check may merge with its own.)
+    assert_eq!(c.bytes_discarded, 0, "{c:?}");
+}
+
+#[test]
+fn replies_queued_for_a_client_that_closed_are_discarded() {
+    let _serial = one_at_a_time();
+    let server = serve(ServeConfig::with_ids(&[1])).expect("pty");
+    let pong = [0x3A, 0x3A, 0x01, 0x02, 0x00, 0x00];
+    {
+        // Two requests (replies due 130 µs and 290 µs after the last byte), then close.
+        let mut port = open(&server);
+        let mut two = frame(Request::Ping, 1);
+        two.extend(frame(Request::GetMeasurements, 1));
+        port.write_all(&two).expect("write");
+    }
+    // Both replies discarded, never written or read out of the slave unread: 6 + 12 bytes.
+    let c = wait_for(&server, "the close, both requests, their replies", |c| {
+        c.hangups == 1 && c.requests == 2 && c.bytes_discarded == 18
+    });
+    eprintln!("after the close: {c:?}");
+    let mut port = open(&server);
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
+    port.write_all(&frame(Request::Ping, 1)).expect("write");
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), pong);
+    drop(port);
+    let c = wait_for(&server, "the second close", |c| c.hangups == 2);
+    assert_eq!(c.requests, 3, "{c:?}");
+
+    // The same two requests, and the client closes after the replies were written, unread.
+    let (discarded, written) = (c.bytes_discarded, c.bytes_out);
+    {
+        let mut port = open(&server);
+        let mut two = frame(Request::Ping, 1);
+        two.extend(frame(Request::GetMeasurements, 1));
+        port.write_all(&two).expect("write");
+        wait_for(&server, "both replies written", |c| {
+            c.bytes_out == written + 18
+        });
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    wait_for(&server, "the third close, the replies read out", |c| {
+        c.hangups == 3 && c.bytes_discarded == discarded + 18
+    });
+    let mut port = open(&server);
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
+    port.write_all(&frame(Request::Ping, 1)).expect("write");
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), pong);
+}
+
+#[test]
+fn a_client_that_goes_mid_reply_leaves_nothing_for_the_next() {
+    let _serial = one_at_a_time();
+    let server = serve(ServeConfig::with_ids(&[1])).expect("pty");
+    let read = {
+        // GET_PARAM_LIST: 1155 bytes, 5.8 ms on the wire; close after the first chunks.
+        let mut port = open(&server);
+        port.write_all(&frame(Request::GetParamList, 1))
+            .expect("write");
+        let mut got = 0;
+        let mut buf = [0u8; 64];
+        port.set_timeout(Duration::from_millis(50))
+            .expect("timeout");
+        while got < 64 {
+            got += port.read(&mut buf).expect("the reply starts");
+        }
+        got
+    };
+    // The rest of the reply, queued or written and unread.
+    let c = wait_for(&server, "the close, the rest discarded", |c| {
+        c.hangups == 1 && c.bytes_discarded == (1155 - read) as u64
+    });
+    eprintln!("read {read} bytes, then: {c:?}");
+    let mut port = open(&server);
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
+    port.write_all(&frame(Request::GetParamList, 1))
+        .expect("write");
+    let list = read_until_quiet(&mut port, Duration::from_millis(30));
+    assert_eq!(list.len(), 4 + 1151);
+    assert_eq!(&list[..4], &[0x3A, 0x3A, 0x01, 0x7F]);
+    assert!(server.is_running());
+}
+
+#[test]
+fn a_client_that_sends_garbage_and_goes_leaves_a_working_bus() {
+    let _serial = one_at_a_time();
+    let server = serve(ServeConfig::with_ids(&[1])).expect("pty");
+    {
+        let mut port = open(&server);
+        let mut rng = SplitMix64::new(11);
+        let mut garbage: Vec<u8> = (0..4096).map(|_| rng.next_u64() as u8).collect();
+        // Ending in the start of a frame for cube 1 that promises 127 more bytes: the firmware
+        // has no inter-byte timeout, so it swallows the next client's first 127 bytes.
+        garbage.extend([0x3A, 0x3A, 0x01, 0x7F, 0x00]);
+        port.write_all(&garbage).expect("write");
+    }
+    wait_for(&server, "the garbage and the close", |c| {
+        c.hangups == 1 && c.bytes_in == 4096 + 5
+    });
+    let mut port = open(&server);
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
+    // As a client retrying its PING: answered once the truncated frame has been filled
+    // (126 bytes: 21 PINGs), then resynchronized on the next start.
+    let mut tries = 0;
+    loop {
+        tries += 1;
+        assert!(
+            tries <= 30,
+            "no pong after {tries} PINGs: {:?}",
+            server.counters()
+        );
+        let out = transact(
+            &mut port,
+            &frame(Request::Ping, 1),
+            Duration::from_millis(20),
+        );
+        if let Outcome::Frame(f) = out {
+            assert_eq!(f.command, 0x00, "{f:?}");
+            break;
+        }
+    }
+    eprintln!("pong after {tries} PINGs");
+    assert!(
+        tries >= 20,
+        "the truncated frame swallowed {tries} PINGs only"
+    );
+    assert!(matches!(
+        transact(&mut port, &frame(Request::GetMeasurements, 1), Duration::from_millis(20)),
+        Outcome::Frame(f) if f.payload().len() == 6
+    ));
+    assert!(server.is_running());
+}
+
+#[test]
+fn a_client_that_floods_requests_and_goes_leaves_nothing_for_the_next() {
+    let _serial = one_at_a_time();
+    let server = serve(ServeConfig::with_ids(&[1])).expect("pty");
+    let n = 2000;
+    {
+        // 2000 GET_MEASUREMENTS back to back without reading: 120 ms of replies.
+        let mut port = open(&server);
+        port.set_timeout(Duration::from_secs(2)).expect("timeout");
+        let flood: Vec<u8> = (0..n)
+            .flat_map(|_| frame(Request::GetMeasurements, 1))
+            .collect();
+        port.write_all(&flood).expect("write");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // It read nothing: every reply byte was discarded, or lost to a full pty.
+    let c = wait_for(
+        &server,
+        "the flood, the close, the replies discarded",
+        |c| c.hangups == 1 && c.requests == n && c.bytes_discarded + c.bytes_lost == n * 12,
+    );
+    eprintln!("after the flood: {c:?}");
+    let mut port = open(&server);
+    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
+    // The cube is still sending the flood's replies (2000 × 60 µs, into the void): the first
+    // reply comes after them, as on the half-duplex bus.
+    let t0 = Instant::now();
+    assert!(matches!(
+        transact(&mut port, &frame(Request::GetMeasurements, 1), Duration::from_secs(1)),
+        Outcome::Frame(f) if f.payload().len() == 6
+    ));
+    eprintln!("first reply after the flood in {:?}", t0.elapsed());
+    for _ in 0..10 {
+        assert!(matches!(
+            transact(&mut port, &frame(Request::GetMeasurements, 1), Duration::from_millis(20)),
+            Outcome::Frame(f) if f.payload().len() == 6
+        ));
+    }
+    assert!(server.is_running());
 }

@@ -13,14 +13,9 @@
 //! Waiting is `ppoll` on the master with a timeout (no busy loop) down to
 //! [`ServeConfig::spin_threshold`] before a deadline, then a short spin for precision; bytes that
 //! arrive during that spin are read right after it. With [`ServeConfig::busy_poll`] the thread
-//! never sleeps: it polls the master without waiting, in a loop, as the firmware polls its UART. The pty's slave is kept open by the server so
-//! the master never sees a hang-up while no client is connected; clients may come and go.
+//! never sleeps: it polls the master without waiting, in a loop, as the firmware polls its UART.
 //! A client that stops reading fills the pty buffer: bytes that cannot be written within 1 ms are
 //! dropped and counted ([`Counters::bytes_lost`]), as a UART overrun would lose them.
-//!
-//! A pty's exclusive flag (`TIOCEXCL`, which serialport and qbAPI set on open) outlives the
-//! client, unlike on a real `ttyUSB`: serialport clears it when it closes the port, qbAPI does
-//! not, so a non-root qbAPI client cannot reopen the same server's path (root can).
 //!
 //! An impact ([`ServeConfig::set_impact`], `vsa serve --impact`) is timed from each activation
 //! of the cube's motors, not from the start of the server: a client that starts seconds later
@@ -29,14 +24,66 @@
 //!
 //! Faults ([`FaultConfig`]) apply to each reply; a disconnect closes both ends: the client's
 //! next read or poll reports a hang-up (an I/O error), and the server thread ends.
+//!
+//! # Clients that come and go
+//! The server keeps a descriptor of the pty's slave open, so that its path stays valid and the
+//! master never hangs up while no client is connected. A real FTDI port (`ttyUSB`) forgets its
+//! client when the client closes it: the kernel frees the tty and with it the exclusive flag
+//! (`TIOCEXCL`, which serialport and qbAPI set on open, and which qbAPI never clears), and the
+//! driver purges the chip's buffers when the port is next opened. A pty outlives its clients, so
+//! on Linux the server does this itself: when the **last** client has closed the slave (or
+//! exited; [`Counters::hangups`]) it
+//! - drops the replies still queued for that client and reads out (then `tcflush`es) the bytes
+//!   written to it that it did not read, from the server's own descriptor;
+//! - discards the replies to what the client wrote and the server reads after it went: those
+//!   requests still reach the cubes (a closing port drains its output onto the wire, and the
+//!   cubes still take the time to answer them). All of it counts in
+//!   [`Counters::bytes_discarded`];
+//! - clears the exclusive flag (`TIOCNXCL` from the server's descriptor), so the next client opens
+//!   the path even without privileges.
+//!
+//! So the next client finds nothing waiting (a client that flushes stale input into a small
+//! buffer before each request does not overflow it) and is not refused with `EBUSY`.
+//!
+//! **Seeing a client close.** The master sees a hang-up (`POLLHUP`) only when *no* descriptor of
+//! the slave is left, and the server holds one. So the server watches the slave's path with
+//! inotify (`IN_OPEN`, `IN_CLOSE_WRITE`, `IN_CLOSE_NOWRITE`): the kernel raises one event per
+//! open file description (however often it was `dup`ed or inherited), in any process, before
+//! `close` or `exit` returns, and none for an open that was refused. The count of open files this
+//! gives is a hint only (inotify merges identical events queued unread: two opens in a row may
+//! count as one), so after every close the server asks the kernel: it clears the exclusive flag
+//! (it could not reopen a locked path without privileges), closes its own descriptor, polls the
+//! master for a hang-up and reopens the path, in a few microseconds. A hang-up means the last
+//! client has gone; otherwise one is still there. Bytes that arrive while the count says no
+//! client is connected trigger the same check, so a client whose open was merged into another
+//! event is found at its first request. A close followed by an open in the same batch of events
+//! (a client that left, and the next one that already opened) is a hang-up that keeps the flag:
+//! the new client may have set it.
+//!
+//! Limits: what a client wrote just before it went and the server reads only after the next client
+//! opened is answered to the next client (the server reads as soon as bytes arrive, so this takes a
+//! flood and a quick successor). A check clears the exclusive flag of a client that still holds the
+//! port: when another file on the slave closes (root's, or one opened before the flag was set), or
+//! at the first request of a client whose open went unseen (one that opened within microseconds of
+//! a check). If a client opens and locks the path in the microseconds while the server's descriptor
+//! is closed, and the server runs without privileges, the server cannot reopen it: it serves that
+//! client and tries again every loop. Without inotify (not Linux, or no inotify instance left:
+//! [`VirtualBusServer::tracks_clients`]) clients are not tracked: the flag outlives a client that
+//! does not clear it (serialport does, qbAPI does not), and bytes left unread wait for the next
+//! client.
 
 use super::faults::{Fate, FaultConfig, FaultInjector, parse_duration};
 use super::firmware::{AppliedImpact, BusConfig, BusConfigError, VirtualBus};
 #[cfg(doc)]
 use super::plant::PlantConfig;
-use serialport::{SerialPort, TTYPort};
+use rustix::event::{PollFd, PollFlags, Timespec, poll};
+use rustix::fd::OwnedFd;
+use rustix::fs::{Mode, OFlags};
+use rustix::io::Errno;
+use rustix::pty::OpenptFlags;
+use rustix::termios::{OptionalActions, QueueSelector};
 use std::collections::VecDeque;
-use std::io::{ErrorKind, Read, Write};
+use std::ffi::{CStr, CString};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -222,7 +269,7 @@ impl Default for ServeConfig {
 pub enum ServeError {
     /// The pty pair could not be made.
     #[error("could not create the pseudo-terminal: {0}")]
-    Pty(#[from] serialport::Error),
+    Pty(#[source] std::io::Error),
     /// The bus configuration is invalid.
     #[error(transparent)]
     Bus(#[from] BusConfigError),
@@ -258,7 +305,8 @@ pub enum ServeError {
 pub struct Counters {
     /// Complete frames received (any ID, any checksum).
     pub requests: u64,
-    /// Replies written (including corrupted and delayed ones).
+    /// Replies queued to be written (including corrupted and delayed ones, and those discarded
+    /// later because their client went: [`bytes_discarded`](Self::bytes_discarded)).
     pub replies_sent: u64,
     /// Replies dropped by fault injection.
     pub replies_dropped: u64,
@@ -283,6 +331,16 @@ pub struct Counters {
     pub write_late_total_ns: u64,
     /// The latest write (ns after its due time).
     pub write_late_max_ns: u64,
+    /// Opens of the pty's slave by clients (files opened: a `dup` or a `fork` is not an open),
+    /// as far as inotify tells (two opens in a row may count as one; see the
+    /// [module docs](self#clients-that-come-and-go)). 0 when clients are not tracked.
+    pub opens: u64,
+    /// Times the last client closed the slave (or exited): each time the server dropped what was
+    /// left for it and cleared the exclusive flag.
+    pub hangups: u64,
+    /// Reply bytes discarded because their client had gone: queued and not yet written, written
+    /// and not read (flushed from the slave), or answering requests that arrived after it went.
+    pub bytes_discarded: u64,
 }
 
 impl Counters {
@@ -335,6 +393,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// A running virtual bus on a pty. Stop it with [`stop`](Self::stop) (or drop it).
 pub struct VirtualBusServer {
     path: String,
+    tracks_clients: bool,
     shared: Arc<Shared>,
     thread: Option<JoinHandle<Result<(), ServeError>>>,
 }
@@ -360,15 +419,27 @@ impl VirtualBusServer {
             return Err(ServeError::ChunkBytes);
         }
         let bus = VirtualBus::new(&config.bus)?;
-        let (master, slave) = TTYPort::pair()?;
-        let path = slave
-            .name()
-            .ok_or(ServeError::Thread("could not name the pty's slave"))?;
+        let pty = Pty::open().map_err(ServeError::Pty)?;
+        let path = pty
+            .path
+            .to_str()
+            .map_err(|_| ServeError::Thread("could not name the pty's slave"))?
+            .to_owned();
+        // Watch before the path is known to anyone: every client's open is seen.
+        let watch = ClientWatch::new(&pty.path);
+        let tracks_clients = watch.is_some();
         let shared = Arc::new(Shared::default());
         *lock(&shared.snapshot) = snapshot(&bus);
         let worker = Worker {
-            master: Some(master),
-            slave: Some(slave),
+            master: Some(pty.master),
+            slave: Some(pty.slave),
+            path: pty.path,
+            watch,
+            clients: 0,
+            unmatched_close: false,
+            own_opens: 0,
+            own_closes: 0,
+            seen: Vec::new(),
             bus,
             faults: FaultInjector::new(config.faults),
             config,
@@ -382,6 +453,7 @@ impl VirtualBusServer {
             .map_err(ServeError::Io)?;
         Ok(Self {
             path,
+            tracks_clients,
             shared,
             thread: Some(thread),
         })
@@ -390,6 +462,13 @@ impl VirtualBusServer {
     /// The device path a client opens (the pty's slave, e.g. `/dev/pts/3`).
     pub fn path(&self) -> &str {
         &self.path
+    }
+
+    /// Whether the server sees clients close the path (Linux, with inotify): then it discards
+    /// what was left for a client that went and clears its exclusive flag (see the
+    /// [module docs](self#clients-that-come-and-go)).
+    pub fn tracks_clients(&self) -> bool {
+        self.tracks_clients
     }
 
     /// The counters so far.
@@ -466,9 +545,131 @@ struct Chunk {
     offset: usize,
 }
 
+/// A pty pair made by the server: the master it reads and writes (non-blocking), and its own
+/// descriptor of the slave (raw mode), whose path clients open.
+struct Pty {
+    master: OwnedFd,
+    slave: OwnedFd,
+    path: CString,
+}
+
+impl Pty {
+    fn open() -> std::io::Result<Self> {
+        let master =
+            rustix::pty::openpt(OpenptFlags::RDWR | OpenptFlags::NOCTTY | OpenptFlags::CLOEXEC)?;
+        rustix::pty::grantpt(&master)?;
+        rustix::pty::unlockpt(&master)?;
+        let path = rustix::pty::ptsname(&master, Vec::new())?;
+        let slave = open_slave(&path)?;
+        let mut termios = rustix::termios::tcgetattr(&slave)?;
+        termios.make_raw();
+        rustix::termios::tcsetattr(&slave, OptionalActions::Now, &termios)?;
+        rustix::fs::fcntl_setfl(&master, OFlags::NONBLOCK)?;
+        Ok(Self {
+            master,
+            slave,
+            path,
+        })
+    }
+}
+
+/// Open the slave as the server's own descriptor (never its controlling terminal).
+fn open_slave(path: &CStr) -> rustix::io::Result<OwnedFd> {
+    rustix::fs::open(
+        path,
+        OFlags::RDWR | OFlags::NOCTTY | OFlags::NONBLOCK | OFlags::CLOEXEC,
+        Mode::empty(),
+    )
+}
+
+fn timespec(d: Duration) -> Timespec {
+    Timespec {
+        tv_sec: i64::try_from(d.as_secs()).unwrap_or(i64::MAX),
+        tv_nsec: d.subsec_nanos().into(),
+    }
+}
+
+/// What inotify saw happen to the slave's path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Seen {
+    Opened,
+    Closed,
+    /// Events were lost (the queue overflowed).
+    Lost,
+}
+
+/// Opens and closes of the slave's path, from inotify (see the
+/// [module docs](self#clients-that-come-and-go)).
+struct ClientWatch {
+    fd: OwnedFd,
+}
+
+impl ClientWatch {
+    /// `None` where there is no inotify, or none can be had.
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    fn new(path: &CStr) -> Option<Self> {
+        use rustix::fs::inotify::{CreateFlags, WatchFlags, add_watch, init};
+        let fd = init(CreateFlags::NONBLOCK | CreateFlags::CLOEXEC).ok()?;
+        add_watch(
+            &fd,
+            path,
+            WatchFlags::OPEN | WatchFlags::CLOSE_WRITE | WatchFlags::CLOSE_NOWRITE,
+        )
+        .ok()?;
+        Some(Self { fd })
+    }
+
+    #[cfg(not(any(target_os = "linux", target_os = "android")))]
+    fn new(_path: &CStr) -> Option<Self> {
+        None
+    }
+
+    /// Append the events queued so far to `out`, in order; never waits.
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    fn read(&self, out: &mut Vec<Seen>) -> std::io::Result<()> {
+        use rustix::fs::inotify::{ReadFlags, Reader};
+        let mut buf = [std::mem::MaybeUninit::<u8>::uninit(); 1024];
+        let mut events = Reader::new(&self.fd, &mut buf);
+        loop {
+            match events.next() {
+                Ok(e) => {
+                    let flags = e.events();
+                    if flags.contains(ReadFlags::QUEUE_OVERFLOW) {
+                        out.push(Seen::Lost);
+                    } else if flags.contains(ReadFlags::OPEN) {
+                        out.push(Seen::Opened);
+                    } else if flags.intersects(ReadFlags::CLOSE_WRITE | ReadFlags::CLOSE_NOWRITE) {
+                        out.push(Seen::Closed);
+                    }
+                }
+                Err(Errno::AGAIN) => return Ok(()),
+                Err(Errno::INTR) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    #[cfg(not(any(target_os = "linux", target_os = "android")))]
+    fn read(&self, _out: &mut Vec<Seen>) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 struct Worker {
-    master: Option<TTYPort>,
-    slave: Option<TTYPort>,
+    master: Option<OwnedFd>,
+    /// The server's own descriptor of the slave; `None` only for a moment during a check, or
+    /// after a reopen failed (see [`Worker::check_clients`]).
+    slave: Option<OwnedFd>,
+    path: CString,
+    watch: Option<ClientWatch>,
+    /// Files other than the server's open on the slave, as far as the events tell.
+    clients: u64,
+    /// A client's close came while the count said none was open (its open was merged).
+    unmatched_close: bool,
+    /// The server's own opens and closes of the slave still to be seen as events.
+    own_opens: u64,
+    own_closes: u64,
+    seen: Vec<Seen>,
     bus: VirtualBus,
     faults: FaultInjector,
     config: ServeConfig,
@@ -478,6 +679,12 @@ struct Worker {
 }
 
 const WRITE_TIMEOUT: Duration = Duration::from_millis(1);
+
+/// What one wait on the master (and the watch) found.
+struct Ready {
+    master: PollFlags,
+    watch: bool,
+}
 
 impl Worker {
     fn run(mut self) -> Result<(), ServeError> {
@@ -502,6 +709,11 @@ impl Worker {
                 self.disconnect();
                 return Ok(());
             }
+            if self.slave.is_none() {
+                self.reopen_slave();
+            }
+            // Before any write: a client that has gone gets nothing more.
+            self.track_clients()?;
             self.flush(now, epoch)?;
             self.bus.advance_to(now);
             if now >= last_snapshot_ns + 1_000_000 {
@@ -528,20 +740,41 @@ impl Worker {
             } else {
                 Duration::ZERO
             };
-            let Some(master) = self.master.as_mut() else {
-                return Ok(());
-            };
-            master.set_timeout(timeout)?;
-            match master.read(&mut buf) {
-                Ok(0) => {}
-                Ok(n) => {
-                    let t = now_ns();
-                    self.on_bytes(t, &buf[..n]);
-                    continue;
+            let ready = self.wait(timeout)?;
+            if ready.master.contains(PollFlags::IN) {
+                let Some(master) = self.master.as_ref() else {
+                    return Ok(());
+                };
+                match rustix::io::read(master, &mut buf[..]) {
+                    Ok(0) => {}
+                    Ok(n) => {
+                        let t = now_ns();
+                        // A client's open comes before the bytes it writes: see it first.
+                        self.track_clients()?;
+                        let orphaned = self.orphaned();
+                        self.on_bytes(t, &buf[..n], orphaned);
+                        continue;
+                    }
+                    // EIO: no descriptor of the slave is left (handled below).
+                    Err(Errno::AGAIN | Errno::INTR | Errno::IO) => {}
+                    Err(e) => return Err(ServeError::Io(e.into())),
                 }
-                Err(e) if e.kind() == ErrorKind::TimedOut => {}
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(e) => return Err(ServeError::Io(e)),
+            }
+            if ready.watch {
+                continue;
+            }
+            if ready.master.intersects(PollFlags::ERR | PollFlags::NVAL) {
+                return Err(ServeError::Io(std::io::Error::other(
+                    "polling the pty's master reported an error",
+                )));
+            }
+            if ready.master.contains(PollFlags::HUP) {
+                // Only while the server holds no slave descriptor and no client is connected:
+                // the hang-up lasts, so poll would not wait.
+                if !self.config.busy_poll {
+                    std::thread::sleep(timeout);
+                }
+                continue;
             }
             if wait <= spin_ns && next_due.is_some() && !self.config.busy_poll {
                 while now_ns() < deadline {
@@ -550,6 +783,42 @@ impl Worker {
             }
         }
         Ok(())
+    }
+
+    /// Wait up to `timeout` for bytes from the host (or a hang-up) and for client events.
+    fn wait(&self, timeout: Duration) -> Result<Ready, ServeError> {
+        let none = Ready {
+            master: PollFlags::empty(),
+            watch: false,
+        };
+        let Some(master) = self.master.as_ref() else {
+            return Ok(none);
+        };
+        let ts = timespec(timeout);
+        let result = match &self.watch {
+            Some(w) => {
+                let mut fds = [
+                    PollFd::new(master, PollFlags::IN),
+                    PollFd::new(&w.fd, PollFlags::IN),
+                ];
+                poll(&mut fds, Some(&ts)).map(|_| Ready {
+                    master: fds[0].revents(),
+                    watch: !fds[1].revents().is_empty(),
+                })
+            }
+            None => {
+                let mut fds = [PollFd::new(master, PollFlags::IN)];
+                poll(&mut fds, Some(&ts)).map(|_| Ready {
+                    master: fds[0].revents(),
+                    watch: false,
+                })
+            }
+        };
+        match result {
+            Ok(r) => Ok(r),
+            Err(Errno::INTR) => Ok(none),
+            Err(e) => Err(ServeError::Io(e.into())),
+        }
     }
 
     fn counters(&self) -> MutexGuard<'_, Counters> {
@@ -565,7 +834,149 @@ impl Worker {
         self.queue.clear();
     }
 
-    fn on_bytes(&mut self, t_ns: u64, bytes: &[u8]) {
+    /// Read the client events queued so far and act on them; ask the kernel after a close.
+    fn track_clients(&mut self) -> Result<(), ServeError> {
+        // A check closes and reopens the slave: read its own two events at once, before a
+        // client's open can be merged with the reopen's (a few rounds; the rest waits a loop).
+        for _ in 0..4 {
+            let mut events = std::mem::take(&mut self.seen);
+            events.clear();
+            if let Some(w) = &self.watch {
+                w.read(&mut events)?;
+            }
+            let check = self.apply(&events);
+            let none = events.is_empty();
+            self.seen = events;
+            if none || (!check && self.own_opens + self.own_closes == 0) {
+                break;
+            }
+            if check {
+                self.check_clients()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Count `events` (skipping the server's own); returns whether the kernel should be asked
+    /// who is left (a close, or lost events, with no client's open after it).
+    fn apply(&mut self, events: &[Seen]) -> bool {
+        let mut check = false;
+        for (k, &event) in events.iter().enumerate() {
+            match event {
+                Seen::Opened if self.own_opens > 0 => self.own_opens -= 1,
+                Seen::Closed if self.own_closes > 0 => self.own_closes -= 1,
+                Seen::Opened => {
+                    self.clients += 1;
+                    self.counters().opens += 1;
+                    check = false;
+                }
+                Seen::Closed => {
+                    check = true;
+                    if self.clients == 0 {
+                        self.unmatched_close = true;
+                    } else {
+                        self.clients -= 1;
+                        if self.clients == 0 {
+                            // A client that opened since may have locked the port already.
+                            let reopened = events[k + 1..].contains(&Seen::Opened);
+                            self.hang_up(reopened);
+                        }
+                    }
+                }
+                Seen::Lost => check = true,
+            }
+        }
+        check
+    }
+
+    /// Ask the kernel whether a client still holds the slave, and set the count by the answer:
+    /// clear the exclusive flag, close the server's own descriptor, poll the master for a
+    /// hang-up (there when no descriptor of the slave is left), reopen the path.
+    fn check_clients(&mut self) -> Result<(), ServeError> {
+        if self.watch.is_none() {
+            return Ok(());
+        }
+        if let Some(slave) = self.slave.take() {
+            // Without privileges the server could not reopen a path left locked.
+            let _ = rustix::termios::ioctl_tiocnxcl(&slave);
+            drop(slave);
+            self.own_closes += 1;
+        }
+        let Some(master) = self.master.as_ref() else {
+            return Ok(());
+        };
+        let mut fds = [PollFd::new(master, PollFlags::IN)];
+        let hung_up = match poll(&mut fds, Some(&Timespec::default())) {
+            Ok(_) => fds[0].revents().contains(PollFlags::HUP),
+            Err(Errno::INTR) => false,
+            Err(e) => return Err(ServeError::Io(e.into())),
+        };
+        self.reopen_slave();
+        if hung_up {
+            if self.clients > 0 || self.unmatched_close {
+                self.clients = 0;
+                self.hang_up(false);
+            }
+        } else if self.clients == 0 {
+            // A client whose open was merged into another event.
+            self.clients = 1;
+            self.counters().opens += 1;
+        }
+        Ok(())
+    }
+
+    /// Get the server's slave descriptor back. This fails only if a client opened the path and
+    /// locked it meanwhile and the server has no privileges; it is tried again every loop.
+    fn reopen_slave(&mut self) {
+        if let Ok(fd) = open_slave(&self.path) {
+            self.slave = Some(fd);
+            if self.watch.is_some() {
+                self.own_opens += 1;
+            }
+        }
+    }
+
+    /// Whether bytes read now were written by no client that is still there: the events say
+    /// none is connected and the kernel agrees (a client whose open went unseen is found here).
+    fn orphaned(&mut self) -> bool {
+        if self.watch.is_none() || self.clients > 0 {
+            return false;
+        }
+        // On an error, serve the bytes (a failing check does not drop a client's replies).
+        let orphaned = self.check_clients().is_ok() && self.clients == 0;
+        // Its own events, at once (see `track_clients`); bytes read later are decided anew.
+        if self.track_clients().is_err() {
+            return false;
+        }
+        orphaned
+    }
+
+    /// The last client has gone: drop the replies queued for it and the bytes it did not read,
+    /// and clear the exclusive flag, unless a newer client may have opened the port (`reopened`):
+    /// then the flag may be the new client's.
+    fn hang_up(&mut self, reopened: bool) {
+        self.unmatched_close = false;
+        let queued: usize = self.queue.iter().map(|c| c.bytes.len() - c.offset).sum();
+        self.queue.clear();
+        let mut unread = 0;
+        if let Some(slave) = &self.slave {
+            // Read out what it did not read (a non-blocking read of a tty first waits for the
+            // bytes the kernel is still moving to it), then flush whatever is left. These act on
+            // the server's own open descriptor of a tty and do not fail.
+            unread = read_out(slave);
+            let _ = rustix::termios::tcflush(slave, QueueSelector::IFlush);
+            if !reopened {
+                let _ = rustix::termios::ioctl_tiocnxcl(slave);
+            }
+        }
+        let mut c = self.counters();
+        c.hangups += 1;
+        c.bytes_discarded += queued as u64 + unread;
+    }
+
+    /// Feed `bytes` to the bus; queue the replies, or discard them if no client is there
+    /// (`orphaned`).
+    fn on_bytes(&mut self, t_ns: u64, bytes: &[u8], orphaned: bool) {
         let before = self.bus.requests_seen();
         let replies = self.bus.receive(t_ns, bytes);
         let requests = self.bus.requests_seen();
@@ -574,6 +985,10 @@ impl Worker {
             c.bytes_in += bytes.len() as u64;
             c.requests = requests;
             c.collisions = self.bus.collisions();
+            if orphaned {
+                // In the same update, so that the counters never show the request without it.
+                c.bytes_discarded += replies.iter().map(|r| r.bytes.len() as u64).sum::<u64>();
+            }
         }
         // A disconnect due at this request happens before its reply leaves.
         if self
@@ -581,6 +996,9 @@ impl Worker {
             .should_disconnect(requests, requests - before, Duration::from_nanos(t_ns))
         {
             self.disconnect();
+            return;
+        }
+        if orphaned {
             return;
         }
         let byte_ns = self.bus.byte_ns();
@@ -615,19 +1033,18 @@ impl Worker {
 
     /// Write every chunk that is due (`now` is the time the loop woke at).
     fn flush(&mut self, now: u64, epoch: Instant) -> Result<(), ServeError> {
-        let Some(master) = self.master.as_mut() else {
+        let Some(master) = self.master.as_ref() else {
             return Ok(());
         };
         while let Some(front) = self.queue.front_mut() {
             if front.due_ns > now {
                 break;
             }
-            master.set_timeout(WRITE_TIMEOUT)?;
             let late = u64::try_from(epoch.elapsed().as_nanos())
                 .unwrap_or(u64::MAX)
                 .saturating_sub(front.due_ns);
-            match master.write(&front.bytes[front.offset..]) {
-                Ok(n) => {
+            match write_within(master, &front.bytes[front.offset..], WRITE_TIMEOUT) {
+                Ok(Some(n)) => {
                     let mut c = lock(&self.shared.counters);
                     c.bytes_out += n as u64;
                     if front.offset == 0 {
@@ -641,16 +1058,58 @@ impl Worker {
                         continue;
                     }
                 }
-                Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::WouldBlock => {
+                Ok(None) => {
                     lock(&self.shared.counters).bytes_lost +=
                         (front.bytes.len() - front.offset) as u64;
                 }
-                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                 Err(e) => return Err(ServeError::Io(e)),
             }
             self.queue.pop_front();
         }
         Ok(())
+    }
+}
+
+/// Read a non-blocking descriptor until nothing is left; returns the number of bytes read.
+fn read_out(fd: &OwnedFd) -> u64 {
+    let mut buf = [0u8; 4096];
+    let mut total = 0;
+    loop {
+        match rustix::io::read(fd, &mut buf[..]) {
+            Ok(0) => return total,
+            Ok(n) => total += n as u64,
+            Err(Errno::INTR) => {}
+            // AGAIN: all read; IO: no descriptor of the other side is left.
+            Err(_) => return total,
+        }
+    }
+}
+
+/// Write what fits of `bytes` to the (non-blocking) master, waiting up to `timeout` for room;
+/// `None` if there was none.
+fn write_within(
+    master: &OwnedFd,
+    bytes: &[u8],
+    timeout: Duration,
+) -> std::io::Result<Option<usize>> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        match rustix::io::write(master, bytes) {
+            Ok(n) => return Ok(Some(n)),
+            Err(Errno::INTR) => {}
+            Err(Errno::AGAIN) => {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    return Ok(None);
+                }
+                let mut fds = [PollFd::new(master, PollFlags::OUT)];
+                match poll(&mut fds, Some(&timespec(left))) {
+                    Ok(_) | Err(Errno::INTR) => {}
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
 }
 
