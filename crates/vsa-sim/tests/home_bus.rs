@@ -175,3 +175,19 @@ fn a_vertical_chain_goes_home_in_virtual_time() {
     };
     assert_eq!(again, cubes.now_ns() - t0);
 }
+
+/// The pty server's snapshot of a chain is the chain's joints (the cubes' own plants stand
+/// still in a chain).
+#[test]
+fn the_server_snapshot_of_a_chain_shows_its_joints() {
+    let mut config = ServeConfig::with_ids(&[1, 2]);
+    config.bus.chain = Some(ChainConfig::qbmove_chain(2, Orientation::Vertical));
+    let server = serve(config).expect("pty");
+    std::thread::sleep(Duration::from_millis(500));
+    let s = server.snapshot();
+    assert!(s[0].t_secs > 0.3, "{s:?}");
+    assert!(
+        s[0].shaft_rad < -0.05,
+        "the base sags with the motors off: {s:?}"
+    );
+}

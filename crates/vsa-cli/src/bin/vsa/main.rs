@@ -528,7 +528,8 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
     format!(
         "served: {} requests, {} replies ({} dropped, {} corrupted, {} delayed), \
          {} bytes in, {} bytes out, {} bytes lost, {} collisions, {} writes \
-         (late by {} µs on average, {} µs at most){}",
+         (late by {} µs on average, {} µs at most), {} client opens, {} hang-ups \
+         ({} bytes left for departed clients discarded){}",
         c.requests,
         c.replies_sent,
         c.replies_dropped,
@@ -541,6 +542,9 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
         c.writes,
         c.mean_write_late_ns() / 1000,
         c.write_late_max_ns / 1000,
+        c.opens,
+        c.hangups,
+        c.bytes_discarded,
         if c.disconnected { ", disconnected" } else { "" },
     )
 }
