@@ -80,8 +80,17 @@ fn control_loop(c: &mut Criterion) {
         let bus = Bus::open(server.path(), BaudRate::B2000000).expect("open the pty");
         let mut cubes =
             QbmoveBus::connect(bus, &[1, 2, 3], QbmoveBusConfig::default()).expect("connect");
+        // Switched on before the deadlines are fitted to the 1 ms period, and tried again: a
+        // scheduler stall of a few ms on this VM must not end the benchmark before it starts.
+        let mut on = cubes.set_enabled(true);
+        for _ in 0..3 {
+            if on.is_ok() {
+                break;
+            }
+            on = cubes.set_enabled(true);
+        }
+        on.expect("motors on");
         cubes.fit_to_period(Duration::from_millis(1));
-        cubes.set_enabled(true).expect("motors on");
         cubes.bus_mut().reset_stats();
         (server, cubes)
     };
@@ -128,7 +137,7 @@ fn control_loop(c: &mut Criterion) {
              µs, p99 {:.1} µs, max {:.1} µs; {errors} failed ticks ({} timeouts, {} bad replies), \
              {overruns} overruns (ticks ending after the next one was due, catching up \
              included); mean exchange {:.1} µs, longest {:.1} µs; server writes late \
-             by {:.1} µs on average, {:.1} µs at most",
+             by {:.1} µs on average, {:.1} µs at most; server saw {} client opens, {} hang-ups",
             us(&mut took, 0.5),
             us(&mut took, 0.99),
             us(&mut took, 1.0),
@@ -141,6 +150,8 @@ fn control_loop(c: &mut Criterion) {
             st.max_elapsed.as_secs_f64() * 1e6,
             server.counters().mean_write_late_ns() as f64 * 1e-3,
             server.counters().write_late_max_ns as f64 * 1e-3,
+            server.counters().opens,
+            server.counters().hangups,
         );
         if busy_poll {
             kept = Some((server, cubes));

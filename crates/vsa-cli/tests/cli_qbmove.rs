@@ -465,14 +465,26 @@ fn vsa_serve_prints_its_port_serves_and_stops_on_ctrl_c() {
 #[test]
 fn vsa_serve_runs_a_chain_of_cubes_as_one_arm() {
     use std::io::{BufRead, BufReader};
+    /// Kills the server if the test fails before it stops it (no stray `vsa serve` left).
+    struct Reaper(Option<std::process::Child>);
+    impl Drop for Reaper {
+        fn drop(&mut self) {
+            if let Some(c) = self.0.as_mut() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
     let mut child = vsa()
         .args(["serve", "--ids", "1,2,3", "--arm", "vertical", "--json"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn vsa serve");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut reaper = Reaper(Some(child));
     let mut line = String::new();
-    BufReader::new(child.stdout.take().expect("stdout"))
+    BufReader::new(stdout)
         .read_line(&mut line)
         .expect("the port line");
     let v: Value = serde_json::from_str(&line).expect("JSON");
@@ -494,6 +506,7 @@ fn vsa_serve_runs_a_chain_of_cubes_as_one_arm() {
         q1 < -0.1 && q1.abs() > q2.abs() && q1.abs() > q3.abs(),
         "sags: {q1} {q2} {q3}"
     );
+    let child = reaper.0.take().expect("running");
     ctrl_c(&child);
     let out = child.wait_with_output().expect("exit");
     let err = String::from_utf8_lossy(&out.stderr);
