@@ -25,6 +25,7 @@
 //! `&mut T` is a controller where `T` is (so a caller keeps ownership), and so is `Box<T>`
 //! (including `Box<dyn Controller<Error = E>>`) with the `alloc` feature.
 pub mod damping;
+pub mod kick;
 pub mod pid;
 
 use core::convert::Infallible;

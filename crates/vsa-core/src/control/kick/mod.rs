@@ -1,0 +1,8 @@
+//! Stiffness control for speed: the VSA kick and hammer of Garabini et al., "Optimality
+//! Principles in Stiffness Control: The VSA Kick" (ICRA 2012), and of the free-time "hammer"
+//! problem it builds on (its ref. \[10\]).
+//!
+//! - [`hammer`]: the free-time hammer law `k = k_max if q̇·q̈ > 0 else k_min` (corrected from
+//!   the printed `q·q̈`) as a closed-loop [`crate::control::JointController`], and the SEA
+//!   model-S result that one motor switch brings the link to `4·u_max`.
+pub mod hammer;
