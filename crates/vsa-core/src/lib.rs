@@ -13,7 +13,7 @@
 //! - [`integrate`]: fixed-step RK4 over fixed-size state, with optional event location.
 //! - [`control`]: the whole-arm [`control::Controller`] trait and [`control::PerJoint`] (one
 //!   one-joint law per joint); the bang-bang damping law of D3.2.2 §2 and its anticipated
-//!   variant, a PID baseline.
+//!   variant, a PID baseline; open-loop kick plans (the VSA Kick paper, [`control::kick`]).
 //! - [`disturbance`], [`metrics`]: impacts to inject and the streaming measures of a response.
 //! - [`closed_loop`]: a plant and a law run together in core alone (used by the firmware, the
 //!   Lyapunov test and the host reference of the firmware runs).

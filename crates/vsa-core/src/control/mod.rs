@@ -10,6 +10,10 @@
 //!   N of them a [`Controller`] — joint `i`'s law sees joint `i`'s state and writes joint `i`'s
 //!   command, nothing else — so a decentralized controller is N one-joint laws.
 //!
+//! Besides the feedback laws, [`kick`] holds open-loop plans that maximize the link speed at a
+//! given position and a fixed terminal time (the VSA Kick paper): the one-switch SEA plans and
+//! the bracketed root finder they use.
+//!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
 //! the device's [`crate::hal::Clock`], like the clock and the logs. A law that needs seconds
@@ -25,6 +29,7 @@
 //! `&mut T` is a controller where `T` is (so a caller keeps ownership), and so is `Box<T>`
 //! (including `Box<dyn Controller<Error = E>>`) with the `alloc` feature.
 pub mod damping;
+pub mod kick;
 pub mod pid;
 
 use core::convert::Infallible;

@@ -1,0 +1,1 @@
+//! The free-time hammer law (written separately).

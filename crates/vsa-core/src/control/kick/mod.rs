@@ -1,0 +1,89 @@
+//! Kick laws: maximize the link speed at a given position and a **fixed** terminal time.
+//!
+//! Source: Garabini, Passaglia, Belo, Salaris, Bicchi, "Optimality Principles in Stiffness
+//! Control: The VSA Kick" (ICRA 2012), called *the VSA Kick paper* below
+//! (`/work/shared/papers/001_0df8f91e9c2269cc.txt`).
+//!
+//! # The problem (VSA Kick paper, §II, eq. (1)-(3))
+//! A link of inertia `m` is driven through a spring of stiffness `k` by a motor at `θ`:
+//!
+//! `q̈ + ω²(q − θ) = 0`, `ω = √(k/m)` (eq. (1); i.e. `m q̈ = k(θ − q)`),
+//!
+//! starting at rest at the origin (`x(0) = 0`: link and motor at 0, at rest). Over a fixed
+//! horizon `T`, maximize `J = q̇(T)` (eq. (2)) subject to `q(T) = 0` (eq. (3)): hit the ball at the
+//! rest position, at time `T`, as fast as possible (a *first-time kick*).
+//!
+//! # SEA models, one switching ([`sea`]; VSA Kick paper, §III-A, Table I, Proposition 1)
+//! The bounded input `|u| ≤ u_max` is the motor's reference position (model P, `u = θ`), its
+//! speed (model S, `u = θ̇`) or its acceleration (model A, `u = θ̈`). The Maximum Principle gives
+//! a bang-bang input that ends at `+u_max`; with one switching (Proposition 1, eq. (8)) it is
+//! `u = −u_max` on `[0, t₁)`, `+u_max` on `(t₁, T]`, and the terminal constraint (eq. (9))
+//! fixes `t₁`. [`sea::plan`] returns `t₁`, the final speed `v_max` and the plan `u(t)`.
+//!
+//! # Root finding ([`root`])
+//! The switching times of models S and A are roots of implicit equations; [`root::find_root`]
+//! is a bracketed (Illinois, bisection-safeguarded) root finder: `no_std`, allocation-free,
+//! never panics, and reports a bracket without a sign change as [`root::RootError::NoRoot`].
+//!
+//! # The hammer ([`hammer`])
+//! The free-terminal-time law the paper cites from its ref. \[10\] (`k = k_max if q·q̈ > 0 else
+//! k_min`), written separately.
+pub mod hammer;
+pub mod root;
+pub mod sea;
+
+use core::fmt;
+
+use crate::error::ConfigError;
+
+/// Why a kick plan could not be made.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum KickError {
+    /// A parameter out of its range (names the field, the value and the allowed range).
+    Config(ConfigError),
+    /// The one-switch model has no switching time strictly inside `(0, T)` (see
+    /// [`sea::plan`] for when this happens).
+    NoSwitchingTime {
+        /// The model.
+        model: sea::SeaModel,
+        /// The terminal time given (s).
+        final_time_secs: f64,
+        /// `ω = √(k/m)` (rad/s).
+        omega_rad_per_sec: f64,
+    },
+    /// The root finder failed on the switching-time equation.
+    Root(root::RootError),
+}
+
+impl From<ConfigError> for KickError {
+    fn from(e: ConfigError) -> Self {
+        Self::Config(e)
+    }
+}
+
+impl From<root::RootError> for KickError {
+    fn from(e: root::RootError) -> Self {
+        Self::Root(e)
+    }
+}
+
+impl fmt::Display for KickError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            KickError::Config(e) => write!(f, "{e}"),
+            KickError::NoSwitchingTime {
+                model,
+                final_time_secs,
+                omega_rad_per_sec,
+            } => write!(
+                f,
+                "SEA kick model {model:?}: no switching time in (0, T) for T = {final_time_secs} s, \
+                 ω = {omega_rad_per_sec} rad/s (ω·T = {})",
+                omega_rad_per_sec * final_time_secs
+            ),
+            KickError::Root(e) => write!(f, "switching time: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for KickError {}
