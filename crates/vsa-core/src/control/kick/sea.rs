@@ -54,10 +54,13 @@
 //!   `|x| < 1`, where the closed forms cancel.
 //!
 //! # Note on optimality
-//! The plan is the optimum among one-switch plans (the paper's assumption, §II). Whether it is
-//! also an extremal of the unrestricted problem depends on `λₙ` keeping its sign on `[0, t₁)`;
-//! e.g. for P, `λ₂ ∝ sin(s − ω(T − t))`, which changes sign again before `t = 0` once
-//! `τ > s + π`.
+//! The plan is the optimum among one-switch plans (the paper's assumption, §II). It is also an
+//! extremal of the Maximum Principle only while the switching function of Table I (with `ν` set
+//! by `λₙ(t₁) = 0`, proof of Proposition 1) keeps its sign on `[0, t₁)`. Checked numerically
+//! (test `switching_functions_of_table_i_change_sign_once_at_t1`), this holds for
+//! `ωT ≤ s + π ≈ 4.3726` (P, where `λ₂ ∝ sin(s − ω(T − t))`), `ωT ≤ 2π` (S) and
+//! `ωT ≲ 7.3554` (A); beyond, `λₙ` changes sign again before `t = 0` and a plan with more
+//! switchings would do better. The paper does not state these limits.
 
 use crate::error::{Allowed, ConfigError, positive};
 use crate::math::{sin_cos, sqrt};

@@ -365,3 +365,62 @@ fn errors_display_what_went_wrong() {
     let e = plan(&SeaKickParams::position(1.0, 1.0, 2.0 * PI, 1.0)).expect_err("no switch");
     assert!(e.to_string().contains("no switching time in (0, T)"), "{e}");
 }
+
+/// The switching function of Table I ("Switching function" row) at `t`, with `ν` chosen so that
+/// it vanishes at `t1` (VSA Kick paper, Proposition 1 proof: "imposing λₙ(t₁) = 0").
+fn switching_function(model: SeaModel, w: f64, t_end: f64, t1: f64, t: f64) -> f64 {
+    // λ = a(t) + ν b(t); ν = −a(t1)/b(t1).
+    let ab = |t: f64| {
+        let x = w * (t_end - t);
+        match model {
+            SeaModel::Position => (libm::cos(x), libm::sin(x) / w),
+            SeaModel::Speed => (w * libm::sin(x), 1.0 - libm::cos(x)),
+            SeaModel::Acceleration => (1.0 - libm::cos(x), (t_end - t) - libm::sin(x) / w),
+        }
+    };
+    let (a1, b1) = ab(t1);
+    let nu = -a1 / b1;
+    let (a, b) = ab(t);
+    a + nu * b
+}
+
+/// Whether `u = u_max·sign(λₙ)` reproduces the plan on a fine grid of `[0, T)` (the switch's
+/// neighbourhood excluded).
+fn pmp_sign_holds(model: SeaModel, p: &SeaKickPlan) -> bool {
+    let (w, t) = (p.omega_rad_per_sec, p.final_time_secs);
+    (0..2000).all(|i| {
+        let ti = t * i as f64 / 2000.0; // t = T excluded: λ₃(T) = λ₄(T) = 0 by eq. (6)
+        if (ti - p.t1_secs).abs() < 1e-3 * t {
+            return true;
+        }
+        let l = switching_function(model, w, t, p.t1_secs, ti);
+        let u = if l > 0.0 { p.u_after } else { p.u_before };
+        u == p.sample(ti)
+    })
+}
+
+#[test]
+fn switching_functions_of_table_i_change_sign_once_at_t1() {
+    // Proposition 1: u = u_max sign(λₙ) is −u_max before t1 and +u_max after, up to the ωT
+    // limits found numerically (module docs, "Note on optimality"), and not beyond them.
+    for (model, limit) in [
+        (SeaModel::Position, 4.3726),
+        (SeaModel::Speed, 2.0 * PI),
+        (SeaModel::Acceleration, 7.3554),
+    ] {
+        for (k, m, t) in [CASES[0], CASES[1], CASES[5]] {
+            let p = plan(&params(model, k, m, t)).expect("plan");
+            assert!(pmp_sign_holds(model, &p), "{model:?} {k} {m} {t}");
+        }
+        for i in 1..=40 {
+            let t = (limit - 0.01) * i as f64 / 40.0;
+            let p = plan(&params(model, 1.0, 1.0, t)).expect("plan");
+            assert!(pmp_sign_holds(model, &p), "{model:?} ωT = {t}");
+        }
+        let p = plan(&params(model, 1.0, 1.0, limit + 0.05)).expect("plan");
+        assert!(!pmp_sign_holds(model, &p), "{model:?} past the limit");
+    }
+    // Model P's limit is ωT = s + π.
+    let p = plan(&params(SeaModel::Position, 1.0, 1.0, 4.3726)).expect("plan");
+    assert!((4.3726 - p.switch_phase_rad - PI).abs() < 1e-3, "{p:?}");
+}
