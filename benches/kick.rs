@@ -1,0 +1,64 @@
+//! The cost of computing kick plans (the VSA Kick paper, `vsa_core::control::kick`).
+//!
+//! Targets (issue 11, release build): one kick plan (closed form plus root finding) ≤ 1 µs; a
+//! 100 × 100 `(T, ω)` sweep ≤ 20 ms on one core. Every parameter goes through `black_box`.
+//! The sweep here is the SEA part (each model's final speed over `T ∈ [0.1, 5]` s and
+//! `ω ∈ [0.5, 10]` rad/s, Figs. 2-4's data); plans with no switching time in `(0, T)` count as
+//! computed (they return their typed error).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use vsa::base::control::kick::sea::{SeaKickParams, SeaModel, plan};
+
+fn params(model: SeaModel, omega: f64, t: f64) -> SeaKickParams {
+    match model {
+        SeaModel::Position => SeaKickParams::position(omega * omega, 1.0, t, core::f64::consts::PI),
+        SeaModel::Speed => SeaKickParams::speed(omega * omega, 1.0, t),
+        SeaModel::Acceleration => SeaKickParams::acceleration(omega * omega, 1.0, t),
+    }
+}
+
+fn one_plan(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kick_plan");
+    g.throughput(Throughput::Elements(1));
+    for (name, model) in [
+        ("sea_position", SeaModel::Position),
+        ("sea_speed", SeaModel::Speed),
+        ("sea_accel", SeaModel::Acceleration),
+    ] {
+        // ω = 2.5 rad/s (Fig. 6's ω_max), T = 1.9 s.
+        let p = params(model, 2.5, 1.9);
+        g.bench_function(name, |b| b.iter(|| plan(black_box(&p))));
+    }
+    g.finish();
+}
+
+fn sweep(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kick_sweep");
+    g.sample_size(20);
+    for (name, model) in [
+        ("sea_speed_100x100", SeaModel::Speed),
+        ("sea_accel_100x100", SeaModel::Acceleration),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut sum = 0.0;
+                for i in 0..100 {
+                    let t = 0.1 + 4.9 * f64::from(i) / 99.0;
+                    for j in 0..100 {
+                        let w = 0.5 + 9.5 * f64::from(j) / 99.0;
+                        if let Ok(p) = plan(black_box(&params(model, w, t))) {
+                            sum += p.final_speed_rad_per_sec;
+                        }
+                    }
+                }
+                black_box(sum)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_plan, sweep);
+criterion_main!(benches);
