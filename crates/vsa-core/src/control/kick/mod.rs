@@ -5,4 +5,7 @@
 //! - [`hammer`]: the free-time hammer law `k = k_max if q̇·q̈ > 0 else k_min` (corrected from
 //!   the printed `q·q̈`) as a closed-loop [`crate::control::JointController`], and the SEA
 //!   model-S result that one motor switch brings the link to `4·u_max`.
+//! - [`vsa`]: the fixed-time VSA kick with `(θ, k)` as inputs (Table II, Theorem 1): the stiff
+//!   SEA for `T ≤ T_t`, else `{S₂; S₁,₂}` with the soft phase from eq. (12) (corrected).
 pub mod hammer;
+pub mod vsa;
