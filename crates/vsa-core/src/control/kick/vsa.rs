@@ -56,6 +56,19 @@
 //! with the largest `q̇(T)` (eq. (13)) is kept (e.g. at `T = 4 s`: roots `t₂ = 0.2343`,
 //! `3.0971` with `q̇(T) = 20.185`, `16.577`, and `1.3791` with `−34.12` rad/s).
 //!
+//! **No root.** For a stiffness range close to the SEA (`ρ` near 1) the condition can have no
+//! root in that range for some `T` (e.g. `m = 1`, `k_min = 4`, `k_max = 4.84`, `T = 2.9 s`: the
+//! residual stays above 1): [`plan`] then returns [`VsaKickError::NoSwitchingTime`] rather than
+//! a plan that misses `q(T) = 0`. Not seen on the Fig. 6 joint for `T ∈ (T_t, 9.2]`.
+//!
+//! **Finding: Theorem 1 is not the best two-switch plan for every `T`.** Brute force over both
+//! `t_S₂` and `t₂` (test `eq11_switch_time_is_best_over_free_s2_times_up_to_three_seconds`)
+//! confirms eq. (11) for `T ∈ {1.5, 2, 2.5, 3}` s on Fig. 6, but at `T = 3.9 s`, where the
+//! plan's speed dips to 19.435 rad/s, softening at once (`S₂` at `t = 0⁺`, against
+//! Proposition 2) and throwing at `t = 3.4245 s` reaches 21.901 rad/s, confirmed by RK4 (test
+//! `near_four_seconds_softening_at_once_beats_theorem_1`). [`plan`] implements Theorem 1 as
+//! stated; the paper's necessary conditions admit it but do not make it globally optimal there.
+//!
 //! **Free-time check.** The best `T` is the hammer's: with `t₂ = π/(2ω_m)` (the soft swing
 //! stops) and `ω_M s = acos(1/(2 + ρ))`, eq. (13) gives `ω_M θ_max √((2 + ρ)² − 1)`, the
 //! hammer hit speed of [`super::hammer::HammerSetup::predict`] (34.459 rad/s on Fig. 6; test

@@ -59,16 +59,15 @@ fn simulate(p: &VsaKickPlan, h: f64) -> (f64, f64) {
     (x[0], x[1])
 }
 
-/// Independent propagation of `{S₂; S₁,₂}` with soft length `t2` by Remark 1, eq. (10),
-/// segment by segment: `(q(T), q̇(T))`.
-fn propagate_eq10(prm: &VsaKickParams, t2: f64) -> (f64, f64) {
+/// Independent propagation of `{S₂; S₁,₂}` with `S₂` at `t_s2` and soft length `t2` by
+/// Remark 1, eq. (10), segment by segment: `(q(T), q̇(T))`.
+fn propagate_general(prm: &VsaKickParams, t_s2: f64, t2: f64) -> (f64, f64) {
     let segment = |x1: f64, x2: f64, u1: f64, u2: f64, dt: f64| {
         let w = libm::sqrt(u2 / prm.inertia_kg_m2);
         let (s, c) = (libm::sin(w * dt), libm::cos(w * dt));
         (u1 + (x1 - u1) * c + x2 / w * s, x2 * c + w * (u1 - x1) * s)
     };
     let th = prm.theta_max_rad;
-    let t_s2 = 0.5 * PI * libm::sqrt(prm.inertia_kg_m2 / prm.k_max_nm_per_rad);
     let (q, v) = segment(0.0, 0.0, -th, prm.k_max_nm_per_rad, t_s2);
     let (q, v) = segment(q, v, -th, prm.k_min_nm_per_rad, t2);
     segment(
@@ -78,6 +77,42 @@ fn propagate_eq10(prm: &VsaKickParams, t2: f64) -> (f64, f64) {
         prm.k_max_nm_per_rad,
         prm.terminal_time_secs - t_s2 - t2,
     )
+}
+
+/// [`propagate_general`] with `S₂` at eq. (11)'s `t_S₂ = (π/2)√(m/k_max)`.
+fn propagate_eq10(prm: &VsaKickParams, t2: f64) -> (f64, f64) {
+    let t_s2 = 0.5 * PI * libm::sqrt(prm.inertia_kg_m2 / prm.k_max_nm_per_rad);
+    propagate_general(prm, t_s2, t2)
+}
+
+/// The fastest zero of `q(T)` over the soft length for `S₂` at `t_s2`, by a grid of `n` and
+/// bisection of each sign change: `(t2, q̇(T))`.
+fn best_soft_length(prm: &VsaKickParams, t_s2: f64, n: usize) -> Option<(f64, f64)> {
+    let hi = prm.terminal_time_secs - t_s2;
+    let q = |t2: f64| propagate_general(prm, t_s2, t2).0;
+    let mut best: Option<(f64, f64)> = None;
+    let mut a = 0.0;
+    for i in 1..=n {
+        let b = hi * i as f64 / n as f64;
+        if q(a) * q(b) <= 0.0 {
+            let (mut lo, mut up) = (a, b);
+            for _ in 0..80 {
+                let c = 0.5 * (lo + up);
+                if q(lo) * q(c) <= 0.0 {
+                    up = c;
+                } else {
+                    lo = c;
+                }
+            }
+            let t2 = 0.5 * (lo + up);
+            let v = propagate_general(prm, t_s2, t2).1;
+            if best.is_none_or(|(_, bv)| v > bv) {
+                best = Some((t2, v));
+            }
+        }
+        a = b;
+    }
+    best
 }
 
 #[test]
@@ -474,5 +509,106 @@ fn never_nan_over_wide_inputs() {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn eq11_switch_time_is_best_over_free_s2_times_up_to_three_seconds() {
+    // Within {S₂; S₁,₂} with S₂ free too: no (t_S₂, t₂) beats the plan for these T.
+    for &t_final in &[1.5, 2.0, 2.5, 3.0] {
+        let prm = fig6(t_final);
+        let p = plan(&prm).expect("valid Fig. 6 parameters");
+        for i in 0..150 {
+            let t_s2 = t_final * i as f64 / 150.0;
+            if let Some((t2, v)) = best_soft_length(&prm, t_s2, 1000) {
+                assert!(
+                    v <= p.final_speed_rad_per_sec + 1e-6,
+                    "T = {t_final}: S₂ at {t_s2}, t₂ = {t2} gives {v} > {}",
+                    p.final_speed_rad_per_sec
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn near_four_seconds_softening_at_once_beats_theorem_1() {
+    // A finding, not a claim of the paper: at T = 3.9 s the Theorem 1 structure (S₂ at
+    // eq. (11)) gives 19.435 rad/s, while S₂ at t = 0⁺ (k_min from the start, against
+    // Proposition 2's u₂*(0) = k_max) then S₁,₂ at 3.4245 s gives 21.901 rad/s, checked by
+    // RK4. The necessary conditions admit the plan; they do not make it the global optimum
+    // under the one-position-switch hypothesis for every T.
+    let prm = fig6(3.9);
+    let p = plan(&prm).expect("valid Fig. 6 parameters");
+    assert!((p.final_speed_rad_per_sec - 19.435).abs() < 1e-3, "{p:?}");
+    let (t2, v) = best_soft_length(&prm, 0.0, 4000).expect("a root");
+    assert!(
+        (v - 21.9006).abs() < 1e-3 && (t2 - 3.42450).abs() < 1e-4,
+        "{t2} {v}"
+    );
+    let other = VsaKickPlan {
+        soften_secs: 0.0,
+        stiffen_secs: t2,
+        theta_switch_secs: t2,
+        soft_duration_secs: t2,
+        final_speed_rad_per_sec: v,
+        ..p
+    };
+    let (q, qd) = simulate(&other, 1e-4);
+    assert!(q.abs() < 1e-9 && (qd - v).abs() < 1e-6 * v, "{q} {qd}");
+    assert!(qd > p.final_speed_rad_per_sec + 1.5);
+}
+
+proptest::proptest! {
+    #[test]
+    fn plan_hits_the_target_for_random_joints(
+        m in 0.1f64..10.0,
+        theta in 0.1f64..3.0,
+        k_min in 0.1f64..5.0,
+        ratio in 1.1f64..20.0,
+        t_final in 0.05f64..10.0,
+    ) {
+        let prm = VsaKickParams {
+            inertia_kg_m2: m,
+            theta_max_rad: theta,
+            k_min_nm_per_rad: k_min,
+            k_max_nm_per_rad: k_min * ratio,
+            terminal_time_secs: t_final,
+        };
+        match plan(&prm) {
+            Ok(p) => {
+                let s = p.state_at(t_final);
+                let v = p.final_speed_rad_per_sec;
+                proptest::prop_assert!(s.position_rad.abs() <= 1e-9 * (1.0 + v.abs()), "{p:?} {s:?}");
+                proptest::prop_assert!((s.velocity_rad_per_sec - v).abs() <= 1e-9 * (1.0 + v.abs()));
+                proptest::prop_assert!(p.soften_secs <= p.stiffen_secs && p.stiffen_secs <= t_final);
+                proptest::prop_assert_eq!(p.theta_switch_secs, p.stiffen_secs);
+            }
+            Err(VsaKickError::NoSwitchingTime { .. }) => {}
+            Err(e) => proptest::prop_assert!(false, "{e}"),
+        }
+    }
+}
+
+#[test]
+fn no_root_is_a_typed_error() {
+    // ρ = 1.1 (k_min = 4, k_max = 4.84, m = 1): at T = 2.9 s the corrected eq. (12) stays
+    // positive (min ≈ 1.6) on the whole Proposition 5 range, so {S₂; S₁,₂} cannot reach q(T) = 0.
+    let prm = VsaKickParams {
+        inertia_kg_m2: 1.0,
+        theta_max_rad: 1.0,
+        k_min_nm_per_rad: 4.0,
+        k_max_nm_per_rad: 4.84,
+        terminal_time_secs: 2.9,
+    };
+    assert_eq!(
+        plan(&prm),
+        Err(VsaKickError::NoSwitchingTime {
+            terminal_time_secs: 2.9
+        })
+    );
+    for i in 0..=1000 {
+        let t2 = (2.9 - 0.5 * PI / 2.2).min(PI / 2.0) * i as f64 / 1000.0;
+        assert!(corrected_eq12_residual(&prm, t2).expect("valid") > 1.0);
     }
 }
