@@ -59,7 +59,8 @@
 //! **No root.** For a stiffness range close to the SEA (`ρ` near 1) the condition can have no
 //! root in that range for some `T` (e.g. `m = 1`, `k_min = 4`, `k_max = 4.84`, `T = 2.9 s`: the
 //! residual stays above 1): [`plan`] then returns [`VsaKickError::NoSwitchingTime`] rather than
-//! a plan that misses `q(T) = 0`. Not seen on the Fig. 6 joint (`T = T_t + 0.1 n` s up to 9.2 s, and every test `T`).
+//! a plan that misses `q(T) = 0`. Not seen on the Fig. 6 joint (`T = T_t + 0.1 n` s up to
+//! 9.2 s, and every `T` of the tests).
 //!
 //! **Finding: Theorem 1 is not the best two-switch plan for every `T`.** Brute force over both
 //! `t_S₂` and `t₂` (test `eq11_switch_time_is_best_over_free_s2_times_up_to_three_seconds`)
