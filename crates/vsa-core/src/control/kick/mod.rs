@@ -30,9 +30,16 @@
 //! else k_min` (corrected from the printed `q·q̈`, which lost a dot: D3.2.2 Remark 1 states it
 //! as the opposite of the damping law) as a closed-loop [`crate::control::JointController`], and
 //! the SEA model-S result that one motor switch brings the link to `4·u_max`.
+//!
+//! # The VSA kick ([`vsa`]; Table II, Theorem 1, Propositions 2-6)
+//! With `(θ, k)` as inputs: the stiff SEA for `T ≤ T_t = π√(m/k_max)`, else the sequence
+//! `{S₂; S₁,₂}` with `S₂` at eq. (11) and the soft phase's length from eq. (12), **corrected**
+//! (the printed one has `√k_min` for `√k_max` before its first sine, and `√m` for `√k_min`
+//! before its `cos·cos` term; see [`vsa`]).
 pub mod hammer;
 pub mod root;
 pub mod sea;
+pub mod vsa;
 
 use core::fmt;
 
