@@ -62,6 +62,12 @@ pub enum KickError {
     },
     /// The root finder failed on the switching-time equation.
     Root(root::RootError),
+    /// The VSA kick ([`vsa::plan`]): `T > T_t` but the corrected eq. (12) has no root for the
+    /// soft phase (not seen for the Fig. 6 joint; possible when `k_min` is close to `k_max`).
+    NoSoftPhase {
+        /// The terminal time given (s).
+        terminal_time_secs: f64,
+    },
 }
 
 impl From<ConfigError> for KickError {
@@ -91,6 +97,11 @@ impl fmt::Display for KickError {
                 omega_rad_per_sec * final_time_secs
             ),
             KickError::Root(e) => write!(f, "switching time: {e}"),
+            KickError::NoSoftPhase { terminal_time_secs } => write!(
+                f,
+                "VSA kick: the corrected eq. (12) has no root for T = {terminal_time_secs} s \
+                 (no soft phase ends at q(T) = 0)"
+            ),
         }
     }
 }

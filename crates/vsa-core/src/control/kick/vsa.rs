@@ -75,9 +75,11 @@
 //! hammer hit speed of [`super::hammer::HammerSetup::predict`] (34.459 rad/s on Fig. 6; test
 //! `hammer_time_gives_hammer_speed`).
 
+use super::KickError;
+use super::root::{self, Tolerance};
+use super::sea::{self, SeaKickParams};
 use crate::error::{Allowed, ConfigError, positive};
 use core::f64::consts::PI;
-use core::fmt;
 
 /// The VSA kick problem (Table II; Fig. 6: `m = 1`, `θ_max = π`, `k_max = 6.25`, `k_min = 1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,38 +146,9 @@ pub struct VsaKickState {
     pub velocity_rad_per_sec: f64,
 }
 
-/// Why [`plan`] failed.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum VsaKickError {
-    /// A parameter out of range (names the field, the value and the allowed range).
-    Config(ConfigError),
-    /// `T > T_t` but the corrected eq. (12) has no root in `[0, min(T − t_S₂, π/ω_m)]`
-    /// (not seen for the Fig. 6 joint; possible in principle).
-    NoSwitchingTime {
-        /// `T` (s).
-        terminal_time_secs: f64,
-    },
-}
-
-impl From<ConfigError> for VsaKickError {
-    fn from(e: ConfigError) -> Self {
-        Self::Config(e)
-    }
-}
-
-impl fmt::Display for VsaKickError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            Self::Config(e) => write!(f, "{e}"),
-            Self::NoSwitchingTime { terminal_time_secs } => write!(
-                f,
-                "VSA kick: corrected eq. (12) has no root for T = {terminal_time_secs} s"
-            ),
-        }
-    }
-}
-
-impl core::error::Error for VsaKickError {}
+/// Why [`plan`] failed: [`KickError`] (a parameter out of range, or
+/// [`KickError::NoSoftPhase`] when the corrected eq. (12) has no root).
+pub type VsaKickError = KickError;
 
 /// The checked frequencies `(ω_M, ω_m)` (rad/s).
 fn frequencies(p: &VsaKickParams) -> Result<(f64, f64), VsaKickError> {
@@ -267,71 +240,6 @@ fn speed_factor(w_max: f64, w_min: f64, t_final: f64, t2: f64) -> f64 {
     w_max * ((w_max / w_min * sa + 2.0) * sb - ca * cb)
 }
 
-/// The SEA with position input, Table I (P), at `ω`: `(t₁, q̇(T)/θ_max)`. Valid for
-/// `0 < ωT ≤ π` (private: to be unified with `kick::sea` at merge).
-fn sea_position_plan(w: f64, t_final: f64) -> (f64, f64) {
-    let wt = w * t_final;
-    let c = libm::cos(0.5 * wt);
-    let arg = 0.5 * (libm::cos(wt) + 1.0);
-    let t1 = (wt - libm::acos(arg.clamp(-1.0, 1.0))) / w;
-    let speed = w * (2.0 * libm::sqrt((1.0 - c * c * c * c).max(0.0)) - libm::sin(wt));
-    (t1, speed)
-}
-
-/// Iterations of [`bracketed_root`]: far more than the ~60 that bisection alone needs to reach
-/// machine precision on any finite bracket.
-const ROOT_ITERATIONS: u32 = 200;
-
-/// A root of `f` in `[a, b]` given `f(a)·f(b) ≤ 0` (Illinois false position, falling back to
-/// bisection when it stalls). Never panics; returns the bracket's midpoint if the iteration
-/// budget runs out.
-fn bracketed_root<F: Fn(f64) -> f64>(f: &F, mut a: f64, mut b: f64) -> f64 {
-    let mut fa = f(a);
-    let mut fb = f(b);
-    if fa == 0.0 {
-        return a;
-    }
-    if fb == 0.0 {
-        return b;
-    }
-    let mut side = 0i8;
-    for i in 0..ROOT_ITERATIONS {
-        let width = b - a;
-        if width <= 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE) {
-            break;
-        }
-        // Every fourth step bisects, so the bracket shrinks at least geometrically.
-        let mut c = if i % 4 == 3 {
-            0.5 * (a + b)
-        } else {
-            (a * fb - b * fa) / (fb - fa)
-        };
-        if !(c > a && c < b) {
-            c = 0.5 * (a + b);
-        }
-        let fc = f(c);
-        if fc == 0.0 || !fc.is_finite() {
-            return c;
-        }
-        if (fc < 0.0) == (fb < 0.0) {
-            b = c;
-            fb = fc;
-            if side == -1 {
-                fa *= 0.5;
-            }
-            side = -1;
-        } else {
-            a = c;
-            fa = fc;
-            if side == 1 {
-                fb *= 0.5;
-            }
-            side = 1;
-        }
-    }
-    if fa.abs() < fb.abs() { a } else { b }
-}
-
 /// Grid intervals for the root scan: at least 512 and 64 per unit of `ρ` (the residual makes
 /// about `(ρ + 1)/2` oscillations over the scanned `π/ω_m`), at most 2²⁰.
 fn scan_intervals(rho: f64) -> u32 {
@@ -368,12 +276,18 @@ pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, VsaKickError> {
         inertia_kg_m2: params.inertia_kg_m2,
     };
     if t_final <= t_t {
-        let (t1, speed) = sea_position_plan(w_max, t_final);
+        // The stiff SEA: Table I (P) at k = k_max ([`sea::plan`]).
+        let sea = sea::plan(&SeaKickParams::position(
+            params.k_max_nm_per_rad,
+            params.inertia_kg_m2,
+            t_final,
+            theta,
+        ))?;
         return Ok(VsaKickPlan {
-            theta_switch_secs: t1,
-            soften_secs: t1,
-            stiffen_secs: t1,
-            final_speed_rad_per_sec: theta * speed,
+            theta_switch_secs: sea.t1_secs,
+            soften_secs: sea.t1_secs,
+            stiffen_secs: sea.t1_secs,
+            final_speed_rad_per_sec: sea.final_speed_rad_per_sec,
             ..base
         });
     }
@@ -399,13 +313,13 @@ pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, VsaKickError> {
         if fb == 0.0 {
             consider(b);
         } else if fa != 0.0 && (fa < 0.0) != (fb < 0.0) {
-            consider(bracketed_root(&f, a, b));
+            consider(root::find_root(f, a, b, Tolerance::DEFAULT)?.x);
         }
         a = b;
         fa = fb;
     }
     let Some((t2, v)) = best else {
-        return Err(VsaKickError::NoSwitchingTime {
+        return Err(KickError::NoSoftPhase {
             terminal_time_secs: t_final,
         });
     };

@@ -504,7 +504,7 @@ fn never_nan_over_wide_inputs() {
                             "{prm:?} {s:?}"
                         );
                     }
-                    Err(VsaKickError::NoSwitchingTime { .. }) => {}
+                    Err(VsaKickError::NoSoftPhase { .. }) => {}
                     Err(e) => panic!("{prm:?}: {e}"),
                 }
             }
@@ -584,7 +584,7 @@ proptest::proptest! {
                 proptest::prop_assert!(p.soften_secs <= p.stiffen_secs && p.stiffen_secs <= t_final);
                 proptest::prop_assert_eq!(p.theta_switch_secs, p.stiffen_secs);
             }
-            Err(VsaKickError::NoSwitchingTime { .. }) => {}
+            Err(VsaKickError::NoSoftPhase { .. }) => {}
             Err(e) => proptest::prop_assert!(false, "{e}"),
         }
     }
@@ -603,7 +603,7 @@ fn no_root_is_a_typed_error() {
     };
     assert_eq!(
         plan(&prm),
-        Err(VsaKickError::NoSwitchingTime {
+        Err(VsaKickError::NoSoftPhase {
             terminal_time_secs: 2.9
         })
     );
