@@ -10,6 +10,18 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use vsa::base::control::kick::sea::{SeaKickParams, SeaModel, plan};
+use vsa::base::control::kick::vsa as vsa_kick;
+
+/// The Fig. 6 joint (m = 1, θ_max = π, ω_min = 1) with `ω_max` and `T`.
+fn vsa_params(w_max: f64, t: f64) -> vsa_kick::VsaKickParams {
+    vsa_kick::VsaKickParams {
+        inertia_kg_m2: 1.0,
+        theta_max_rad: core::f64::consts::PI,
+        k_min_nm_per_rad: 1.0,
+        k_max_nm_per_rad: w_max * w_max,
+        terminal_time_secs: t,
+    }
+}
 
 fn params(model: SeaModel, omega: f64, t: f64) -> SeaKickParams {
     match model {
@@ -31,6 +43,12 @@ fn one_plan(c: &mut Criterion) {
         let p = params(model, 2.5, 1.9);
         g.bench_function(name, |b| b.iter(|| plan(black_box(&p))));
     }
+    // Theorem 1 at ω_max = 2.5 rad/s, T = 2 s: the soft phase from the corrected eq. (12),
+    // every root on a grid bracketed and the fastest kept.
+    let p = vsa_params(2.5, 2.0);
+    g.bench_function("vsa_theorem_1", |b| {
+        b.iter(|| vsa_kick::plan(black_box(&p)))
+    });
     g.finish();
 }
 
@@ -57,6 +75,22 @@ fn sweep(c: &mut Criterion) {
             })
         });
     }
+    // VSA vs T and ω_max ∈ [1.05, 10] rad/s (ω_min = 1).
+    g.bench_function("vsa_100x100", |b| {
+        b.iter(|| {
+            let mut sum = 0.0;
+            for i in 0..100 {
+                let t = 0.1 + 4.9 * f64::from(i) / 99.0;
+                for j in 0..100 {
+                    let w = 1.05 + 8.95 * f64::from(j) / 99.0;
+                    if let Ok(p) = vsa_kick::plan(black_box(&vsa_params(w, t))) {
+                        sum += p.final_speed_rad_per_sec;
+                    }
+                }
+            }
+            black_box(sum)
+        })
+    });
     g.finish();
 }
 

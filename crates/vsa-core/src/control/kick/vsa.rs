@@ -240,16 +240,27 @@ fn speed_factor(w_max: f64, w_min: f64, t_final: f64, t2: f64) -> f64 {
     w_max * ((w_max / w_min * sa + 2.0) * sb - ca * cb)
 }
 
-/// Grid intervals for the root scan: at least 512 and 64 per unit of `ρ` (the residual makes
-/// about `(ρ + 1)/2` oscillations over the scanned `π/ω_m`), at most 2²⁰.
+/// The soft phase's length to 1e-13 s (a picosecond moves `q(T)` by about `ω_M θ_max · 1e-12`,
+/// far below the 1e-9 rad the plan is checked to).
+const SOFT_PHASE_TOLERANCE: Tolerance = Tolerance {
+    x_abs: 1e-13,
+    x_rel: 4.0 * f64::EPSILON,
+    max_iterations: 200,
+};
+
+/// Grid intervals for the root scan: 32 per period of the residual's fastest component. The
+/// residual is a sum of products of `sin/cos(ω_m t₂)` and `sin/cos(ω_M s)`, so its fastest
+/// frequency is `ω_M + ω_m`: `(ρ + 1)/2` periods over the scanned `π/ω_m`, i.e. `16(ρ + 1)`
+/// intervals; at least 64, at most 2²⁰. Two roots closer than a sixteenth of that period (a
+/// near-tangency, where both give nearly the tangent point's speed) may be missed.
 fn scan_intervals(rho: f64) -> u32 {
-    let n = 64.0 * (rho + 2.0);
+    let n = 16.0 * (rho + 1.0);
     if n >= (1u32 << 20) as f64 {
         1 << 20
-    } else if n > 512.0 {
+    } else if n > 64.0 {
         n as u32
     } else {
-        512
+        64
     }
 }
 
@@ -302,18 +313,36 @@ pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, VsaKickError> {
             best = Some((t2, v));
         }
     };
+    // The scan evaluates the residual on the grid with its sines and cosines advanced by
+    // rotations (angle addition) instead of four trig calls per point; the rounding this
+    // accumulates over the grid (~n·ε) only moves the brackets, whose roots are then solved on
+    // the exact residual `f`.
+    let h = hi / f64::from(n);
+    let (rot_a_s, rot_a_c) = (libm::sin(w_min * h), libm::cos(w_min * h));
+    let (rot_b_s, rot_b_c) = (libm::sin(w_max * h), libm::cos(w_max * h));
+    let s0 = t_final - t_s2;
+    let (mut sa, mut ca) = (0.0, 1.0);
+    let (mut sb, mut cb) = (libm::sin(w_max * s0), libm::cos(w_max * s0));
+    let rho = w_max / w_min;
     let mut a = 0.0;
     let mut fa = f(a);
     if fa == 0.0 {
         consider(a);
     }
     for i in 1..=n {
-        let b = hi * (i as f64) / (n as f64);
-        let fb = f(b);
+        let b = h * f64::from(i);
+        // t₂ += h: rotate (sin, cos)(ω_m t₂) forward and (sin, cos)(ω_M s) back.
+        (sa, ca) = (sa * rot_a_c + ca * rot_a_s, ca * rot_a_c - sa * rot_a_s);
+        (sb, cb) = (sb * rot_b_c - cb * rot_b_s, cb * rot_b_c + sb * rot_b_s);
+        let fb = if i == n {
+            f(b)
+        } else {
+            1.0 - (rho * sa + 2.0) * cb - ca * sb
+        };
         if fb == 0.0 {
             consider(b);
         } else if fa != 0.0 && (fa < 0.0) != (fb < 0.0) {
-            consider(root::find_root(f, a, b, Tolerance::DEFAULT)?.x);
+            consider(root::find_root(f, a, b, SOFT_PHASE_TOLERANCE)?.x);
         }
         a = b;
         fa = fb;
