@@ -25,6 +25,10 @@
 //! is a bracketed (Illinois, bisection-safeguarded) root finder: `no_std`, allocation-free,
 //! never panics, and reports a bracket without a sign change as [`root::RootError::NoRoot`].
 //!
+//! # The optimal constant stiffness ([`optimal`])
+//! For a given `T` (models S and A; for P the speed grows with the stiffness), and the
+//! free-time optimum that defines it.
+//!
 //! # The hammer ([`hammer`])
 //! The free-terminal-time law the paper cites from its ref. \[10\]: `k = k_max if q̇·q̈ > 0
 //! else k_min` (corrected from the printed `q·q̈`, which lost a dot: D3.2.2 Remark 1 states it
@@ -37,6 +41,7 @@
 //! (the printed one has `√k_min` for `√k_max` before its first sine, and `√m` for `√k_min`
 //! before its `cos·cos` term; see [`vsa`]).
 pub mod hammer;
+pub mod optimal;
 pub mod root;
 pub mod sea;
 pub mod vsa;
@@ -68,6 +73,12 @@ pub enum KickError {
         /// The terminal time given (s).
         terminal_time_secs: f64,
     },
+    /// [`optimal`]: the model has no interior optimal constant stiffness (model P: a stiffer
+    /// spring is always faster).
+    NoInteriorOptimum {
+        /// The model.
+        model: sea::SeaModel,
+    },
 }
 
 impl From<ConfigError> for KickError {
@@ -97,6 +108,11 @@ impl fmt::Display for KickError {
                 omega_rad_per_sec * final_time_secs
             ),
             KickError::Root(e) => write!(f, "switching time: {e}"),
+            KickError::NoInteriorOptimum { model } => write!(
+                f,
+                "SEA kick model {model:?} has no optimal constant stiffness: the final speed \
+                 grows with the stiffness"
+            ),
             KickError::NoSoftPhase { terminal_time_secs } => write!(
                 f,
                 "VSA kick: the corrected eq. (12) has no root for T = {terminal_time_secs} s \
