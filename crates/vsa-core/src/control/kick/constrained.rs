@@ -31,7 +31,14 @@
 //! that solution, and the dwell adds the one freedom the position limit creates (the motor
 //! waits at `−θ_max`). So: for each `s`, `q(T) = 0` is solved for `d` by bracketing on a grid
 //! over `[0, T − t_back(s)]` and bisecting every sign change (the root with the largest `q̇(T)`
-//! wins), and `q̇(T)` is maximized over `s` by a grid and a golden-section refinement.
+//! wins), and `q̇(T)` is maximized over `s` by a grid and a golden-section refinement. A second
+//! family covers the motions whose back swing is still under way at `T` (the unconstrained
+//! eq. (8) with `t₁ > T/2`, where the motor never stops): `d = 0` and `q(T) = 0` solved for `s`
+//! directly (bisection on every sign change of a grid over `(0, θ_max]`). The better of the two
+//! is the plan. With the defaults the first-lobe optima (below) are `d = 0` members, except
+//! where the position limit binds (`T = 2.5 s`, `ω = 2.5 rad/s`: turn at `−θ_max`, dwell
+//! 0.193 s); the later lobes over `ω` wait about one link period at the turn (`ω = 7`,
+//! `T = 1.9 s`: 0.798 s). Test `position_limit_binds_with_a_dwell_at_theta_max`.
 //! Every motion of the class satisfies all three limits by construction (each bang lasts at
 //! most `θ̇_max/θ̈_max`, and every move is rest-to-rest within `±θ_max`); the tests check it on
 //! the simulated plan.
@@ -50,10 +57,31 @@
 //! 5e-14` rad over a plan).
 //!
 //! # Results (defaults; see the tests)
-//! At `T = 1.9 s`: `ω = 3 rad/s` reaches 11.1 rad/s and `ω = 2 rad/s` 5.6 rad/s (−50 %, the
-//! paper's "bad selection" example, §III-B). For each `T` there is an interior optimal `ω`
-//! ([`optimal_constant_stiffness`]), the paper's main conclusion of §III-B. With free
-//! reversals the speed keeps rising with `ω` (resonant pumping of the spring).
+//! - `T = 1.9 s`: `ω = 3 rad/s` reaches **11.130 rad/s** and `ω = 2 rad/s` **5.611 rad/s**
+//!   (−49.6 %: the paper's "bad selection … 2 rad/s instead of 3 rad/s for T = 1.9 s … up to
+//!   the 50 %", §III-B). Both optima are the single switch of eq. (8) under the limits, no
+//!   dwell, the position limit not binding: at `ω = 3`, `θ̈ = −30` for 0.1 s, coast at −3 rad/s
+//!   for 0.658 s (turn at −2.275 rad), `θ̈ = +30` for 0.2 s, coast at +3 rad/s to `T`
+//!   (`ω = 2`: coast 0.393 s, turn at −1.479 rad). Test
+//!   `bad_stiffness_at_t_1_9_costs_half_the_speed`.
+//! - Interior optimum for each `T` ([`optimal_constant_stiffness`]): `T = 1 s`: `ω* = 6.56`,
+//!   11.52 rad/s; `T = 1.5 s`: 4.32, 11.79 (not pinned by a test); `T = 1.9 s`: 3.39, 11.87. `ω*·T ≈ 6.5`: the
+//!   terminal time is the free-time optimum of that stiffness (the speed-input hammer's `2π/ω`,
+//!   plus the motor's reversal time), the paper's closing remark of §III-B; the speeds approach
+//!   `4·θ̇_max = 12 rad/s`, the model-(S) bound (see [`super::hammer`]). **Caveat:** `q̇(T)`
+//!   over `ω` has further lobes near `ω·T ≈ 13` (one more link oscillation, during a dwell):
+//!   11.60 rad/s at `ω = 7`, `T = 1.9 s`; at `T = 2.5 s` the second lobe (11.76 at `ω = 5`)
+//!   even beats the first (11.54 at `ω = 2.5`), so "the" optimum is per lobe, and a scan over a
+//!   wide range may land on a later one. Test
+//!   `optimal_constant_stiffness_is_interior_for_each_terminal_time`.
+//! - Free reversals (up to 3, [`plan_with_reversals`]), `T = 1.9 s`: `ω = 3, 4, 5, 6` give
+//!   11.13, 13.33, 15.88, 18.35 rad/s (one reversal: 11.13, 10.14, 4.30, 9.17), so the speed
+//!   keeps rising with `ω` while with one reversal it peaks near 3.4 rad/s. Beyond `ω ≈ 6`
+//!   three reversals no longer suffice (and the coarse amplitude grid misses some plans):
+//!   `ω = 8`: 15.59, `ω = 10`: 19.47. Test `free_reversals_keep_rising_with_omega`.
+//! - Loose limits recover Table I (A) (its switching time and final speed; the printed
+//!   switching-time equation is the one derived here times −1). Test
+//!   `loose_limits_recover_table_i_model_a`.
 
 use crate::error::{Allowed, ConfigError, positive};
 use crate::integrate::{Dynamics, rk4_step};

@@ -205,9 +205,9 @@ fn errors_name_the_field() {
         Err(ConstrainedSeaError::Config(e)) => assert_eq!(e.field, "omega_max_rad_per_sec"),
         r => panic!("{r:?}"),
     }
-    // Too short for a back swing and a throw with q̇(T) > 0: no plan, no panic.
+    // Very short and soft: whatever comes out, no panic.
     let p = ConstrainedSeaParams::new(0.5, 0.05, &lim);
-    assert!(plan_one_reversal(&p).is_err() || plan_one_reversal(&p).is_ok());
+    let _ = plan_one_reversal(&p);
 }
 
 #[test]
@@ -217,4 +217,23 @@ fn bisection_finds_roots_and_never_panics() {
     assert_eq!(bisect(|_| None, 0.0, 1.0), None);
     let g = golden(|x| Some(-(x - 0.3) * (x - 0.3)), 0.0, 1.0, 60).expect("max");
     assert!((g.0 - 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn position_limit_binds_with_a_dwell_at_theta_max() {
+    // T = 2.5 s, ω = 2.5 rad/s: the back swing wants more than θ_max; the motor waits at
+    // −θ_max (0.193 s) and throws. Second lobe: ω = 7, T = 1.9 s waits about a link period
+    // (0.798 s) at the turn.
+    let lim = MotorLimits::default();
+    for (w, t, v_expect, turn, dwell) in [
+        (2.5, 2.5, 11.544, -PI, 0.1926),
+        (7.0, 1.9, 11.604, -1.509, 0.7976),
+    ] {
+        let p = ConstrainedSeaParams::new(w, t, &lim);
+        let plan = plan_one_reversal(&p).expect("feasible");
+        let v = verify(&p, &plan);
+        assert!((v - v_expect).abs() < 0.01, "{v} {plan:?}");
+        assert!((plan.turn_positions_rad[0] - turn).abs() < 2e-3, "{plan:?}");
+        assert!((plan.dwell_secs - dwell).abs() < 2e-3, "{plan:?}");
+    }
 }
