@@ -40,6 +40,12 @@
 //! `{S₂; S₁,₂}` with `S₂` at eq. (11) and the soft phase's length from eq. (12), **corrected**
 //! (the printed one has `√k_min` for `√k_max` before its first sine, and `√m` for `√k_min`
 //! before its `cos·cos` term; see [`vsa`]).
+//!
+//! # The SEA under motor limits ([`constrained`]; §III-B)
+//! Model A with `|θ| ≤ θ_max`, `|θ̇| ≤ θ̇_max`, `|θ̈| ≤ θ̈_max`: the best one-reversal motor
+//! motion (bang, saturate, bang), the optimal constant stiffness for each `T`, and what more
+//! reversals give.
+pub mod constrained;
 pub mod hammer;
 pub mod optimal;
 pub mod root;
