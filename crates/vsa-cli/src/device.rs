@@ -341,7 +341,7 @@ impl<S: Actuator> Actuator for Device<S> {
             Inner::Sim(s) => s.read(out).map_err(DeviceError::Sim)?,
             Inner::Bus { cubes, .. } => cubes.read(out)?,
         }
-        if let Some(env) = &self.envelope {
+        if let Some(env) = self.envelope.as_mut() {
             env.check(out)?;
         }
         Ok(())

@@ -109,17 +109,25 @@ pub struct JointEnvelope {
 }
 
 /// The resolved envelope of a device's joints.
+///
+/// The shaft angle and the deflection are measured directly and are checked on every reading.
+/// The shaft speed is a backward difference of two readings (the qbmove reports no velocity):
+/// one reading disturbed by a stalled request makes one spike, so the speed must exceed its
+/// limit in **two readings in a row** (one control period later) to stop the run; a speed that
+/// is not finite stops it at once.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Envelope {
     joints: Vec<JointEnvelope>,
     ids: Vec<u8>,
+    /// Per joint: whether the previous reading's speed was over the limit.
+    fast: Vec<bool>,
 }
 
 impl Envelope {
     /// The envelope of `config` (checked with [`SafetyConfig::validate`]) on joints with the
     /// device's `limits` (their motor range is the default shaft range), cubes `ids`.
     pub fn new(config: &SafetyConfig, limits: &[JointLimits], ids: &[u8]) -> Self {
-        let joints = limits
+        let joints: Vec<JointEnvelope> = limits
             .iter()
             .enumerate()
             .map(|(j, l)| JointEnvelope {
@@ -136,9 +144,11 @@ impl Envelope {
                     .unwrap_or(DEFAULT_MAX_DEFLECTION_RAD),
             })
             .collect();
+        let fast = vec![false; joints.len()];
         Self {
             joints,
             ids: ids.to_vec(),
+            fast,
         }
     }
 
@@ -147,10 +157,12 @@ impl Envelope {
         &self.joints
     }
 
-    /// Check measured `states` (one per joint); the first quantity out of its limit, if any.
-    /// A non-finite reading counts as outside.
-    pub fn check(&self, states: &[JointState]) -> Result<(), EnvelopeViolation> {
+    /// Check measured `states` (one per joint); the first quantity out of its limit, if any
+    /// (the speed over two readings in a row, see the [type docs](Envelope)). A non-finite
+    /// reading counts as outside.
+    pub fn check(&mut self, states: &[JointState]) -> Result<(), EnvelopeViolation> {
         for (j, (s, e)) in states.iter().zip(&self.joints).enumerate() {
+            let was_fast = self.fast.get(j).copied().unwrap_or(false);
             let v = |quantity, value, allowed| EnvelopeViolation {
                 joint: j,
                 id: self.ids.get(j).copied(),
@@ -163,7 +175,11 @@ impl Envelope {
                 return Err(v(Quantity::ShaftAngle, q, e.shaft_rad));
             }
             let w = e.max_shaft_speed_rad_per_sec;
-            if s.shaft_rad_per_sec.is_nan() || s.shaft_rad_per_sec.abs() > w {
+            let over = s.shaft_rad_per_sec.abs() > w;
+            if let Some(f) = self.fast.get_mut(j) {
+                *f = over;
+            }
+            if !s.shaft_rad_per_sec.is_finite() || (over && was_fast) {
                 return Err(v(
                     Quantity::ShaftSpeed,
                     s.shaft_rad_per_sec,
@@ -199,7 +215,7 @@ mod tests {
 
     #[test]
     fn defaults_come_from_the_device_and_each_quantity_is_checked() {
-        let env = Envelope::new(&SafetyConfig::default(), &[limits(), limits()], &[1, 2]);
+        let mut env = Envelope::new(&SafetyConfig::default(), &[limits(), limits()], &[1, 2]);
         assert_eq!(env.joints()[1].shaft_rad, Interval::new(-2.0, 2.0));
         let ok = JointState::default();
         assert_eq!(env.check(&[ok, ok]), Ok(()));
@@ -207,6 +223,10 @@ mod tests {
             shaft_rad_per_sec: 70.0,
             ..ok
         };
+        // One fast reading is a spike of the difference estimate; two in a row stop the run.
+        assert_eq!(env.check(&[ok, fast]), Ok(()));
+        assert_eq!(env.check(&[ok, ok]), Ok(()), "a spike alone");
+        assert_eq!(env.check(&[ok, fast]), Ok(()));
         let e = env.check(&[ok, fast]).expect_err("too fast");
         assert_eq!(
             (e.joint, e.id, e.quantity),
@@ -240,6 +260,11 @@ mod tests {
             ..ok
         };
         assert!(env.check(&[nan, ok]).is_err());
+        let inf = JointState {
+            shaft_rad_per_sec: f64::INFINITY,
+            ..ok
+        };
+        assert!(env.check(&[inf, ok]).is_err(), "a non-finite speed at once");
         use vsa_core::hal::Error as _;
         assert_eq!(e.kind(), ErrorKind::Limit);
     }

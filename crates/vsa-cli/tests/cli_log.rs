@@ -342,7 +342,11 @@ fn report(what: &str, k: &Killed, rate_hz: f64) {
 
 /// Log time paced by the wall clock: all but at most the last second (+ 0.2 s for the test's
 /// own polling and scheduling) is recovered.
-fn assert_lost_at_most_a_second(k: &Killed, period_ns: u64) {
+/// `min_fraction` of the periods up to the last recovered message must have a message: on a
+/// pty bus a loaded machine misses ticks (tolerated read errors, not recorded), so a bus run
+/// asks less; that nothing *recorded* was lost is the sequence-number check of
+/// [`kill_mid_run`].
+fn assert_lost_at_most_a_second(k: &Killed, period_ns: u64, min_fraction: f64) {
     assert!(
         k.last_ns + 1_200_000_000 >= k.killed_at_ns,
         "lost more than a second: last recovered {} ns, killed at ≈ {} ns",
@@ -352,7 +356,7 @@ fn assert_lost_at_most_a_second(k: &Killed, period_ns: u64) {
     // And nothing before was dropped: about one message per period up to the last.
     let expected = k.last_ns / period_ns + 1;
     assert!(
-        k.recovered as u64 * 10 >= expected * 9,
+        k.recovered as f64 >= expected as f64 * min_fraction,
         "{} recovered, {expected} ticks up to the last",
         k.recovered
     );
@@ -375,7 +379,7 @@ fn read_killed_with_sigkill_keeps_all_but_the_last_second() {
         Duration::from_millis(2500),
     );
     report("vsa read --rate 200", &k, 200.0);
-    assert_lost_at_most_a_second(&k, 5_000_000);
+    assert_lost_at_most_a_second(&k, 5_000_000, 0.9);
     assert!(k.recovered >= 400, "{}", k.recovered);
 }
 
@@ -385,8 +389,11 @@ fn damp_on_a_bus_killed_with_sigkill_keeps_all_but_the_last_second() {
     let dir = tmp();
     let path = dir.path().join("damp-bus-killed.mcap");
     let mut cmd = vsa();
+    // 100 Hz: a 10 ms period gives each request an 8 ms deadline, so the run survives the other
+    // tests of this file running at full speed beside it (at 500 Hz, 1.6 ms deadlines, ten
+    // missed replies in a row ended it before its first second of log).
     cmd.args(["damp", "--port", s.path(), "--law", "switching"])
-        .args(["--duration", "100", "--rate", "500", "--out"])
+        .args(["--duration", "100", "--rate", "100", "--out"])
         .arg(&path);
     let k = kill_mid_run(
         cmd,
@@ -394,8 +401,10 @@ fn damp_on_a_bus_killed_with_sigkill_keeps_all_but_the_last_second() {
         "/damp/switching/qbmove/1/joint_states",
         Duration::from_millis(2500),
     );
-    report("vsa damp --port (virtual bus) --rate 500", &k, 500.0);
-    assert_lost_at_most_a_second(&k, 2_000_000);
+    report("vsa damp --port (virtual bus) --rate 100", &k, 100.0);
+    // Up to 10 missed ticks in a row are tolerated on a bus; under load (CI with other builds)
+    // 11 % of them were seen missed at 500 Hz.
+    assert_lost_at_most_a_second(&k, 10_000_000, 0.75);
     let st = read_topic::<Stiffness>(&path, "/damp/switching/qbmove/1/stiffness").expect("read");
     assert_eq!(
         st.messages.len(),
