@@ -35,11 +35,16 @@
 //! as the opposite of the damping law) as a closed-loop [`crate::control::JointController`], and
 //! the SEA model-S result that one motor switch brings the link to `4·u_max`.
 //!
+//! # Checking Theorem 1 ([`check`])
+//! A multi-start search over bang-bang switching sequences for the same problem with one `θ`
+//! reversal and `k(t)` free, and with both free, against [`vsa::plan`].
+//!
 //! # The VSA kick ([`vsa`]; Table II, Theorem 1, Propositions 2-6)
 //! With `(θ, k)` as inputs: the stiff SEA for `T ≤ T_t = π√(m/k_max)`, else the sequence
 //! `{S₂; S₁,₂}` with `S₂` at eq. (11) and the soft phase's length from eq. (12), **corrected**
 //! (the printed one has `√k_min` for `√k_max` before its first sine, and `√m` for `√k_min`
 //! before its `cos·cos` term; see [`vsa`]).
+pub mod check;
 pub mod hammer;
 pub mod optimal;
 pub mod root;
@@ -70,6 +75,12 @@ pub enum KickError {
     /// The VSA kick ([`vsa::plan`]): `T > T_t` but the corrected eq. (12) has no root for the
     /// soft phase (not seen for the Fig. 6 joint; possible when `k_min` is close to `k_max`).
     NoSoftPhase {
+        /// The terminal time given (s).
+        terminal_time_secs: f64,
+    },
+    /// [`check::search`]: no searched policy meets `q(T) = 0` (not seen: Theorem 1's plan is
+    /// a seed).
+    NoFeasiblePolicy {
         /// The terminal time given (s).
         terminal_time_secs: f64,
     },
@@ -112,6 +123,10 @@ impl fmt::Display for KickError {
                 f,
                 "SEA kick model {model:?} has no optimal constant stiffness: the final speed \
                  grows with the stiffness"
+            ),
+            KickError::NoFeasiblePolicy { terminal_time_secs } => write!(
+                f,
+                "kick check: no searched policy reaches q(T) = 0 for T = {terminal_time_secs} s"
             ),
             KickError::NoSoftPhase { terminal_time_secs } => write!(
                 f,

@@ -1,0 +1,413 @@
+//! A numerical check of Theorem 1's optimality (VSA Kick paper, §IV, Theorem 1; issue 11
+//! item 4): the same optimal control problem (Table II, eqs. (1)-(3): maximize `q̇(T)` subject
+//! to `q(T) = 0`, `x(0) = 0`, `m q̈ = k(θ − q)`, `|θ| ≤ θ_max`, `k ∈ [k_min, k_max]`) solved
+//! with fewer structural assumptions than Theorem 1, by a multi-start search over switching
+//! sequences.
+//!
+//! # Relaxations
+//! - (a) [`Relaxation::OneReversal`]: `θ` switches once (either direction), `k(t)` free (up to
+//!   [`MAX_K_SWITCHES`] switches, starting value free). This is Theorem 1's own hypothesis
+//!   ("one position switching", §II) without its stiffness structure.
+//! - (b) [`Relaxation::Free`]: `θ(t)` with up to [`MAX_THETA_SWITCHES`] switches (starting sign
+//!   free) and `k(t)` as in (a).
+//!
+//! # Assumption: both inputs bang-bang
+//! With `H = λ₁ q̇ + λ₂ (k/m)(θ − q)` the costate obeys `λ̇₁ = λ₂ k/m`, `λ̇₂ = −λ₁` (linear), and
+//! the terminal conditions give `λ₂(T) = 1` (for `J = q̇(T)`). The switching function of `θ` is
+//! `λ₂ k/m`: a singular arc needs `λ₂ ≡ 0` on an interval, hence `λ₁ ≡ 0` there and, the costate
+//! equation being linear, everywhere, contradicting `λ₂(T) = 1`. So `θ ∈ {±θ_max}` (no interior
+//! `θ`, in particular no "wait at rest with `θ = 0`"). The switching function of `k` is
+//! `λ₂(θ − q)/m`; it vanishes on an interval only where `q ≡ θ` (the link at rest on the motor),
+//! where `k` has no effect. So both inputs are taken bang-bang; the number of switches is
+//! bounded here (3 for `θ`, 4 for `k`), which is the search's real restriction.
+//!
+//! # Method
+//! Each constant-`(θ, k)` segment is propagated exactly by the closed form of Remark 1,
+//! eq. (10) (as [`super::vsa::VsaKickPlan::state_at`]). The free variables are the `k` switch
+//! times and all `θ` switch times but the last, on a common timeline in `[0, T]` (times may
+//! coincide: two coincident switches cancel, so fewer switches are included). The last `θ`
+//! switch enforces `q(T) = 0`: `q(T)` as a function of it is scanned on a grid over
+//! `(previous θ switch, T)`, each sign change is refined by [`super::root::find_root`], and the
+//! root with the largest `q̇(T)` is the policy's value (no root: infeasible). That value is
+//! maximized by a coordinate search with halving steps (a compass search) from deterministic
+//! seeds: Theorem 1's own plan ([`super::vsa::plan`], so the relaxations are never worse than
+//! the theorem) and Halton points, for each starting `θ` sign and `k` value.
+//!
+//! The result is a lower bound on each relaxation's optimum (a local search), not a proof of
+//! global optimality.
+
+use super::KickError;
+use super::root::{self, Tolerance};
+use super::vsa::{self, VsaKickParams};
+
+/// Most `θ` switches searched in relaxation (b).
+pub const MAX_THETA_SWITCHES: usize = 3;
+/// Most `k` switches searched in both relaxations.
+pub const MAX_K_SWITCHES: usize = 4;
+
+/// Which problem [`search`] solves (see the [module docs](self)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relaxation {
+    /// (a): one `θ` reversal, `k(t)` free.
+    OneReversal,
+    /// (b): `θ(t)` and `k(t)` both free (bang-bang, bounded switch counts).
+    Free,
+}
+
+/// A bang-bang policy: `θ = theta_start_rad` until the first of `theta_switches_secs`, its
+/// sign flipping at each; `k = k_start_nm_per_rad` until the first of `k_switches_secs`,
+/// flipping between `k_min` and `k_max` at each. Only the first `*_count` entries are used
+/// (strictly increasing, inside `(0, T]`); the rest are 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Policy {
+    /// `q̇(T)` under the policy (closed form, eq. (10)) (rad/s).
+    pub final_speed_rad_per_sec: f64,
+    /// `q(T)` under the policy (closed form), 0 up to the root tolerance (rad).
+    pub final_position_rad: f64,
+    /// `θ` switch instants (s).
+    pub theta_switches_secs: [f64; MAX_THETA_SWITCHES],
+    /// How many of `theta_switches_secs` are used.
+    pub theta_switch_count: usize,
+    /// `θ` on `[0, first switch)`: `±θ_max` (rad).
+    pub theta_start_rad: f64,
+    /// `k` switch instants (s).
+    pub k_switches_secs: [f64; MAX_K_SWITCHES],
+    /// How many of `k_switches_secs` are used.
+    pub k_switch_count: usize,
+    /// `k` on `[0, first switch)`: `k_min` or `k_max` (N m/rad).
+    pub k_start_nm_per_rad: f64,
+}
+
+/// The result of [`check`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KickCheck {
+    /// Theorem 1's speed ([`vsa::plan`]) (rad/s).
+    pub theorem_speed_rad_per_sec: f64,
+    /// Relaxation (a): one `θ` reversal, `k(t)` free.
+    pub relaxed_a: Policy,
+    /// Relaxation (b): `θ(t)` and `k(t)` free.
+    pub relaxed_b: Policy,
+}
+
+/// The joint's constants.
+#[derive(Clone, Copy)]
+struct Joint {
+    w_min: f64,
+    w_max: f64,
+    k_min: f64,
+    k_max: f64,
+    theta: f64,
+    t_final: f64,
+}
+
+/// A raw search point: starting levels and unsorted switch times (all in `[0, T]`).
+#[derive(Clone, Copy)]
+struct Raw {
+    theta_positive: bool,
+    k_max_first: bool,
+    /// `k` switch times, then the free `θ` switch times.
+    x: [f64; DIM_MAX],
+}
+
+const N_THETA_FREE_MAX: usize = MAX_THETA_SWITCHES - 1;
+const DIM_MAX: usize = MAX_K_SWITCHES + N_THETA_FREE_MAX;
+
+/// The last `θ` switch to 1e-13 s.
+const SWITCH_TOLERANCE: Tolerance = Tolerance {
+    x_abs: 1e-13,
+    x_rel: 4.0 * f64::EPSILON,
+    max_iterations: 200,
+};
+
+/// Grid intervals for the scan of `q(T)` against the last `θ` switch.
+const SCAN_INTERVALS: u32 = 48;
+
+/// Sorts a short slice (insertion sort; no allocation).
+fn sort(v: &mut [f64]) {
+    for i in 1..v.len() {
+        let mut j = i;
+        while j > 0 && v[j - 1] > v[j] {
+            v.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+}
+
+/// `(q(T), q̇(T))` from rest, by eq. (10) per constant segment. `theta_times` and `k_times`
+/// are sorted; a level flips at each time (times `≤ 0` flip the start value).
+fn final_state(
+    j: &Joint,
+    theta_positive: bool,
+    theta_times: &[f64],
+    k_max_first: bool,
+    k_times: &[f64],
+) -> (f64, f64) {
+    let mut cuts = [0.0; MAX_THETA_SWITCHES + MAX_K_SWITCHES + 1];
+    let n = theta_times.len() + k_times.len();
+    cuts[..theta_times.len()].copy_from_slice(theta_times);
+    cuts[theta_times.len()..n].copy_from_slice(k_times);
+    cuts[n] = j.t_final;
+    sort(&mut cuts[..=n]);
+    let (mut q, mut v, mut t0) = (0.0, 0.0, 0.0);
+    for &c in &cuts[..=n] {
+        let end = c.min(j.t_final);
+        if end > t0 {
+            let flips_theta = theta_times.iter().filter(|&&t| t <= t0).count();
+            let flips_k = k_times.iter().filter(|&&t| t <= t0).count();
+            let theta = if theta_positive == (flips_theta % 2 == 0) {
+                j.theta
+            } else {
+                -j.theta
+            };
+            let w = if k_max_first == (flips_k % 2 == 0) {
+                j.w_max
+            } else {
+                j.w_min
+            };
+            let dt = end - t0;
+            let (s, co) = (libm::sin(w * dt), libm::cos(w * dt));
+            let q1 = theta + (q - theta) * co + v / w * s;
+            v = v * co + w * (theta - q) * s;
+            q = q1;
+            t0 = end;
+        }
+    }
+    (q, v)
+}
+
+/// The best feasible last `θ` switch for a raw point: `(time, q̇(T))`, or `None`.
+fn evaluate(j: &Joint, r: &Raw, n_theta_free: usize) -> Option<(f64, f64)> {
+    let mut k_times = [0.0; MAX_K_SWITCHES];
+    k_times.copy_from_slice(&r.x[..MAX_K_SWITCHES]);
+    sort(&mut k_times);
+    let mut th = [0.0; MAX_THETA_SWITCHES];
+    th[..n_theta_free].copy_from_slice(&r.x[MAX_K_SWITCHES..MAX_K_SWITCHES + n_theta_free]);
+    sort(&mut th[..n_theta_free]);
+    let lo = if n_theta_free > 0 {
+        th[n_theta_free - 1]
+    } else {
+        0.0
+    };
+    let hi = j.t_final;
+    if hi <= lo {
+        return None;
+    }
+    let f = |tau: f64| {
+        let mut t = th;
+        t[n_theta_free] = tau;
+        final_state(
+            j,
+            r.theta_positive,
+            &t[..=n_theta_free],
+            r.k_max_first,
+            &k_times,
+        )
+    };
+    let mut best: Option<(f64, f64)> = None;
+    let mut consider = |tau: f64, v: f64| {
+        if v.is_finite() && best.is_none_or(|(_, bv)| v > bv) {
+            best = Some((tau, v));
+        }
+    };
+    let h = (hi - lo) / f64::from(SCAN_INTERVALS);
+    let mut a = lo;
+    let (mut fa, va) = f(a);
+    if fa == 0.0 {
+        consider(a, va);
+    }
+    for i in 1..=SCAN_INTERVALS {
+        let b = if i == SCAN_INTERVALS {
+            hi
+        } else {
+            lo + h * f64::from(i)
+        };
+        let (fb, vb) = f(b);
+        if fb == 0.0 {
+            consider(b, vb);
+        } else if fa != 0.0
+            && (fa < 0.0) != (fb < 0.0)
+            && let Ok(rt) = root::find_root(|t| f(t).0, a, b, SWITCH_TOLERANCE)
+        {
+            let (_, v) = f(rt.x);
+            consider(rt.x, v);
+        }
+        a = b;
+        fa = fb;
+    }
+    best
+}
+
+/// Radical inverse in base `b` (Halton sequence).
+fn halton(mut i: u32, b: u32) -> f64 {
+    let mut f = 1.0;
+    let mut r = 0.0;
+    while i > 0 {
+        f /= f64::from(b);
+        r += f * f64::from(i % b);
+        i /= b;
+    }
+    r
+}
+
+const PRIMES: [u32; DIM_MAX] = [2, 3, 5, 7, 11, 13];
+
+/// Compass search from `r`: each coordinate `± step` (clamped to `[0, T]`), halving the step
+/// when no move improves, down to `1e-11 T` or the evaluation budget.
+fn local_search(j: &Joint, mut r: Raw, dim: usize, n_theta_free: usize) -> Option<(Raw, f64)> {
+    let mut val = evaluate(j, &r, n_theta_free)?.1;
+    let mut step = 0.125 * j.t_final;
+    let mut budget = 4000u32;
+    while step > 1e-11 * j.t_final && budget > 0 {
+        let mut improved = false;
+        for i in 0..dim {
+            for dir in [1.0, -1.0] {
+                let mut c = r;
+                c.x[i] = (c.x[i] + dir * step).clamp(0.0, j.t_final);
+                if c.x[i] == r.x[i] {
+                    continue;
+                }
+                budget = budget.saturating_sub(1);
+                if let Some((_, v)) = evaluate(j, &c, n_theta_free)
+                    && v > val
+                {
+                    r = c;
+                    val = v;
+                    improved = true;
+                    break;
+                }
+            }
+        }
+        if !improved {
+            step *= 0.5;
+        }
+    }
+    Some((r, val))
+}
+
+/// The reported policy of a raw point: switch lists normalized (times at 0 flip the start,
+/// coincident pairs cancel, times at `T` dropped), the speed recomputed from them.
+fn to_policy(j: &Joint, r: &Raw, n_theta_free: usize) -> Option<Policy> {
+    let (tau, _) = evaluate(j, r, n_theta_free)?;
+    let mut th = [0.0; MAX_THETA_SWITCHES];
+    th[..n_theta_free].copy_from_slice(&r.x[MAX_K_SWITCHES..MAX_K_SWITCHES + n_theta_free]);
+    th[n_theta_free] = tau;
+    sort(&mut th[..=n_theta_free]);
+    let mut k = [0.0; MAX_K_SWITCHES];
+    k.copy_from_slice(&r.x[..MAX_K_SWITCHES]);
+    sort(&mut k);
+    let (theta_positive, th_out, th_n) =
+        normalize::<MAX_THETA_SWITCHES>(&th[..=n_theta_free], r.theta_positive, j.t_final);
+    let (k_max_first, k_out, k_n) = normalize::<MAX_K_SWITCHES>(&k, r.k_max_first, j.t_final);
+    let (q, v) = final_state(
+        j,
+        theta_positive,
+        &th_out[..th_n],
+        k_max_first,
+        &k_out[..k_n],
+    );
+    Some(Policy {
+        final_speed_rad_per_sec: v,
+        final_position_rad: q,
+        theta_switches_secs: th_out,
+        theta_switch_count: th_n,
+        theta_start_rad: if theta_positive { j.theta } else { -j.theta },
+        k_switches_secs: k_out,
+        k_switch_count: k_n,
+        k_start_nm_per_rad: if k_max_first { j.k_max } else { j.k_min },
+    })
+}
+
+/// Sorted times → (start level, effective switches, count).
+fn normalize<const N: usize>(sorted: &[f64], start: bool, t_final: f64) -> (bool, [f64; N], usize) {
+    let mut start = start;
+    let mut out = [0.0; N];
+    let mut n = 0usize;
+    for &t in sorted {
+        if t <= 0.0 {
+            start = !start;
+        } else if t >= t_final {
+            // A switch at T changes nothing on [0, T).
+        } else if n > 0 && out[n - 1] == t {
+            n -= 1;
+            out[n] = 0.0;
+        } else if n < N {
+            out[n] = t;
+            n += 1;
+        }
+    }
+    (start, out, n)
+}
+
+/// The best policy found for one relaxation (see the [module docs](self)). Errors: the
+/// parameters' ([`KickError::Config`]), and those of [`vsa::plan`], whose plan is a seed.
+pub fn search(params: &VsaKickParams, relaxation: Relaxation) -> Result<Policy, KickError> {
+    let theorem = vsa::plan(params)?;
+    let j = Joint {
+        w_min: libm::sqrt(params.k_min_nm_per_rad / params.inertia_kg_m2),
+        w_max: libm::sqrt(params.k_max_nm_per_rad / params.inertia_kg_m2),
+        k_min: params.k_min_nm_per_rad,
+        k_max: params.k_max_nm_per_rad,
+        theta: params.theta_max_rad,
+        t_final: params.terminal_time_secs,
+    };
+    let (n_theta_free, seeds) = match relaxation {
+        Relaxation::OneReversal => (0usize, 24u32),
+        Relaxation::Free => (N_THETA_FREE_MAX, 32u32),
+    };
+    let dim = MAX_K_SWITCHES + n_theta_free;
+    let t = j.t_final;
+    // Theorem 1's plan: θ = −θ_max, k_max; k_min on [soften, stiffen); θ switch solved.
+    let mut x = [t; DIM_MAX];
+    x[0] = theorem.soften_secs;
+    x[1] = theorem.stiffen_secs;
+    let theorem_raw = Raw {
+        theta_positive: false,
+        k_max_first: true,
+        x,
+    };
+    let mut best: Option<(Raw, f64)> = local_search(&j, theorem_raw, dim, n_theta_free);
+    let keep = |cand: Option<(Raw, f64)>, best: &mut Option<(Raw, f64)>| {
+        if let Some((r, v)) = cand
+            && best.as_ref().is_none_or(|&(_, bv)| v > bv)
+        {
+            *best = Some((r, v));
+        }
+    };
+    for combo in 0..4u32 {
+        let theta_positive = combo & 1 == 1;
+        let k_max_first = combo & 2 == 2;
+        for i in 1..=seeds {
+            let mut x = [t; DIM_MAX];
+            for (d, xd) in x.iter_mut().enumerate().take(dim) {
+                *xd = t * halton(i + 7 * combo, PRIMES[d]);
+            }
+            let r = Raw {
+                theta_positive,
+                k_max_first,
+                x,
+            };
+            keep(local_search(&j, r, dim, n_theta_free), &mut best);
+        }
+    }
+    let Some((r, _)) = best else {
+        return Err(KickError::NoFeasiblePolicy {
+            terminal_time_secs: t,
+        });
+    };
+    to_policy(&j, &r, n_theta_free).ok_or(KickError::NoFeasiblePolicy {
+        terminal_time_secs: t,
+    })
+}
+
+/// Theorem 1 against relaxations (a) and (b) at `params` (see the [module docs](self)).
+pub fn check(params: &VsaKickParams) -> Result<KickCheck, KickError> {
+    let theorem = vsa::plan(params)?;
+    Ok(KickCheck {
+        theorem_speed_rad_per_sec: theorem.final_speed_rad_per_sec,
+        relaxed_a: search(params, Relaxation::OneReversal)?,
+        relaxed_b: search(params, Relaxation::Free)?,
+    })
+}
+
+#[cfg(test)]
+mod tests;
