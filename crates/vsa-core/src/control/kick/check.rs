@@ -284,9 +284,43 @@ fn local_search(j: &Joint, mut r: Raw, dim: usize, n_theta_free: usize) -> Optio
     Some((r, val))
 }
 
+/// Switches closer than this to each other, to 0 or to `T` (s) are merged in the reported
+/// policy, when the merged policy (its last `θ` switch solved again) is no slower (1e-9 rad/s).
+const MERGE_SECS: f64 = 1e-6;
+
 /// The reported policy of a raw point: switch lists normalized (times at 0 flip the start,
-/// coincident pairs cancel, times at `T` dropped), the speed recomputed from them.
+/// coincident pairs cancel, times at `T` dropped; see [`MERGE_SECS`]), the speed recomputed.
 fn to_policy(j: &Joint, r: &Raw, n_theta_free: usize) -> Option<Policy> {
+    let exact = policy_of(j, r, n_theta_free, 0.0)?;
+    let merged = policy_of(j, r, n_theta_free, MERGE_SECS)?;
+    if merged.theta_switch_count == 0 || merged.theta_switch_count > n_theta_free + 1 {
+        return Some(exact);
+    }
+    // The merged lists as a raw point: the last θ switch is solved again.
+    let mut x = [j.t_final; DIM_MAX];
+    x[..merged.k_switch_count].copy_from_slice(&merged.k_switches_secs[..merged.k_switch_count]);
+    let free = merged.theta_switch_count - 1;
+    let pads = n_theta_free - free;
+    for d in 0..n_theta_free {
+        x[MAX_K_SWITCHES + d] = if d < free {
+            merged.theta_switches_secs[d]
+        } else {
+            0.0
+        };
+    }
+    let raw = Raw {
+        theta_positive: (merged.theta_start_rad > 0.0) != (pads % 2 == 1),
+        k_max_first: merged.k_start_nm_per_rad == j.k_max,
+        x,
+    };
+    match policy_of(j, &raw, n_theta_free, 0.0) {
+        Some(p) if p.final_speed_rad_per_sec >= exact.final_speed_rad_per_sec - 1e-9 => Some(p),
+        _ => Some(exact),
+    }
+}
+
+/// [`to_policy`] without the re-solve: switches within `tol` merged.
+fn policy_of(j: &Joint, r: &Raw, n_theta_free: usize, tol: f64) -> Option<Policy> {
     let (tau, _) = evaluate(j, r, n_theta_free)?;
     let mut th = [0.0; MAX_THETA_SWITCHES];
     th[..n_theta_free].copy_from_slice(&r.x[MAX_K_SWITCHES..MAX_K_SWITCHES + n_theta_free]);
@@ -296,8 +330,8 @@ fn to_policy(j: &Joint, r: &Raw, n_theta_free: usize) -> Option<Policy> {
     k.copy_from_slice(&r.x[..MAX_K_SWITCHES]);
     sort(&mut k);
     let (theta_positive, th_out, th_n) =
-        normalize::<MAX_THETA_SWITCHES>(&th[..=n_theta_free], r.theta_positive, j.t_final);
-    let (k_max_first, k_out, k_n) = normalize::<MAX_K_SWITCHES>(&k, r.k_max_first, j.t_final);
+        normalize::<MAX_THETA_SWITCHES>(&th[..=n_theta_free], r.theta_positive, j.t_final, tol);
+    let (k_max_first, k_out, k_n) = normalize::<MAX_K_SWITCHES>(&k, r.k_max_first, j.t_final, tol);
     let (q, v) = final_state(
         j,
         theta_positive,
@@ -317,17 +351,23 @@ fn to_policy(j: &Joint, r: &Raw, n_theta_free: usize) -> Option<Policy> {
     })
 }
 
-/// Sorted times → (start level, effective switches, count).
-fn normalize<const N: usize>(sorted: &[f64], start: bool, t_final: f64) -> (bool, [f64; N], usize) {
+/// Sorted times → (start level, effective switches, count); times within `tol` of 0 flip
+/// the start, within `tol` of `T` are dropped, pairs within `tol` cancel.
+fn normalize<const N: usize>(
+    sorted: &[f64],
+    start: bool,
+    t_final: f64,
+    tol: f64,
+) -> (bool, [f64; N], usize) {
     let mut start = start;
     let mut out = [0.0; N];
     let mut n = 0usize;
     for &t in sorted {
-        if t <= 0.0 {
+        if t <= tol {
             start = !start;
-        } else if t >= t_final {
+        } else if t >= t_final - tol {
             // A switch at T changes nothing on [0, T).
-        } else if n > 0 && out[n - 1] == t {
+        } else if n > 0 && out[n - 1] >= t - tol {
             n -= 1;
             out[n] = 0.0;
         } else if n < N {

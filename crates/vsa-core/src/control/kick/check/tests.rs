@@ -150,3 +150,18 @@ fn t_3_9() {
 fn five_seconds() {
     checked(5.0);
 }
+
+#[test]
+#[ignore = "where the relaxations first beat Theorem 1; run with --release --ignored --nocapture"]
+fn threshold_scan() {
+    for i in 0..=25 {
+        let t = 2.25 + 0.02 * f64::from(i);
+        let c = check(&fig6(t)).expect("valid");
+        println!(
+            "T = {t:.2}: theorem {:.9}, (a) − theorem {:.3e}, (b) − theorem {:.3e}",
+            c.theorem_speed_rad_per_sec,
+            c.relaxed_a.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec,
+            c.relaxed_b.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec
+        );
+    }
+}
