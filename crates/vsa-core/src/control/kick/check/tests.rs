@@ -1,6 +1,7 @@
 extern crate std;
 
 use super::*;
+use crate::control::kick::KickError;
 use crate::integrate::{Dynamics, rk4_step};
 use nalgebra::Vector2;
 use std::println;
@@ -126,29 +127,134 @@ fn table() {
     }
 }
 
-#[test]
-fn one_second() {
-    checked(1.0);
+/// `|x − pinned| ≤ 1e-5 · max(1, |pinned|)`.
+fn pinned(x: f64, pin: f64) -> bool {
+    (x - pin).abs() <= 1e-5 * pin.abs().max(1.0)
 }
 
 #[test]
-fn two_seconds() {
-    checked(2.0);
+fn theorem_1_is_optimal_at_one_and_two_seconds() {
+    // T ≤ T_t = 1.2566 s ({S₁}, the stiff SEA) and T = 2 s ({S₂; S₁,₂}): neither relaxation
+    // finds anything faster (within 1e-6), and (a)'s policy is the theorem's own.
+    for (t, v) in [(1.0, 10.929737), (2.0, 28.916630)] {
+        let c = checked(t);
+        assert!(pinned(c.theorem_speed_rad_per_sec, v), "{c:?}");
+        for p in [&c.relaxed_a, &c.relaxed_b] {
+            assert!(
+                (p.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec).abs() <= 1e-6,
+                "T = {t}: {p:?}"
+            );
+        }
+    }
+    let c = checked(2.0);
+    let plan = vsa::plan(&fig6(2.0)).expect("valid");
+    let a = &c.relaxed_a;
+    assert_eq!((a.theta_switch_count, a.k_switch_count), (1, 2), "{a:?}");
+    assert!(
+        (a.k_switches_secs[0] - plan.soften_secs).abs() < 1e-6,
+        "{a:?}"
+    );
+    assert!(
+        (a.theta_switches_secs[0] - plan.theta_switch_secs).abs() < 1e-6,
+        "{a:?}"
+    );
 }
 
 #[test]
-fn t_2_74() {
-    checked(2.74);
+fn at_2_74_one_reversal_barely_beats_theorem_1_and_a_wind_up_beats_it_widely() {
+    // Just past the hammer time T_h = 2.7379 s (where Theorem 1's speed peaks at the hammer
+    // speed 34.459): (a) softens at t = 0 for 1.26 ms (+2.6e-5 rad/s); (b) first swings the
+    // link the other way (θ = +θ_max until 0.586 s) and gains 8.1 rad/s.
+    let c = checked(2.74);
+    assert!(pinned(c.theorem_speed_rad_per_sec, 34.459151), "{c:?}");
+    assert!(
+        pinned(c.relaxed_a.final_speed_rad_per_sec, 34.459177),
+        "{c:?}"
+    );
+    assert!(c.relaxed_a.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec > 2e-5);
+    assert!(
+        pinned(c.relaxed_b.final_speed_rad_per_sec, 42.576147),
+        "{c:?}"
+    );
+    let b = &c.relaxed_b;
+    assert_eq!((b.theta_switch_count, b.k_switch_count), (2, 2), "{b:?}");
+    assert!(
+        b.theta_start_rad > 0.0 && b.k_start_nm_per_rad == 6.25,
+        "{b:?}"
+    );
 }
 
 #[test]
-fn t_3_9() {
-    checked(3.9);
+fn at_3_9_and_5_seconds_stiffness_pumping_wins() {
+    // Theorem 1: 19.435 (3.9 s), 33.775 (5 s). With k free the stiffness pumps energy
+    // (stiffen at the deflection's extremes, soften at its zeros) well past the hammer speed.
+    let c = checked(3.9);
+    assert!(pinned(c.theorem_speed_rad_per_sec, 19.434661), "{c:?}");
+    assert!(
+        pinned(c.relaxed_a.final_speed_rad_per_sec, 65.565339),
+        "{c:?}"
+    );
+    assert!(
+        pinned(c.relaxed_b.final_speed_rad_per_sec, 84.453458),
+        "{c:?}"
+    );
+    // The vsa module's finding (21.901 rad/s by softening at 0⁺) is beaten too.
+    assert!(c.relaxed_a.final_speed_rad_per_sec > 21.901);
+    let c = checked(5.0);
+    assert!(pinned(c.theorem_speed_rad_per_sec, 33.775310), "{c:?}");
+    assert!(
+        pinned(c.relaxed_a.final_speed_rad_per_sec, 96.640271),
+        "{c:?}"
+    );
+    assert!(
+        pinned(c.relaxed_b.final_speed_rad_per_sec, 147.288640),
+        "{c:?}"
+    );
+    // Every k switch is used: the search's switch budget, not the problem, bounds these.
+    assert_eq!(c.relaxed_a.k_switch_count, MAX_K_SWITCHES);
+    assert_eq!(c.relaxed_b.k_switch_count, MAX_K_SWITCHES);
 }
 
 #[test]
-fn five_seconds() {
-    checked(5.0);
+fn free_speed_never_drops_with_t() {
+    // Waiting costs nothing in (b) (the optimum is non-decreasing in T), so a speed that
+    // dropped with T would be a search failure. Theorem 1 drops: 34.459 → 33.692 → 27.986.
+    let mut last = 0.0;
+    for t in [2.5, 2.75, 3.0, 3.5] {
+        let v = search(&fig6(t), Relaxation::Free)
+            .expect("valid")
+            .final_speed_rad_per_sec;
+        assert!(v >= last - 1e-9, "T = {t}: {v} < {last}");
+        last = v;
+    }
+    assert!(last > 70.0, "{last}");
+}
+
+#[test]
+fn bad_parameters_are_config_errors() {
+    let bad = VsaKickParams {
+        k_min_nm_per_rad: 7.0,
+        ..fig6(2.0)
+    };
+    assert!(matches!(check(&bad), Err(KickError::Config(_))));
+    let bad = VsaKickParams {
+        terminal_time_secs: -1.0,
+        ..fig6(2.0)
+    };
+    assert!(matches!(
+        search(&bad, Relaxation::Free),
+        Err(KickError::Config(_))
+    ));
+}
+
+#[test]
+fn normalize_merges_cancels_and_flips() {
+    let (start, out, n) = normalize::<4>(&[0.0, 0.5, 0.5, 1.0, 2.0], true, 2.0, 0.0);
+    assert!(!start);
+    assert_eq!((n, out[0]), (1, 1.0));
+    let (start, out, n) = normalize::<4>(&[1e-9, 0.5, 0.5 + 1e-8, 1.0], true, 2.0, 1e-6);
+    assert!(!start);
+    assert_eq!((n, out[0]), (1, 1.0));
 }
 
 #[test]
