@@ -202,10 +202,9 @@ fn at_3_9_and_5_seconds_stiffness_pumping_wins() {
     assert!(c.relaxed_a.final_speed_rad_per_sec > 21.901);
     let c = checked(5.0);
     assert!(pinned(c.theorem_speed_rad_per_sec, 33.775310), "{c:?}");
-    assert!(
-        pinned(c.relaxed_a.final_speed_rad_per_sec, 96.640271),
-        "{c:?}"
-    );
+    // (a) at 5 s is the one value a 4× larger seed set improves (96.650282): a lower bound.
+    let a = c.relaxed_a.final_speed_rad_per_sec;
+    assert!((96.640271 - 1e-5..96.651).contains(&a), "{c:?}");
     assert!(
         pinned(c.relaxed_b.final_speed_rad_per_sec, 147.288640),
         "{c:?}"
@@ -268,6 +267,41 @@ fn threshold_scan() {
             c.theorem_speed_rad_per_sec,
             c.relaxed_a.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec,
             c.relaxed_b.final_speed_rad_per_sec - c.theorem_speed_rad_per_sec
+        );
+    }
+}
+
+#[test]
+#[ignore = "bisects the T where each relaxation first beats Theorem 1 (gain > 1e-7 rad/s)"]
+fn threshold_bisection() {
+    let w_max: f64 = 2.5;
+    let rho: f64 = 2.5;
+    let t_hammer = core::f64::consts::PI / (2.0 * w_max)
+        + core::f64::consts::PI / 2.0
+        + libm::acos(1.0 / (2.0 + rho)) / w_max;
+    println!("hammer time T_h = {t_hammer:.9}");
+    for (relax, lo0, hi0) in [
+        (Relaxation::Free, 2.43, 2.45),
+        (Relaxation::OneReversal, 2.73, 2.745),
+    ] {
+        let gain = |t: f64| {
+            let prm = fig6(t);
+            search(&prm, relax).expect("valid").final_speed_rad_per_sec
+                - vsa::plan(&prm).expect("valid").final_speed_rad_per_sec
+        };
+        let (mut lo, mut hi) = (lo0, hi0);
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            if gain(mid) > 1e-7 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let p = search(&fig6(hi), relax).expect("valid");
+        println!(
+            "{relax:?}: threshold in [{lo:.6}, {hi:.6}]; at hi: {}",
+            structure(&p)
         );
     }
 }
