@@ -305,3 +305,114 @@ fn threshold_bisection() {
         );
     }
 }
+
+/// The Maximum Principle on a policy (Table II: `H = λ₁ q̇ + λ₂ (k/m)(θ − q)`,
+/// `λ̇₁ = λ₂ k/m`, `λ̇₂ = −λ₁`, `λ(T) = (ν, 1)`): with `ν` fixed by `λ₂ = 0` at the last `θ`
+/// switch, counts the grid instants (farther than 2 ms from every switch) where `θ` is not
+/// `θ_max sign λ₂`, and those where `k` is not `k_max` exactly when `λ₂(θ − q) > 0`. Returns
+/// (θ violations, k violations, instants checked). (`λ₂ = 0` at an interior `θ` switch is
+/// also the first-order condition on that switch's time, so it holds in relaxation (a) too.)
+fn pmp_violations(prm: &VsaKickParams, p: &Policy) -> (usize, usize, usize) {
+    let n = 20_000usize;
+    let t_final = prm.terminal_time_secs;
+    let h = t_final / n as f64;
+    let th = &p.theta_switches_secs[..p.theta_switch_count];
+    let ks = &p.k_switches_secs[..p.k_switch_count];
+    let theta_at = |t: f64| {
+        th.iter()
+            .filter(|&&s| s <= t)
+            .fold(p.theta_start_rad, |a, _| -a)
+    };
+    let k_at = |t: f64| {
+        ks.iter()
+            .filter(|&&s| s <= t)
+            .fold(p.k_start_nm_per_rad, |a, _| {
+                if a == prm.k_max_nm_per_rad {
+                    prm.k_min_nm_per_rad
+                } else {
+                    prm.k_max_nm_per_rad
+                }
+            })
+    };
+    // Forward state and backward costate basis on the grid (exact per step at the mid-step k).
+    let mut q = std::vec![0.0; n + 1];
+    let (mut x, mut v) = (0.0, 0.0);
+    for i in 0..n {
+        let tm = (i as f64 + 0.5) * h;
+        let (th_i, w) = (theta_at(tm), libm::sqrt(k_at(tm) / prm.inertia_kg_m2));
+        let (s, c) = (libm::sin(w * h), libm::cos(w * h));
+        let x1 = th_i + (x - th_i) * c + v / w * s;
+        v = v * c + w * (th_i - x) * s;
+        x = x1;
+        q[i + 1] = x;
+    }
+    let back = |y0: f64, dy0: f64| {
+        let mut y = std::vec![0.0; n + 1];
+        let (mut a, mut da) = (y0, dy0);
+        y[n] = a;
+        for i in (0..n).rev() {
+            let tm = (i as f64 + 0.5) * h;
+            let w = libm::sqrt(k_at(tm) / prm.inertia_kg_m2);
+            let (s, c) = (libm::sin(w * h), libm::cos(w * h));
+            (a, da) = (a * c - da * s / w, a * w * s + da * c);
+            y[i] = a;
+        }
+        y
+    };
+    let a = back(1.0, 0.0); // ν = 0
+    let b = back(0.0, -1.0); // ∂/∂ν (λ̇₂(T) = −ν)
+    let last = th[th.len() - 1];
+    let il = (last / h).round() as usize;
+    let nu = -a[il] / b[il];
+    let (mut bad_theta, mut bad_k, mut checked) = (0, 0, 0);
+    for i in 1..n {
+        let t = i as f64 * h;
+        if th.iter().chain(ks.iter()).any(|&s| (s - t).abs() < 2e-3) {
+            continue;
+        }
+        let l2 = a[i] + nu * b[i];
+        let theta = theta_at(t);
+        let sk = l2 * (theta - q[i]);
+        checked += 1;
+        if l2.abs() > 1e-6 && (l2 > 0.0) != (theta > 0.0) {
+            bad_theta += 1;
+        }
+        if sk.abs() > 1e-6 && (sk > 0.0) != (k_at(t) == prm.k_max_nm_per_rad) {
+            bad_k += 1;
+        }
+    }
+    (bad_theta, bad_k, checked)
+}
+
+#[test]
+fn found_policies_satisfy_the_maximum_principle() {
+    // Necessary conditions: every (b) policy found is a PMP extremal, θ and k bang-bang by
+    // the switching functions λ₂ and λ₂(θ − q); (a)'s k obeys its switching function (its θ,
+    // held to one reversal, need not: at 3.9 s λ₂ changes sign again).
+    for t in [2.0, 2.74, 3.9, 5.0] {
+        let prm = fig6(t);
+        let c = check(&prm).expect("valid");
+        for (name, p) in [("a", &c.relaxed_a), ("b", &c.relaxed_b)] {
+            let (bt, bk, n) = pmp_violations(&prm, p);
+            println!("T = {t}, ({name}): θ violations {bt}, k violations {bk} of {n}");
+            assert!(n > 10_000, "{n}");
+            if name == "b" {
+                assert_eq!(bt, 0, "T = {t} (b): {p:?}");
+            }
+            // k breaks its switching function only when the switch budget is spent (a
+            // further switch would pay).
+            assert!(
+                bk == 0 || p.k_switch_count == MAX_K_SWITCHES,
+                "T = {t} ({name}): {bk} of {n}: {p:?}"
+            );
+            // Where the budget binds: (a) at 3.9 s and both at 5 s want a fifth k switch
+            // (k_max near the end where λ₂(θ − q) < 0), so those speeds are lower bounds.
+            let binding = (t == 3.9 && name == "a") || t == 5.0;
+            assert_eq!(bk > 0, binding, "T = {t} ({name}): {bk}");
+            // (b) below 3.9 s is a full extremal; (a)'s one reversal is active past 3 s.
+            if name == "a" {
+                assert_eq!(bt == 0, t < 3.0, "T = {t} (a): {bt}");
+            }
+        }
+    }
+}
