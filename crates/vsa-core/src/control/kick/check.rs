@@ -34,7 +34,48 @@
 //! the theorem) and Halton points, for each starting `θ` sign and `k` value.
 //!
 //! The result is a lower bound on each relaxation's optimum (a local search), not a proof of
-//! global optimality.
+//! global optimality. The tests re-check every policy by RK4 and against the Maximum Principle
+//! (both switching functions on the found trajectory and costate).
+//!
+//! # Findings (Fig. 6: `m = 1`, `θ_max = π`, `ω_M = 2.5`, `ω_m = 1` rad/s)
+//! Speeds in rad/s (tests `theorem_1_is_optimal_at_one_and_two_seconds`,
+//! `at_2_74_…`, `at_3_9_and_5_seconds_stiffness_pumping_wins`; ignored tests `table`,
+//! `threshold_scan`, `threshold_bisection` print the rest):
+//!
+//! | T (s) | Theorem 1 | (a) | (b) | (b): θ start, θ switches; k start, k switches (s) |
+//! |------|--------|--------|---------|-------------------------------------------------|
+//! | 0.5  | 4.3797 | 4.3797 | 4.3797  | −π, 0.1588; k_max, none (the stiff SEA) |
+//! | 1.0  | 10.9297 | 10.9297 | 10.9297 | −π, 0.4115; k_max, none |
+//! | 2.0  | 28.9166 | 28.9166 | 28.9166 | −π, 1.4023; k_max, 0.6283, 1.4023 (Theorem 1) |
+//! | 2.25 | 31.9443 | 31.9443 | 31.9443 | Theorem 1 |
+//! | 2.5  | 33.8450 | 33.8450 | 35.1879 | +π, 0.3938, 1.8382; k_max, 1.2310, 1.8382 |
+//! | 2.74 | 34.4592 | 34.4592 (+2.6e-5) | 42.5761 | +π, 0.5862, 2.0591; k_max, 1.4078, 2.0591 |
+//! | 3.0  | 33.6918 | 34.0631 | 51.7694 | +π, 0.7711, 2.3194; k_max, 0.6283, 0.7711, 1.5586, 2.3194 |
+//! | 3.5  | 27.9862 | 49.9999 | 70.4883 | +π, 1.1276, 2.8323; k_max, 0.6283, 1.1276, 1.8632, 2.8323 |
+//! | 3.9  | 19.4347 | 65.5653 | 84.4535 | +π, 1.4136, 3.2482; k_max, 0.6283, 1.4136, 2.1162, 3.2482 |
+//! | 4.5  | 28.7284 | 82.4304 | 109.7455 | −π, 0.6451, 2.1408, 3.7955; k_max, 1.4554, 2.1408, 2.8910, 3.7955 |
+//! | 5.0  | 33.7753 | ≥ 96.640 | 147.2886 | −π, 0.8816, 2.5403, 4.3133; k_max, 1.6305, 2.5403, 3.2577, 4.3133 |
+//!
+//! - **Theorem 1 is optimal** (both relaxations agree to 1e-6 rad/s, and the theorem's plan
+//!   is what (a) returns at 2 s) for `T ≤ 2.43204 s` (relaxation (b)) and for `T ≤ T_h = 2.7378 s`
+//!   within relaxation (a), `T_h = π/(2ω_M) + π/(2ω_m) + acos(1/(2 + ρ))/ω_M` being the hammer
+//!   time, where the theorem's speed peaks at the hammer speed `ω_M θ_max √((2 + ρ)² − 1) =
+//!   34.459` (bisected: (a) first gains > 1e-7 at `T = 2.73793 s`, (b) at `2.43204 s`).
+//! - **(b) beyond 2.432 s: a wind-up.** `θ = +θ_max` first (the link swings back), then the
+//!   reversal, the theorem's soft phase and `S₁,₂`: two `θ` switches, which Theorem 1's
+//!   one-switch hypothesis excludes (from about 4.5 s on, three). It overtakes the
+//!   theorem at a finite wind-up (0.327 s at the threshold), i.e. another branch of extremals.
+//! - **(a) beyond `T_h`: the theorem's speed falls** (34.459 at `T_h`, 19.435 at 3.9 s), while
+//!   (a) keeps it by softening first (`k_min` on `[0, δ)`, then the theorem's sequence), and
+//!   from about 3 s on pumps energy with the stiffness (stiffen near the deflection's
+//!   extremes, soften near its zeros), far past the hammer speed. (b)'s speed is
+//!   non-decreasing in `T` (test `free_speed_never_drops_with_t`); note that "waiting at rest"
+//!   (`θ = 0`) is never optimal (no singular arc, above): moving does better than waiting.
+//! - **Switch budget.** At 3.9 s (a), and at 5 s both, the `k` switching function
+//!   `λ₂(θ − q)` asks for a fifth `k` switch (the Maximum Principle test): those speeds are
+//!   bounded by [`MAX_K_SWITCHES`], not by the problem (more `k` switches presumably pump
+//!   further; not searched). Theorem 1's speed is bounded by its stiffness sequence
+//!   (Propositions 2-6: one soft phase), not by the one-reversal hypothesis: (a) pumps too.
 
 use super::KickError;
 use super::root::{self, Tolerance};

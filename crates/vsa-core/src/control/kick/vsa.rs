@@ -69,6 +69,9 @@
 //! Proposition 2) and throwing at `t = 3.4245 s` reaches 21.901 rad/s, confirmed by RK4 (test
 //! `near_four_seconds_softening_at_once_beats_theorem_1`). [`plan`] implements Theorem 1 as
 //! stated; the paper's necessary conditions admit it but do not make it globally optimal there.
+//! [`super::check`] searches the problem with `k(t)` free and with `θ(t)` free too: the theorem
+//! is optimal up to the hammer time (2.738 s on Fig. 6) with one reversal, up to 2.432 s with
+//! `θ` free, and far from optimal later (65.57 and 84.45 rad/s at 3.9 s).
 //!
 //! **Free-time check.** The best `T` is the hammer's: with `t₂ = π/(2ω_m)` (the soft swing
 //! stops) and `ω_M s = acos(1/(2 + ρ))`, eq. (13) gives `ω_M θ_max √((2 + ρ)² − 1)`, the
