@@ -73,8 +73,9 @@
 //!   (`θ = 0`) is never optimal (no singular arc, above): moving does better than waiting.
 //! - **Switch budget.** At 3.9 s (a), and at 5 s both, the `k` switching function
 //!   `λ₂(θ − q)` asks for a fifth `k` switch (the Maximum Principle test): those speeds are
-//!   bounded by [`MAX_K_SWITCHES`], not by the problem (more `k` switches presumably pump
-//!   further; not searched). Theorem 1's speed is bounded by its stiffness sequence
+//!   bounded by [`MAX_K_SWITCHES`], not by the problem: a trial with 6 `k` switches (not
+//!   kept: slower) found (a) 65.962 at 3.9 s (the fifth switch at 3.852 s, where the test
+//!   flagged it), and (a) 98.786, (b) 149.002 at 5 s; (b) at 2.74 and 3.9 s unchanged. Theorem 1's speed is bounded by its stiffness sequence
 //!   (Propositions 2-6: one soft phase), not by the one-reversal hypothesis: (a) pumps too.
 
 use super::KickError;
