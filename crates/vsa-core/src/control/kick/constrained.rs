@@ -103,9 +103,9 @@ const OMEGA_STEP_FINE: f64 = 0.001;
 const STEP_MAX_SECS: f64 = 0.01;
 /// Samples of the dwell bracket grid.
 const DWELL_GRID: usize = 8;
-/// Bisection iterations at most (the bracket shrinks by `2⁻⁶⁰`).
+/// Root-finder iterations at most (each at least halves the bracket within two steps).
 const BISECTION_ITERATIONS: u32 = 60;
-/// Bisection stops when the bracket is this narrow (s).
+/// The root finder stops when the bracket is this narrow (s).
 const BISECTION_TOLERANCE_SECS: f64 = 1e-12;
 
 /// The motor's limits (§III-B: `|θ| ≤ θ_max`, `|θ̇| ≤ θ̇_max`, `|θ̈| ≤ θ̈_max`).
@@ -441,30 +441,18 @@ fn outcome(turns: &[f64], d: f64, p: &ConstrainedSeaParams, h: f64) -> Option<(f
     Some((o.final_position_rad, o.final_speed_rad_per_sec))
 }
 
-/// Bisection for a root of `f` on `[lo, hi]` with `f(lo)·f(hi) ≤ 0`: `None` if `f` fails.
-/// Private, `no_std`, never panics.
-fn bisect<F: FnMut(f64) -> Option<f64>>(mut f: F, mut lo: f64, mut hi: f64) -> Option<f64> {
-    let mut f_lo = f(lo)?;
-    if f_lo == 0.0 {
-        return Some(lo);
-    }
-    for _ in 0..BISECTION_ITERATIONS {
-        let mid = 0.5 * (lo + hi);
-        if !(mid > lo && mid < hi) || hi - lo < BISECTION_TOLERANCE_SECS {
-            break;
-        }
-        let f_mid = f(mid)?;
-        if f_mid == 0.0 {
-            return Some(mid);
-        }
-        if (f_mid < 0.0) == (f_lo < 0.0) {
-            lo = mid;
-            f_lo = f_mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Some(0.5 * (lo + hi))
+/// A root of `f` on `[lo, hi]` with `f(lo)·f(hi) ≤ 0`, to [`BISECTION_TOLERANCE_SECS`], by the
+/// kick module's shared root finder ([`super::root::find_root`]); `None` if `f` fails (an
+/// infeasible plan) or there is no sign change.
+fn bisect<F: FnMut(f64) -> Option<f64>>(mut f: F, lo: f64, hi: f64) -> Option<f64> {
+    let tol = super::root::Tolerance {
+        x_abs: BISECTION_TOLERANCE_SECS,
+        x_rel: 0.0,
+        max_iterations: BISECTION_ITERATIONS,
+    };
+    super::root::find_root(|x| f(x).unwrap_or(f64::NAN), lo, hi, tol)
+        .ok()
+        .map(|r| r.x)
 }
 
 /// The root `x ∈ [lo, hi]` of `f(x).0 = q(T)` with the largest `f(x).1 = q̇(T) > 0`: every
