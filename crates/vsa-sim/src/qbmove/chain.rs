@@ -211,12 +211,7 @@ impl ChainPlant {
             FACTORY_MAX_PRESET_RAD,
         )?;
         let kt = CubePlantConfig::default_torque_constant(&qb);
-        // The stall: k·sinh(a·d) = K_t·I_limit (as on one cube).
-        let preset_limit_rad = libm::asinh(kt * current_limit_ma * 1e-3 / qb.k_nm) / qb.a_per_rad;
-        let spring = CubeSpring {
-            qbmove: qb,
-            preset_limit_rad,
-        };
+        let spring = CubeSpring::stalling_at(qb, kt, current_limit_ma);
         let act = Actuation::servo_from_transition(config.servo_transition_secs)?;
         let body = match n {
             1 => Body::C1(Box::new(build::<1>(&config, spring, act)?)),
@@ -369,16 +364,16 @@ impl ChainPlant {
         if !self.powered[j] {
             return [0.0; 2];
         }
-        let s = self.config.spring;
-        let q = self.shaft_rad(j);
-        let m = self.motors_rad(j);
-        let r = 0.5 * (m[0] + m[1]);
-        let mut out = [0.0; 2];
-        for (o, th) in out.iter_mut().zip(m) {
-            let tau = s.k_nm * libm::sinh(s.a_per_rad * (q - th)) + 0.5 * s.m_nm_per_rad * (q - r);
-            *o = (1e3 * tau / self.torque_constant_nm_per_a).clamp(-limit_ma, limit_ma);
-        }
-        out
+        let spring = CubeSpring {
+            qbmove: self.config.spring,
+            preset_limit_rad: 0.0,
+        };
+        spring.currents_ma(
+            self.shaft_rad(j),
+            self.motors_rad(j),
+            self.torque_constant_nm_per_a,
+            limit_ma,
+        )
     }
 
     /// Integrate the whole chain to `t_secs` with the held targets and the armed impact, if any.

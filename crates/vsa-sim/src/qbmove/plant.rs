@@ -75,6 +75,44 @@ pub struct CubeSpring {
     pub preset_limit_rad: f64,
 }
 
+impl CubeSpring {
+    /// The cube's spring with its stall: the preset where `k·sinh(a·d) = K_t·I_limit`, the
+    /// motors' torque at the firmware's current limit `current_limit_ma` with the torque
+    /// constant `torque_constant_nm_per_a` (see the [module docs](self)).
+    pub fn stalling_at(
+        qbmove: QbmoveSpring,
+        torque_constant_nm_per_a: f64,
+        current_limit_ma: f64,
+    ) -> Self {
+        Self {
+            qbmove,
+            preset_limit_rad: libm::asinh(
+                torque_constant_nm_per_a * current_limit_ma * 1e-3 / qbmove.k_nm,
+            ) / qbmove.a_per_rad,
+        }
+    }
+
+    /// The modelled motor currents (mA, firmware sign) at shaft angle `q_rad` and motor angles
+    /// `motors_rad`, clamped to ±`limit_ma` (see the [module docs](self)).
+    pub fn currents_ma(
+        &self,
+        q_rad: f64,
+        motors_rad: [f64; 2],
+        torque_constant_nm_per_a: f64,
+        limit_ma: f64,
+    ) -> [f64; 2] {
+        let s = &self.qbmove;
+        let r = 0.5 * (motors_rad[0] + motors_rad[1]);
+        let mut out = [0.0; 2];
+        for (o, th) in out.iter_mut().zip(motors_rad) {
+            let tau = s.k_nm * libm::sinh(s.a_per_rad * (q_rad - th))
+                + 0.5 * s.m_nm_per_rad * (q_rad - r);
+            *o = (1e3 * tau / torque_constant_nm_per_a).clamp(-limit_ma, limit_ma);
+        }
+        out
+    }
+}
+
 impl Spring for CubeSpring {
     #[inline]
     fn torque(&self, deflection_rad: f64, input: f64) -> f64 {
@@ -225,13 +263,7 @@ impl CubePlant {
             Some(kt) => positive("torque_constant_nm_per_a", kt)?,
             None => CubePlantConfig::default_torque_constant(&spring),
         };
-        // The stall: k·sinh(a·d) = K_t·I_limit.
-        let preset_limit_rad =
-            libm::asinh(kt * current_limit_ma * 1e-3 / spring.k_nm) / spring.a_per_rad;
-        let cube_spring = CubeSpring {
-            qbmove: spring,
-            preset_limit_rad,
-        };
+        let cube_spring = CubeSpring::stalling_at(spring, kt, current_limit_ma);
         let params = JointParams::new(
             config.inertia_kg_m2,
             config.damping_nm_s_per_rad,
@@ -375,16 +407,12 @@ impl CubePlant {
         if !self.powered {
             return [0.0; 2];
         }
-        let s = &self.joint.links.spring.qbmove;
-        let q = self.joint.q_rad();
-        let r = self.joint.equilibrium[0].value;
-        let m = self.motors_rad();
-        let mut out = [0.0; 2];
-        for (o, th) in out.iter_mut().zip(m) {
-            let tau = s.k_nm * libm::sinh(s.a_per_rad * (q - th)) + 0.5 * s.m_nm_per_rad * (q - r);
-            *o = (1e3 * tau / self.torque_constant_nm_per_a).clamp(-limit_ma, limit_ma);
-        }
-        out
+        self.joint.links.spring.currents_ma(
+            self.joint.q_rad(),
+            self.motors_rad(),
+            self.torque_constant_nm_per_a,
+            limit_ma,
+        )
     }
 
     /// One noisy encoder count offset: `−N … N`, triangular for `N = 1` (¼, ½, ¼).
