@@ -58,7 +58,7 @@
 //!
 //! **No root.** For a stiffness range close to the SEA (`ρ` near 1) the condition can have no
 //! root in that range for some `T` (e.g. `m = 1`, `k_min = 4`, `k_max = 4.84`, `T = 2.9 s`: the
-//! residual stays above 1): [`plan`] then returns [`VsaKickError::NoSwitchingTime`] rather than
+//! residual stays above 1): [`plan`] then returns [`KickError::NoSoftPhase`] rather than
 //! a plan that misses `q(T) = 0`. Not seen on the Fig. 6 joint (`T = T_t + 0.1 n` s up to
 //! 9.2 s, and every `T` of the tests).
 //!
@@ -149,12 +149,8 @@ pub struct VsaKickState {
     pub velocity_rad_per_sec: f64,
 }
 
-/// Why [`plan`] failed: [`KickError`] (a parameter out of range, or
-/// [`KickError::NoSoftPhase`] when the corrected eq. (12) has no root).
-pub type VsaKickError = KickError;
-
 /// The checked frequencies `(ω_M, ω_m)` (rad/s).
-fn frequencies(p: &VsaKickParams) -> Result<(f64, f64), VsaKickError> {
+fn frequencies(p: &VsaKickParams) -> Result<(f64, f64), KickError> {
     positive("inertia_kg_m2", p.inertia_kg_m2)?;
     positive("theta_max_rad", p.theta_max_rad)?;
     positive("k_min_nm_per_rad", p.k_min_nm_per_rad)?;
@@ -185,7 +181,7 @@ fn frequencies(p: &VsaKickParams) -> Result<(f64, f64), VsaKickError> {
 pub fn corrected_eq12_residual(
     params: &VsaKickParams,
     soft_duration_secs: f64,
-) -> Result<f64, VsaKickError> {
+) -> Result<f64, KickError> {
     let (w_max, w_min) = frequencies(params)?;
     Ok(residual(
         w_max,
@@ -202,7 +198,7 @@ pub fn corrected_eq12_residual(
 pub fn printed_eq12_residual(
     params: &VsaKickParams,
     soft_duration_secs: f64,
-) -> Result<f64, VsaKickError> {
+) -> Result<f64, KickError> {
     frequencies(params)?;
     let skmin = libm::sqrt(params.k_min_nm_per_rad);
     let skmax = libm::sqrt(params.k_max_nm_per_rad);
@@ -219,10 +215,7 @@ pub fn printed_eq12_residual(
 /// Eq. (13): the final speed for a soft phase of length `t₂`,
 /// `ω_M θ_max ((ρ sin ω_m t₂ + 2) sin ω_M s − cos ω_m t₂ cos ω_M s)`,
 /// `s = T − π/(2ω_M) − t₂` (rad/s). Meaningful where `t₂` solves the corrected eq. (12).
-pub fn eq13_final_speed(
-    params: &VsaKickParams,
-    soft_duration_secs: f64,
-) -> Result<f64, VsaKickError> {
+pub fn eq13_final_speed(params: &VsaKickParams, soft_duration_secs: f64) -> Result<f64, KickError> {
     let (w_max, w_min) = frequencies(params)?;
     Ok(params.theta_max_rad
         * speed_factor(w_max, w_min, params.terminal_time_secs, soft_duration_secs))
@@ -270,7 +263,7 @@ fn scan_intervals(rho: f64) -> u32 {
 /// The optimal VSA kick plan of Theorem 1 (see the [module docs](self)). Errors name the
 /// field: `inertia_kg_m2`, `theta_max_rad`, `k_min_nm_per_rad`, `k_max_nm_per_rad`,
 /// `terminal_time_secs` positive and `k_min < k_max`.
-pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, VsaKickError> {
+pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, KickError> {
     let (w_max, w_min) = frequencies(params)?;
     let t_final = params.terminal_time_secs;
     let theta = params.theta_max_rad;

@@ -427,7 +427,7 @@ fn hammer_time_gives_hammer_speed() {
 #[test]
 fn bad_inputs_are_typed_errors() {
     let field = |prm: VsaKickParams| match plan(&prm) {
-        Err(VsaKickError::Config(e)) => e.field,
+        Err(KickError::Config(e)) => e.field,
         other => panic!("{other:?}"),
     };
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
@@ -467,7 +467,7 @@ fn bad_inputs_are_typed_errors() {
         });
         assert_eq!(
             e,
-            Err(VsaKickError::Config(ConfigError::new(
+            Err(KickError::Config(ConfigError::new(
                 "k_min_nm_per_rad",
                 k_min,
                 Allowed::AtMost {
@@ -504,7 +504,7 @@ fn never_nan_over_wide_inputs() {
                             "{prm:?} {s:?}"
                         );
                     }
-                    Err(VsaKickError::NoSoftPhase { .. }) => {}
+                    Err(KickError::NoSoftPhase { .. }) => {}
                     Err(e) => panic!("{prm:?}: {e}"),
                 }
             }
@@ -584,7 +584,7 @@ proptest::proptest! {
                 proptest::prop_assert!(p.soften_secs <= p.stiffen_secs && p.stiffen_secs <= t_final);
                 proptest::prop_assert_eq!(p.theta_switch_secs, p.stiffen_secs);
             }
-            Err(VsaKickError::NoSoftPhase { .. }) => {}
+            Err(KickError::NoSoftPhase { .. }) => {}
             Err(e) => proptest::prop_assert!(false, "{e}"),
         }
     }
@@ -603,7 +603,7 @@ fn no_root_is_a_typed_error() {
     };
     assert_eq!(
         plan(&prm),
-        Err(VsaKickError::NoSoftPhase {
+        Err(KickError::NoSoftPhase {
             terminal_time_secs: 2.9
         })
     );
