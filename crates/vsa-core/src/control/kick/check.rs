@@ -80,7 +80,7 @@
 
 use super::KickError;
 use super::root::{self, Tolerance};
-use super::vsa::{self, VsaKickParams};
+use super::vsa::{self, VsaKickParams, VsaKickState};
 
 /// Most `θ` switches searched in relaxation (b).
 pub const MAX_THETA_SWITCHES: usize = 3;
@@ -118,6 +118,86 @@ pub struct Policy {
     pub k_switch_count: usize,
     /// `k` on `[0, first switch)`: `k_min` or `k_max` (N m/rad).
     pub k_start_nm_per_rad: f64,
+    /// `θ_max` (rad): `θ` is `±θ_max` throughout.
+    pub theta_max_rad: f64,
+    /// `k_min` (N m/rad).
+    pub k_min_nm_per_rad: f64,
+    /// `k_max` (N m/rad).
+    pub k_max_nm_per_rad: f64,
+    /// Link inertia `m` (kg m²).
+    pub inertia_kg_m2: f64,
+    /// `T` (s).
+    pub terminal_time_secs: f64,
+}
+
+impl Policy {
+    /// The used `θ` switch instants (s), increasing.
+    pub fn theta_switches(&self) -> &[f64] {
+        &self.theta_switches_secs[..self.theta_switch_count.min(MAX_THETA_SWITCHES)]
+    }
+
+    /// The used `k` switch instants (s), increasing.
+    pub fn k_switches(&self) -> &[f64] {
+        &self.k_switches_secs[..self.k_switch_count.min(MAX_K_SWITCHES)]
+    }
+
+    /// `θ(t)` (rad): `theta_start_rad`, its sign flipped at every switch instant `≤ t` (a level
+    /// holds from its switch on, as in the closed-form propagation).
+    pub fn theta_at(&self, t_secs: f64) -> f64 {
+        let flips = self
+            .theta_switches()
+            .iter()
+            .filter(|&&s| s <= t_secs)
+            .count();
+        if flips % 2 == 0 {
+            self.theta_start_rad
+        } else {
+            -self.theta_start_rad
+        }
+    }
+
+    /// `k(t)` (N m/rad): `k_start_nm_per_rad`, flipped between `k_min` and `k_max` at every
+    /// switch instant `≤ t`.
+    pub fn stiffness_at(&self, t_secs: f64) -> f64 {
+        let flips = self.k_switches().iter().filter(|&&s| s <= t_secs).count();
+        let start_is_max = self.k_start_nm_per_rad == self.k_max_nm_per_rad;
+        if start_is_max == (flips % 2 == 0) {
+            self.k_max_nm_per_rad
+        } else {
+            self.k_min_nm_per_rad
+        }
+    }
+
+    /// The link state at `t_secs ≥ 0` under the policy, from rest at 0, by the closed form of
+    /// Remark 1, eq. (10), per constant-`(θ, k)` segment (`t_secs ≤ 0` gives the rest state).
+    pub fn state_at(&self, t_secs: f64) -> VsaKickState {
+        let mut cuts = [f64::INFINITY; MAX_THETA_SWITCHES + MAX_K_SWITCHES];
+        let (th, ks) = (self.theta_switches(), self.k_switches());
+        cuts[..th.len()].copy_from_slice(th);
+        cuts[th.len()..th.len() + ks.len()].copy_from_slice(ks);
+        sort(&mut cuts);
+        let (mut q, mut v, mut t0) = (0.0, 0.0, 0.0);
+        for end in cuts.iter().copied().chain(core::iter::once(f64::INFINITY)) {
+            let stop = if t_secs < end { t_secs } else { end };
+            if stop > t0 {
+                let theta = self.theta_at(t0);
+                let w = libm::sqrt(self.stiffness_at(t0) / self.inertia_kg_m2);
+                let dt = stop - t0;
+                let (s, c) = (libm::sin(w * dt), libm::cos(w * dt));
+                let q1 = theta + (q - theta) * c + v / w * s;
+                v = v * c + w * (theta - q) * s;
+                q = q1;
+                t0 = stop;
+            }
+            if t_secs <= end {
+                break;
+            }
+        }
+        VsaKickState {
+            position_rad: q,
+            velocity_rad_per_sec: v,
+        }
+    }
 }
 
 /// The result of [`check`].
@@ -140,6 +220,7 @@ struct Joint {
     k_max: f64,
     theta: f64,
     t_final: f64,
+    inertia: f64,
 }
 
 /// A raw search point: starting levels and unsorted switch times (all in `[0, T]`).
@@ -390,6 +471,11 @@ fn policy_of(j: &Joint, r: &Raw, n_theta_free: usize, tol: f64) -> Option<Policy
         k_switches_secs: k_out,
         k_switch_count: k_n,
         k_start_nm_per_rad: if k_max_first { j.k_max } else { j.k_min },
+        theta_max_rad: j.theta,
+        k_min_nm_per_rad: j.k_min,
+        k_max_nm_per_rad: j.k_max,
+        inertia_kg_m2: j.inertia,
+        terminal_time_secs: j.t_final,
     })
 }
 
@@ -431,6 +517,7 @@ pub fn search(params: &VsaKickParams, relaxation: Relaxation) -> Result<Policy, 
         k_max: params.k_max_nm_per_rad,
         theta: params.theta_max_rad,
         t_final: params.terminal_time_secs,
+        inertia: params.inertia_kg_m2,
     };
     let (n_theta_free, seeds) = match relaxation {
         Relaxation::OneReversal => (0usize, 24u32),

@@ -260,10 +260,97 @@ pub struct ConstrainedSeaPlan {
     pub final_position_rad: f64,
 }
 
+/// The motor's state at one instant of a [`ConstrainedSeaPlan`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotorState {
+    /// `θ` (rad).
+    pub theta_rad: f64,
+    /// `θ̇` (rad/s).
+    pub theta_dot_rad_per_sec: f64,
+    /// `θ̈`, the input `u` (rad/s²).
+    pub theta_ddot_rad_per_sec2: f64,
+}
+
 impl ConstrainedSeaPlan {
     /// The used motor segments.
     pub fn events(&self) -> &[MotorSegment] {
         &self.events[..self.event_count.min(MAX_SEGMENTS)]
+    }
+
+    /// The motor's state at `t_secs` from rest at `θ = 0`: each segment's constant `θ̈`
+    /// integrated exactly (`t_secs ≤ 0`: at rest; past the last segment `θ̈ = 0`, the motor
+    /// coasting at its final speed, which is 0 for every plan of the class).
+    pub fn motor_at(&self, t_secs: f64) -> MotorState {
+        let (mut th, mut w) = (0.0, 0.0);
+        for seg in self.events() {
+            let a = seg.acceleration_rad_per_sec2;
+            if t_secs < seg.start_secs + seg.duration_secs {
+                let d = (t_secs - seg.start_secs).max(0.0);
+                return MotorState {
+                    theta_rad: th + w * d + 0.5 * a * d * d,
+                    theta_dot_rad_per_sec: w + a * d,
+                    theta_ddot_rad_per_sec2: if t_secs >= seg.start_secs { a } else { 0.0 },
+                };
+            }
+            let d = seg.duration_secs;
+            th += w * d + 0.5 * a * d * d;
+            w += a * d;
+        }
+        let end = self
+            .events()
+            .last()
+            .map_or(0.0, |s| s.start_secs + s.duration_secs);
+        MotorState {
+            theta_rad: th + w * (t_secs - end).max(0.0),
+            theta_dot_rad_per_sec: w,
+            theta_ddot_rad_per_sec2: 0.0,
+        }
+    }
+
+    /// The link state `(q, q̇)` (rad, rad/s) at `t_secs` for a link of natural frequency
+    /// `omega_rad_per_sec` (Table I (A), `q̈ = ω²(θ − q)`), in closed form: on a segment of
+    /// constant `θ̈ = a` the motor is a quadratic in time and `q_p = θ − a/ω²` is a particular
+    /// solution, so `y = q − q_p` oscillates freely, `ÿ = −ω²y`, and is propagated exactly
+    /// (`q_p` is continuous in `q̇_p = θ̇`, and jumps by `Δa/ω²` where `a` changes). Agrees with
+    /// the plan's RK4 `final_position_rad` / `final_speed_rad_per_sec` at `T` (test).
+    pub fn link_state_at(&self, omega_rad_per_sec: f64, t_secs: f64) -> (f64, f64) {
+        let w = omega_rad_per_sec;
+        let w2 = w * w;
+        let (mut q, mut v) = (0.0, 0.0);
+        let (mut th, mut thd) = (0.0, 0.0);
+        let mut t0 = 0.0;
+        let advance = |a: f64, dt: f64, q: &mut f64, v: &mut f64, th: &mut f64, thd: &mut f64| {
+            if dt <= 0.0 {
+                return;
+            }
+            let (y, yd) = (*q - (*th - a / w2), *v - *thd);
+            let (s, c) = (libm::sin(w * dt), libm::cos(w * dt));
+            let th1 = *th + *thd * dt + 0.5 * a * dt * dt;
+            let thd1 = *thd + a * dt;
+            *q = th1 - a / w2 + y * c + yd / w * s;
+            *v = thd1 + yd * c - y * w * s;
+            *th = th1;
+            *thd = thd1;
+        };
+        for seg in self.events() {
+            if t_secs <= t0 {
+                break;
+            }
+            let end = (seg.start_secs + seg.duration_secs).min(t_secs);
+            advance(
+                seg.acceleration_rad_per_sec2,
+                end - t0,
+                &mut q,
+                &mut v,
+                &mut th,
+                &mut thd,
+            );
+            t0 = end;
+        }
+        if t_secs > t0 {
+            advance(0.0, t_secs - t0, &mut q, &mut v, &mut th, &mut thd);
+        }
+        (q, v)
     }
 }
 

@@ -416,3 +416,63 @@ fn found_policies_satisfy_the_maximum_principle() {
         }
     }
 }
+
+#[test]
+fn a_policy_evaluates_its_inputs_and_state_as_its_switch_lists_say() {
+    for t_final in [2.0, 3.9] {
+        let prm = fig6(t_final);
+        let p = search(&prm, Relaxation::Free).expect("a policy");
+        // The closed form at T is the policy's own final state.
+        let s = p.state_at(t_final);
+        assert!(
+            (s.position_rad - p.final_position_rad).abs() < 1e-12,
+            "{s:?}"
+        );
+        assert!(
+            (s.velocity_rad_per_sec - p.final_speed_rad_per_sec).abs() < 1e-9,
+            "{s:?} vs {p:?}"
+        );
+        // And agrees at an intermediate time with RK4 driven by `theta_at` / `stiffness_at`
+        // (steps split at every switch).
+        let t_mid = 0.6 * t_final;
+        let sys = Link {
+            m: prm.inertia_kg_m2,
+        };
+        let mut cuts: std::vec::Vec<f64> = p
+            .theta_switches()
+            .iter()
+            .chain(p.k_switches())
+            .copied()
+            .filter(|&c| c < t_mid)
+            .collect();
+        cuts.push(t_mid);
+        cuts.sort_by(|a, b| a.total_cmp(b));
+        let (mut x, mut t0) = (Vector2::zeros(), 0.0);
+        for &c in &cuts {
+            let u = (p.theta_at(t0), p.stiffness_at(t0));
+            let n = ((c - t0) / 1e-4).ceil().max(1.0) as usize;
+            let dt = (c - t0) / n as f64;
+            for i in 0..n {
+                x = rk4_step(&sys, t0 + dt * i as f64, &x, dt, &[u; 3]);
+            }
+            t0 = c;
+        }
+        let s = p.state_at(t_mid);
+        assert!((s.position_rad - x[0]).abs() < 1e-8, "{s:?} vs {x:?}");
+        assert!(
+            (s.velocity_rad_per_sec - x[1]).abs() < 1e-8,
+            "{s:?} vs {x:?}"
+        );
+        // θ flips at each θ switch, k at each k switch (the new level from the switch on).
+        for &sw in p.theta_switches() {
+            assert_eq!(p.theta_at(sw), -p.theta_at(sw - 1e-9));
+            assert_eq!(p.theta_at(sw).abs(), prm.theta_max_rad);
+        }
+        for &sw in p.k_switches() {
+            assert_ne!(p.stiffness_at(sw), p.stiffness_at(sw - 1e-9));
+        }
+        assert_eq!(p.theta_at(0.0), p.theta_start_rad);
+        assert_eq!(p.stiffness_at(0.0), p.k_start_nm_per_rad);
+        assert_eq!(p.state_at(-1.0).position_rad, 0.0);
+    }
+}

@@ -237,3 +237,56 @@ fn position_limit_binds_with_a_dwell_at_theta_max() {
         assert!((plan.dwell_secs - dwell).abs() < 2e-3, "{plan:?}");
     }
 }
+
+#[test]
+fn the_closed_form_link_state_and_motor_state_agree_with_the_simulation() {
+    for (w, t) in [(3.0, 1.9), (2.5, 2.5), (7.0, 1.9)] {
+        let p = ConstrainedSeaParams::new(w, t, &MotorLimits::default());
+        let plan = plan_one_reversal(&p).expect("feasible");
+        let (q, v) = plan.link_state_at(w, t);
+        assert!(
+            (q - plan.final_position_rad).abs() < 1e-9,
+            "{q} vs {plan:?}"
+        );
+        assert!(
+            (v - plan.final_speed_rad_per_sec).abs() < 1e-8,
+            "{v} vs {plan:?}"
+        );
+        // An intermediate time against RK4 of the events cut there.
+        let t_mid = 0.55 * t;
+        let cut: std::vec::Vec<MotorSegment> = plan
+            .events()
+            .iter()
+            .filter(|s| s.start_secs < t_mid)
+            .map(|s| MotorSegment {
+                duration_secs: s.duration_secs.min(t_mid - s.start_secs),
+                ..*s
+            })
+            .collect();
+        let o = simulate(w, &cut, 1e-4);
+        let (q, v) = plan.link_state_at(w, t_mid);
+        assert!((q - o.final_position_rad).abs() < 1e-9, "{q} vs {o:?}");
+        assert!((v - o.final_speed_rad_per_sec).abs() < 1e-9, "{v} vs {o:?}");
+        // The motor: continuous, within its limits, ending at rest at +θ_max or still moving
+        // at T; θ̇ is the derivative of θ.
+        let lim = MotorLimits::default();
+        let mut last = plan.motor_at(0.0);
+        assert_eq!(last.theta_rad, 0.0);
+        for i in 1..=2000 {
+            let ti = t * f64::from(i) / 2000.0;
+            let m = plan.motor_at(ti);
+            assert!(m.theta_rad.abs() <= lim.theta_max_rad + 1e-9, "{m:?}");
+            assert!(m.theta_dot_rad_per_sec.abs() <= lim.theta_dot_max_rad_per_sec + 1e-9);
+            assert!(m.theta_ddot_rad_per_sec2.abs() <= lim.theta_ddot_max_rad_per_sec2);
+            let dt = t / 2000.0;
+            let mean_speed = 0.5 * (m.theta_dot_rad_per_sec + last.theta_dot_rad_per_sec);
+            // Exact within a segment; a kink of θ̇ inside the step costs up to θ̈_max·dt/8.
+            assert!(
+                ((m.theta_rad - last.theta_rad) / dt - mean_speed).abs()
+                    <= lim.theta_ddot_max_rad_per_sec2 * dt / 8.0 + 1e-9,
+                "{last:?} → {m:?}"
+            );
+            last = m;
+        }
+    }
+}
