@@ -11,8 +11,9 @@ use std::collections::BTreeSet;
 
 use serde_json::{Value, json};
 use vsa_log::{
-    DampSummary, Impact, ImpactKind, JointState, JointStates, Log, LogLevel, Message, Recorder,
-    Stiffness, StiffnessSwitch, Timestamp, for_each_message,
+    DampSummary, Impact, ImpactKind, JointState, JointStates, KickInput, KickPlanSample,
+    KickSummary, KickSwitch, Log, LogLevel, Message, Recorder, Stiffness, StiffnessSwitch,
+    Timestamp, for_each_message,
 };
 
 /// A type's schema, checked against its meta-schema and compiled.
@@ -360,6 +361,152 @@ fn vsa_damp_summary_conforms() {
     assert_invalid::<DampSummary>(bad);
 }
 
+fn full_plan_sample() -> KickPlanSample {
+    KickPlanSample {
+        timestamp: TS,
+        motor_rad: -1.5,
+        motor_rad_per_sec: Some(-3.0),
+        motor_rad_per_sec2: Some(30.0),
+        stiffness_nm_per_rad: 6.25,
+        position_rad: Some(-0.2),
+        velocity_rad_per_sec: Some(1.5),
+    }
+}
+
+#[test]
+fn vsa_kick_plan_sample_conforms() {
+    assert_versioned::<KickPlanSample>();
+    assert_valid(&full_plan_sample());
+    assert_no_drift(&full_plan_sample(), &[]);
+    let bare = KickPlanSample {
+        motor_rad_per_sec: None,
+        motor_rad_per_sec2: None,
+        position_rad: None,
+        velocity_rad_per_sec: Some(f64::NAN),
+        ..full_plan_sample()
+    };
+    let v = assert_valid(&KickPlanSample {
+        velocity_rad_per_sec: None,
+        ..bare.clone()
+    });
+    assert!(v.get("position_rad").is_none() && v.get("motor_rad_per_sec").is_none());
+    // A NaN in an optional field is left out, never null.
+    assert!(
+        serde_json::to_value(&bare)
+            .unwrap()
+            .get("velocity_rad_per_sec")
+            .is_none()
+    );
+    let mut bad = serde_json::to_value(full_plan_sample()).unwrap();
+    bad["stiffness_nm_per_rad"] = json!(0.0);
+    assert_invalid::<KickPlanSample>(bad);
+    let mut bad = serde_json::to_value(full_plan_sample()).unwrap();
+    bad["motor_rad"] = Value::Null;
+    assert_invalid::<KickPlanSample>(bad);
+}
+
+fn full_kick_switch() -> KickSwitch {
+    KickSwitch {
+        timestamp: TS,
+        input: KickInput::Stiffness,
+        planned_at_secs: Some(0.6283),
+        from_rad: Some(-3.14),
+        to_rad: Some(3.14),
+        from_rad_per_sec: Some(-3.0),
+        to_rad_per_sec: Some(3.0),
+        from_rad_per_sec2: Some(-30.0),
+        to_rad_per_sec2: Some(30.0),
+        from_nm_per_rad: Some(6.25),
+        to_nm_per_rad: Some(1.0),
+        position_rad: -3.14,
+        velocity_rad_per_sec: -7.85,
+    }
+}
+
+#[test]
+fn vsa_kick_switch_conforms() {
+    assert_versioned::<KickSwitch>();
+    assert_valid(&full_kick_switch());
+    assert_no_drift(&full_kick_switch(), &[]);
+    for (input, name) in [
+        (KickInput::MotorPosition, "motor_position"),
+        (KickInput::MotorSpeed, "motor_speed"),
+        (KickInput::MotorAcceleration, "motor_acceleration"),
+        (KickInput::Stiffness, "stiffness"),
+    ] {
+        let v = assert_valid(&KickSwitch {
+            input,
+            ..KickSwitch::default()
+        });
+        assert_eq!(v["input"], name);
+        assert!(v.get("planned_at_secs").is_none() && v.get("from_rad").is_none());
+    }
+    let mut bad = serde_json::to_value(full_kick_switch()).unwrap();
+    bad["input"] = json!("equilibrium");
+    assert_invalid::<KickSwitch>(bad);
+    let mut bad = serde_json::to_value(full_kick_switch()).unwrap();
+    bad["planned_at_secs"] = json!(-1.0);
+    assert_invalid::<KickSwitch>(bad);
+}
+
+fn full_kick_summary() -> KickSummary {
+    KickSummary {
+        timestamp: TS,
+        model: "vsa".into(),
+        structure: "Theorem 1, {S2; S1,2}".into(),
+        terminal_time_secs: 2.0,
+        planned_final_speed_rad_per_sec: 28.9166,
+        planned_final_position_rad: 0.0,
+        simulated_final_position_rad: Some(1e-4),
+        simulated_final_speed_rad_per_sec: Some(28.91),
+        simulated_hit_at_secs: Some(2.0),
+        switch_times_secs: vec![0.6283, 1.4023],
+        motor_switch_times_secs: vec![1.4023],
+        stiffness_switch_times_secs: vec![0.6283, 1.4023],
+        playback: "sampled".into(),
+        rate_hz: 1000.0,
+        ticks: 2001,
+        completed: true,
+        stop: "completed".into(),
+    }
+}
+
+#[test]
+fn vsa_kick_summary_conforms() {
+    assert_versioned::<KickSummary>();
+    assert_valid(&full_kick_summary());
+    assert_no_drift(&full_kick_summary(), &[]);
+    let failed = KickSummary {
+        simulated_final_position_rad: None,
+        simulated_final_speed_rad_per_sec: None,
+        simulated_hit_at_secs: None,
+        completed: false,
+        stop: "interrupted".into(),
+        ..full_kick_summary()
+    };
+    let v = assert_valid(&failed);
+    assert!(v.get("simulated_final_speed_rad_per_sec").is_none());
+    for model in [
+        "sea-position",
+        "sea-speed",
+        "sea-accel",
+        "sea-constrained",
+        "vsa",
+        "hammer",
+    ] {
+        assert_valid(&KickSummary {
+            model: model.into(),
+            ..full_kick_summary()
+        });
+    }
+    let mut bad = serde_json::to_value(full_kick_summary()).unwrap();
+    bad["model"] = json!("catapult");
+    assert_invalid::<KickSummary>(bad);
+    let mut bad = serde_json::to_value(full_kick_summary()).unwrap();
+    bad["switch_times_secs"] = json!([0.5, null]);
+    assert_invalid::<KickSummary>(bad);
+}
+
 /// Writes one message of every type, then validates every message in the file against the
 /// schema the file carries for its channel, which must be the type's `JSON_SCHEMA` byte for byte.
 #[test]
@@ -379,6 +526,9 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     put!("/w", StiffnessSwitch::default());
     put!("/i", Impact::default());
     put!("/d", full_summary());
+    put!("/kp", full_plan_sample());
+    put!("/ks", full_kick_switch());
+    put!("/ky", full_kick_summary());
     rec.finish().unwrap();
     let mut n = 0;
     let known = [
@@ -388,6 +538,9 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         (StiffnessSwitch::SCHEMA_NAME, StiffnessSwitch::JSON_SCHEMA),
         (Impact::SCHEMA_NAME, Impact::JSON_SCHEMA),
         (DampSummary::SCHEMA_NAME, DampSummary::JSON_SCHEMA),
+        (KickPlanSample::SCHEMA_NAME, KickPlanSample::JSON_SCHEMA),
+        (KickSwitch::SCHEMA_NAME, KickSwitch::JSON_SCHEMA),
+        (KickSummary::SCHEMA_NAME, KickSummary::JSON_SCHEMA),
     ];
     let summary = for_each_message(&path, |m| {
         let (_, schema) = known.iter().find(|(s, _)| *s == m.schema_name).unwrap();
@@ -406,7 +559,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         n += 1;
     })
     .unwrap();
-    assert_eq!(n, 6);
-    assert_eq!(summary.topics.len(), 6);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 6);
+    assert_eq!(n, 9);
+    assert_eq!(summary.topics.len(), 9);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 9);
 }

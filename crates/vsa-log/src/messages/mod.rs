@@ -9,6 +9,9 @@
 //! | [`StiffnessSwitch`] | `vsa.StiffnessSwitch` | `schemas/vsa/StiffnessSwitch.json` |
 //! | [`Impact`] | `vsa.Impact` | `schemas/vsa/Impact.json` |
 //! | [`DampSummary`] | `vsa.DampSummary` | `schemas/vsa/DampSummary.json` |
+//! | [`KickPlanSample`] | `vsa.KickPlanSample` | `schemas/vsa/KickPlanSample.json` |
+//! | [`KickSwitch`] | `vsa.KickSwitch` | `schemas/vsa/KickSwitch.json` |
+//! | [`KickSummary`] | `vsa.KickSummary` | `schemas/vsa/KickSummary.json` |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
@@ -17,11 +20,14 @@ pub mod foxglove;
 pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
-pub use vsa::{DampSummary, Impact, ImpactKind, Stiffness, StiffnessSwitch};
+pub use vsa::{
+    DampSummary, Impact, ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness,
+    StiffnessSwitch,
+};
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 6] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 9] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -33,5 +39,8 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 6] = {
         ),
         (Impact::SCHEMA_NAME, Impact::SCHEMA_VERSION),
         (DampSummary::SCHEMA_NAME, DampSummary::SCHEMA_VERSION),
+        (KickPlanSample::SCHEMA_NAME, KickPlanSample::SCHEMA_VERSION),
+        (KickSwitch::SCHEMA_NAME, KickSwitch::SCHEMA_VERSION),
+        (KickSummary::SCHEMA_NAME, KickSummary::SCHEMA_VERSION),
     ]
 };

@@ -153,3 +153,149 @@ impl Message for DampSummary {
     const SCHEMA_VERSION: u32 = 1;
     const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/DampSummary.json");
 }
+
+/// `vsa.KickPlanSample`: the planned kick at one control tick (`vsa kick`): what the plan
+/// commands and, where the planner has a closed form, the link state it predicts, so the plan
+/// and the executed joint states overlay in one plot.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct KickPlanSample {
+    /// When (the tick).
+    pub timestamp: Timestamp,
+    /// The planned motor position `θ` (rad).
+    pub motor_rad: f64,
+    /// The planned motor speed `θ̇` (rad/s), for the models whose input integrates to `θ`
+    /// (speed, acceleration, constrained).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub motor_rad_per_sec: Option<f64>,
+    /// The planned motor acceleration `θ̈` (rad/s²), for the acceleration-input models.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub motor_rad_per_sec2: Option<f64>,
+    /// The planned stiffness `k` (N m/rad).
+    pub stiffness_nm_per_rad: f64,
+    /// The link position `q` the plan predicts (rad), where the planner has it in closed form.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub position_rad: Option<f64>,
+    /// The link speed `q̇` the plan predicts (rad/s), where the planner has it in closed form.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub velocity_rad_per_sec: Option<f64>,
+}
+
+impl Message for KickPlanSample {
+    const SCHEMA_NAME: &'static str = "vsa.KickPlanSample";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/KickPlanSample.json");
+}
+
+/// Which input of a kick switches in a [`KickSwitch`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KickInput {
+    /// The motor position `θ` (`from_rad` / `to_rad`).
+    #[default]
+    MotorPosition,
+    /// The motor speed `θ̇` (`from_rad_per_sec` / `to_rad_per_sec`).
+    MotorSpeed,
+    /// The motor acceleration `θ̈` (`from_rad_per_sec2` / `to_rad_per_sec2`).
+    MotorAcceleration,
+    /// The stiffness `k` (`from_nm_per_rad` / `to_nm_per_rad`).
+    Stiffness,
+}
+
+/// `vsa.KickSwitch`: one switch of a kick's input, stamped at the tick that applies it. Only
+/// the `from_*` / `to_*` pair of its `input` is present.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct KickSwitch {
+    /// The tick that applies the switch.
+    pub timestamp: Timestamp,
+    /// The input that switches.
+    pub input: KickInput,
+    /// When the plan switches (s); absent for a closed-loop law's switch (the hammer).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub planned_at_secs: Option<f64>,
+    /// Motor position before (rad), for `motor_position`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub from_rad: Option<f64>,
+    /// Motor position after (rad), for `motor_position`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub to_rad: Option<f64>,
+    /// Motor speed before (rad/s), for `motor_speed`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub from_rad_per_sec: Option<f64>,
+    /// Motor speed after (rad/s), for `motor_speed`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub to_rad_per_sec: Option<f64>,
+    /// Motor acceleration before (rad/s²), for `motor_acceleration`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub from_rad_per_sec2: Option<f64>,
+    /// Motor acceleration after (rad/s²), for `motor_acceleration`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub to_rad_per_sec2: Option<f64>,
+    /// Stiffness before (N m/rad), for `stiffness`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub from_nm_per_rad: Option<f64>,
+    /// Stiffness after (N m/rad), for `stiffness`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub to_nm_per_rad: Option<f64>,
+    /// The link position at the tick (rad).
+    pub position_rad: f64,
+    /// The link speed at the tick (rad/s).
+    pub velocity_rad_per_sec: f64,
+}
+
+impl Message for KickSwitch {
+    const SCHEMA_NAME: &'static str = "vsa.KickSwitch";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/KickSwitch.json");
+}
+
+/// `vsa.KickSummary`: the plan of `vsa kick` and what its playback on the simulator reached,
+/// written when the run ends (`vsa kick --json` prints the same numbers).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct KickSummary {
+    /// The end of the run.
+    pub timestamp: Timestamp,
+    /// The model (`sea-position`, `sea-speed`, `sea-accel`, `sea-constrained`, `vsa`,
+    /// `hammer`).
+    pub model: String,
+    /// The structure of the plan, in words (which switching sequence).
+    pub structure: String,
+    /// The terminal time `T` (s); for the free-time hammer, the predicted hit time.
+    pub terminal_time_secs: f64,
+    /// The link speed the plan reaches at `T` (rad/s).
+    pub planned_final_speed_rad_per_sec: f64,
+    /// The link position the plan reaches at `T` (rad): 0 up to the planner's tolerance.
+    pub planned_final_position_rad: f64,
+    /// The simulated link position at `T` (rad); absent when the run ended before `T`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub simulated_final_position_rad: Option<f64>,
+    /// The simulated link speed at `T` (rad/s); absent when the run ended before `T`.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub simulated_final_speed_rad_per_sec: Option<f64>,
+    /// The hammer: when the simulated link passed `q = 0` moving forward (s); absent for the
+    /// fixed-time models and when it did not.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub simulated_hit_at_secs: Option<f64>,
+    /// Every switch instant of the plan (s), increasing.
+    pub switch_times_secs: Vec<f64>,
+    /// The switch instants of the motor input (`θ`, or `θ̇` / `θ̈` for the speed and
+    /// acceleration models) (s).
+    pub motor_switch_times_secs: Vec<f64>,
+    /// The switch instants of the stiffness (s).
+    pub stiffness_switch_times_secs: Vec<f64>,
+    /// How the plan was played back (the commands' sampling).
+    pub playback: String,
+    /// The control rate of the playback (Hz).
+    pub rate_hz: f64,
+    /// Samples recorded.
+    pub ticks: u64,
+    /// Whether every period ran.
+    pub completed: bool,
+    /// `completed`, `interrupted` or `failed at T s: …`.
+    pub stop: String,
+}
+
+impl Message for KickSummary {
+    const SCHEMA_NAME: &'static str = "vsa.KickSummary";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/KickSummary.json");
+}
