@@ -19,7 +19,7 @@ pub mod progress;
 pub mod runner;
 pub mod safety;
 
-pub use experiments::damp;
+pub use experiments::{damp, kick};
 
 /// `vsa`'s version with the git revision it was built from, e.g. `0.1.0 (3f2a9c1d7e0b)`.
 pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("VSA_GIT_REV"), ")");

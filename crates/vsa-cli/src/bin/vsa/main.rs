@@ -8,10 +8,12 @@ use std::process::ExitCode;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use vsa_cli::damp::DampConfig;
+use vsa_cli::kick::KickConfig;
 
 mod args;
 mod damp;
 mod interrupt;
+mod kick;
 mod progress;
 
 #[derive(Parser)]
@@ -159,6 +161,14 @@ enum Command {
         after_help = "Examples:\n  vsa damp\n  vsa damp --law all --impact release --json\n  vsa damp --spring qbmove --stiffness-actuation servo --law anticipated\n\nThe defaults are D3.2.2 §2.4.1: I = 0.00326 kg m², b = 0.01 N m s/rad, k ∈ [0.3, 1] N m/rad,\nan impulse of 0.0683 N m s at 0.2 s, settling band 0.05 rad, 5 s at 1 kHz."
     )]
     Damp(Box<damp::DampArgs>),
+    /// The VSA Kick paper: the fastest link speed at q(T) = 0 at a fixed terminal time, planned
+    /// (SEA models of Table I, the constrained SEA, the VSA, the hammer), played back on the
+    /// simulator and logged.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa kick                                  # the VSA, best policy found (θ and k free), T = 2 s\n  vsa kick --one-switch --terminal-time 3   # Theorem 1's class\n  vsa kick --model sea-accel --json\n  vsa kick --model hammer --out hammer.mcap\n\nThe defaults are the paper's Fig. 6 joint: m = 1 kg m², θ_max = π rad, k ∈ [1, 6.25] N m/rad\n(ω_min = 1, ω_max = 2.5 rad/s), the SEA models at k_max; motor limits 3 rad/s and 30 rad/s²."
+    )]
+    Kick(Box<kick::KickArgs>),
 }
 
 /// How to reach a qbmove bus.
@@ -440,6 +450,12 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 .ok_or_else(|| failure(anyhow::anyhow!("no damp arguments")))?;
             return damp::run(args, sub);
         }
+        Command::Kick(args) => {
+            let sub = matches
+                .subcommand_matches("kick")
+                .ok_or_else(|| failure(anyhow::anyhow!("no kick arguments")))?;
+            return kick::run(args, sub);
+        }
     }
     Ok(0)
 }
@@ -551,7 +567,9 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
 
 /// The command line, with each experiment's flags defaulting to its configuration's `Default`.
 fn command() -> clap::Command {
-    Cli::command().mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
+    Cli::command()
+        .mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
+        .mut_subcommand("kick", |s| args::with_defaults(s, &KickConfig::default()))
 }
 
 fn main() -> ExitCode {
