@@ -410,15 +410,15 @@ fn full_kick_switch() -> KickSwitch {
         timestamp: TS,
         input: KickInput::Stiffness,
         planned_at_secs: Some(0.6283),
-        from_rad: Some(-3.14),
-        to_rad: Some(3.14),
+        from_rad: Some(-3.0),
+        to_rad: Some(3.0),
         from_rad_per_sec: Some(-3.0),
         to_rad_per_sec: Some(3.0),
         from_rad_per_sec2: Some(-30.0),
         to_rad_per_sec2: Some(30.0),
         from_nm_per_rad: Some(6.25),
         to_nm_per_rad: Some(1.0),
-        position_rad: -3.14,
+        position_rad: -3.0,
         velocity_rad_per_sec: -7.85,
     }
 }
