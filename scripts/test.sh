@@ -12,8 +12,8 @@
 #   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
 #      the no_std build of vsa-core for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
-#   6. `vsa damp` writes an MCAP that Python's `mcap` package reads back with the expected
-#      topics, schemas and message counts, every message valid against its schema file
+#   6. `vsa damp` and `vsa kick` write MCAPs that Python's `mcap` package reads back with the
+#      expected topics, schemas and message counts, every message valid against its schema file
 #      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas)
 #   7. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
 #      features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain, the only one here)
@@ -80,6 +80,10 @@ step "vsa damp -> MCAP read back by Python's mcap, every message validated with 
 mkdir -p target/ci
 cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/damp.mcap --expect tests/python/damp_expect.json
+
+step "vsa kick -> MCAP read back by Python's mcap, every message validated with jsonschema"
+cargo run -q -p vsa-cli --bin vsa -- kick --one-switch --out target/ci/kick.mcap
+"$VENV/bin/python" tests/python/check_mcap.py target/ci/kick.mcap --expect tests/python/kick_expect.json
 
 step "fuzz the qbmove frame decoder (${VSA_FUZZ_SECS:-15} s)"
 command -v cargo-fuzz >/dev/null || cargo install -q cargo-fuzz --locked

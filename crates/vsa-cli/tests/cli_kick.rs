@@ -444,6 +444,14 @@ fn bad_input_is_a_usage_error_naming_the_field() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!out.contains("NaN"), "{out}");
     }
+    // The reason is said once, with the path.
+    let (_, _, err) = vsa(&["kick", "--out", "/nonexistent/dir/kick.mcap"], d);
+    assert_eq!(
+        err.matches("/nonexistent/dir/kick.mcap").count(),
+        1,
+        "{err}"
+    );
+    assert!(err.contains("No such file or directory"), "{err}");
     let (code, _, err) = vsa(&["kick", "--config", "missing.toml"], d);
     assert_eq!(code, 2, "{err}");
     std::fs::write(d.join("bad.toml"), "model = \"vsa\"\nterminal_time = 2.0\n").unwrap();

@@ -141,7 +141,7 @@ impl Resolved {
 #[derive(Debug, thiserror::Error)]
 pub enum DampError {
     /// The output file cannot be created (nothing was run).
-    #[error("cannot create the log {}: {source}", path.display())]
+    #[error("cannot create the log")]
     Output {
         /// The path.
         path: PathBuf,

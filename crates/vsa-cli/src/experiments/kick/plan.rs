@@ -468,10 +468,11 @@ impl KickPlan {
         })
     }
 
-    /// Every switch instant (s), increasing.
+    /// Every switch instant (s), increasing; instants less than 1 µs apart (a `θ` and a `k`
+    /// switch of a searched policy meant to coincide) are listed once.
     pub fn switch_times_secs(&self) -> Vec<f64> {
         let mut v: Vec<f64> = self.switches.iter().map(|s| s.at_secs).collect();
-        v.dedup();
+        v.dedup_by(|b, a| (*b - *a).abs() < 1e-6);
         v
     }
 

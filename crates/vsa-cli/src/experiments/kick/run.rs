@@ -92,7 +92,7 @@ pub enum KickRunError {
     #[error("the simulator: {0}")]
     Sim(#[from] vsa_sim::SimError),
     /// The output file cannot be created (nothing was run).
-    #[error("cannot create the log {}: {source}", path.display())]
+    #[error("cannot create the log")]
     Output {
         /// The path.
         path: PathBuf,
@@ -445,9 +445,10 @@ pub fn simulator(
     Sim::joint(joint, r.sim(range_rad), Impact::NONE)
 }
 
-/// Plan, play back on the simulator and record into `r.out`. The recorder is created first
-/// (an unwritable path fails before anything runs) and finalized whatever the run does; a
-/// failed or interrupted playback is the report's outcome, with the log holding what ran.
+/// Plan, play back on the simulator and record into `r.out`. The plan comes first (a
+/// configuration without a plan leaves no log), then the recorder (an unwritable path fails
+/// before the simulator runs), which is finalized whatever the playback does; a failed or
+/// interrupted playback is the report's outcome, with the log holding what ran.
 pub fn run(
     r: &Resolved,
     stop: &AtomicBool,
