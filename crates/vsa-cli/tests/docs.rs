@@ -4,10 +4,15 @@
 mod common;
 use common::run;
 
-/// The `n`-th ```toml block after `heading` in `docs/damp.md`.
+/// The first ```toml block after `heading` in `docs/damp.md`.
 fn toml_block(heading: &str) -> String {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/damp.md"))
-        .expect("docs/damp.md");
+    toml_block_in("damp.md", heading)
+}
+
+/// The first ```toml block after `heading` in `docs/<doc>`.
+fn toml_block_in(doc: &str, heading: &str) -> String {
+    let path = format!("{}/../../docs/{doc}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let at = text
         .find(heading)
         .unwrap_or_else(|| panic!("no {heading:?}"));
@@ -51,4 +56,18 @@ fn the_documented_example_loads_and_differs_from_the_defaults() {
         printed["anticipated"]["horizon_secs"].as_float(),
         Some(0.06)
     );
+}
+
+#[test]
+fn docs_kick_defaults_are_what_print_config_prints() {
+    let documented: toml::Table = toml_block_in("kick.md", "### Defaults")
+        .parse()
+        .expect("valid TOML");
+    let o = run(&["kick", "--print-config"]);
+    assert!(o.status.success());
+    let printed: toml::Table = String::from_utf8(o.stdout)
+        .expect("utf8")
+        .parse()
+        .expect("TOML");
+    assert_eq!(documented, printed);
 }
