@@ -2,13 +2,16 @@
 //!
 //! Targets (issue 11, release build): one kick plan (closed form plus root finding) ≤ 1 µs; a
 //! 100 × 100 `(T, ω)` sweep ≤ 20 ms on one core. Every parameter goes through `black_box`.
-//! The sweep here is the SEA part (each model's final speed over `T ∈ [0.1, 5]` s and
-//! `ω ∈ [0.5, 10]` rad/s, Figs. 2-4's data); plans with no switching time in `(0, T)` count as
-//! computed (they return their typed error).
+//! The sweeps are the SEA part (each model's final speed over `T ∈ [0.1, 5]` s and
+//! `ω ∈ [0.5, 10]` rad/s, Figs. 2-4's data) and Theorem 1 over `T` and `ω_max`; plans with no
+//! switching time in `(0, T)` count as computed (they return their typed error). The
+//! `kick_search` group (constrained SEA, the numerical check of Theorem 1) has no target.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use vsa::base::control::kick::check::{self, Relaxation};
+use vsa::base::control::kick::constrained::{self, ConstrainedSeaParams, MotorLimits};
 use vsa::base::control::kick::sea::{SeaKickParams, SeaModel, plan};
 use vsa::base::control::kick::vsa as vsa_kick;
 
@@ -44,7 +47,7 @@ fn one_plan(c: &mut Criterion) {
         g.bench_function(name, |b| b.iter(|| plan(black_box(&p))));
     }
     // Theorem 1 at ω_max = 2.5 rad/s, T = 2 s: the soft phase from the corrected eq. (12),
-    // every root on a grid bracketed and the fastest kept.
+    // the fastest root found among the monotone pieces of the residual and refined by Newton.
     let p = vsa_params(2.5, 2.0);
     g.bench_function("vsa_theorem_1", |b| {
         b.iter(|| vsa_kick::plan(black_box(&p)))
@@ -94,5 +97,27 @@ fn sweep(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_plan, sweep);
+/// No targets (issue 11 item 9): the constrained SEA with one motor reversal at the defaults
+/// (ω = 2.5 rad/s, T = 1.9 s, `MotorLimits::default()`), and the numerical check of
+/// Theorem 1 (`kick::check::search`, both relaxations) on the Fig. 6 joint at T = 2 s.
+fn searches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kick_search");
+    g.sample_size(10);
+    let p = ConstrainedSeaParams::new(2.5, 1.9, &MotorLimits::default());
+    g.bench_function("constrained_sea_one_reversal", |b| {
+        b.iter(|| constrained::plan_one_reversal(black_box(&p)))
+    });
+    let p = vsa_params(2.5, 2.0);
+    for (name, relaxation) in [
+        ("check_one_reversal", Relaxation::OneReversal),
+        ("check_free", Relaxation::Free),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| check::search(black_box(&p), black_box(relaxation)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_plan, sweep, searches);
 criterion_main!(benches);

@@ -50,11 +50,13 @@
 //! (tests `corrected_eq12_at_two_seconds`, `printed_eq12_misses_the_target`). Both forms are
 //! exposed: [`corrected_eq12_residual`], [`printed_eq12_residual`].
 //!
-//! **Several roots.** The condition is scanned for sign changes on a grid of
+//! **Several roots.** The condition can have several roots in
 //! `t₂ ∈ [0, min(T − t_S₂, π/ω_m)]` (Proposition 5: `S₁,₂` comes before the deflection returns
-//! to zero at `t_S₂ + π/ω_m`), each bracket is refined by a bracketed root finder, and the root
-//! with the largest `q̇(T)` (eq. (13)) is kept (e.g. at `T = 4 s`: roots `t₂ = 0.2343`,
-//! `3.0971` with `q̇(T) = 20.185`, `16.577`, and `1.3791` with `−34.12` rad/s).
+//! to zero at `t_S₂ + π/ω_m`); the root with the largest `q̇(T)` (eq. (13)) is kept (e.g. at
+//! `T = 4 s`: roots `t₂ = 0.2343`, `3.0971` with `q̇(T) = 20.185`, `16.577`, and `1.3791` with
+//! `−34.12` rad/s). The residual is strictly monotone between consecutive zeros of
+//! `sin ω_M s`, alternates sign there, and the speed at a root grows with `sin ω_m t₂`, so the
+//! fastest root is found among at most two refined roots (see [`plan`]).
 //!
 //! **No root.** For a stiffness range close to the SEA (`ρ` near 1) the condition can have no
 //! root in that range for some `T` (e.g. `m = 1`, `k_min = 4`, `k_max = 4.84`, `T = 2.9 s`: the
@@ -79,7 +81,6 @@
 //! `hammer_time_gives_hammer_speed`).
 
 use super::KickError;
-use super::root::{self, Tolerance};
 use super::sea::{self, SeaKickParams};
 use crate::error::{Allowed, ConfigError, positive};
 use core::f64::consts::PI;
@@ -222,47 +223,139 @@ pub fn eq13_final_speed(params: &VsaKickParams, soft_duration_secs: f64) -> Resu
 }
 
 fn residual(w_max: f64, w_min: f64, t_final: f64, t2: f64) -> f64 {
-    let s = t_final - 0.5 * PI / w_max - t2;
-    let (sa, ca) = (libm::sin(w_min * t2), libm::cos(w_min * t2));
-    let (sb, cb) = (libm::sin(w_max * s), libm::cos(w_max * s));
-    1.0 - (w_max / w_min * sa + 2.0) * cb - ca * sb
+    let s0 = t_final - 0.5 * PI / w_max;
+    residual_and_slope(w_max, w_min, w_max / w_min, s0, t2).0
+}
+
+/// The corrected eq. (12) residual `f(t₂) = 1 − (ρ sin a + 2) cos b − cos a sin b`,
+/// `a = ω_m t₂`, `b = ω_M (s₀ − t₂)`, `s₀ = T − t_S₂`, and its derivative
+///
+/// `f'(t₂) = −sin b · ((ρ ω_M − ω_m) sin a + 2 ω_M)`
+///
+/// (the `cos a cos b` terms cancel since `ρ ω_m = ω_M`). On the Proposition 5 range
+/// `a ∈ [0, π]`, `sin a ≥ 0`, so the bracket is `≥ 2ω_M > 0` and `f` is strictly monotone
+/// between consecutive zeros of `sin b` (see [`plan`]).
+fn residual_and_slope(w_max: f64, w_min: f64, rho: f64, s0: f64, t2: f64) -> (f64, f64) {
+    let (sa, ca) = libm::sincos(w_min * t2);
+    let (sb, cb) = libm::sincos(w_max * (s0 - t2));
+    let f = 1.0 - (rho * sa + 2.0) * cb - ca * sb;
+    let df = -sb * ((rho * w_max - w_min) * sa + 2.0 * w_max);
+    (f, df)
 }
 
 /// `q̇(T)/θ_max` of eq. (13).
 fn speed_factor(w_max: f64, w_min: f64, t_final: f64, t2: f64) -> f64 {
     let s = t_final - 0.5 * PI / w_max - t2;
-    let (sa, ca) = (libm::sin(w_min * t2), libm::cos(w_min * t2));
-    let (sb, cb) = (libm::sin(w_max * s), libm::cos(w_max * s));
+    let (sa, ca) = libm::sincos(w_min * t2);
+    let (sb, cb) = libm::sincos(w_max * s);
     w_max * ((w_max / w_min * sa + 2.0) * sb - ca * cb)
 }
 
 /// The soft phase's length to 1e-13 s (a picosecond moves `q(T)` by about `ω_M θ_max · 1e-12`,
-/// far below the 1e-9 rad the plan is checked to).
-const SOFT_PHASE_TOLERANCE: Tolerance = Tolerance {
-    x_abs: 1e-13,
-    x_rel: 4.0 * f64::EPSILON,
-    max_iterations: 200,
-};
+/// far below the 1e-9 rad the plan is checked to): the root is returned once a Newton step is
+/// below `SOFT_PHASE_ABS + SOFT_PHASE_REL·|t₂|` (the root then is known to a few ulps, the
+/// convergence being quadratic) or the bracket is that narrow.
+const SOFT_PHASE_ABS: f64 = 1e-13;
+/// See [`SOFT_PHASE_ABS`].
+const SOFT_PHASE_REL: f64 = 4.0 * f64::EPSILON;
+/// Newton/bisection steps at most per root (bisection alone halves the bracket each step).
+const SOFT_PHASE_ITERATIONS: u32 = 200;
+/// Pieces tried by each of the two directed searches of [`plan`] (three always suffice: the
+/// piece holding `t_c`, then at most one end piece without a root, then an interior piece,
+/// which always holds one).
+const PIECES_PER_SEARCH: u32 = 4;
 
-/// Grid intervals for the root scan: 32 per period of the residual's fastest component. The
-/// residual is a sum of products of `sin/cos(ω_m t₂)` and `sin/cos(ω_M s)`, so its fastest
-/// frequency is `ω_M + ω_m`: `(ρ + 1)/2` periods over the scanned `π/ω_m`, i.e. `16(ρ + 1)`
-/// intervals; at least 64, at most 2²⁰. Two roots closer than a sixteenth of that period (a
-/// near-tangency, where both give nearly the tangent point's speed) may be missed.
-fn scan_intervals(rho: f64) -> u32 {
-    let n = 16.0 * (rho + 1.0);
-    if n >= (1u32 << 20) as f64 {
-        1 << 20
-    } else if n > 64.0 {
-        n as u32
-    } else {
-        64
+/// The corrected eq. (12) on one monotone piece `[lo, up]` of `t₂` (see [`plan`]).
+#[derive(Clone, Copy)]
+struct Eq12 {
+    w_max: f64,
+    w_min: f64,
+    rho: f64,
+    s0: f64,
+}
+
+impl Eq12 {
+    /// The root of `f` in `[lo, up]`, where `f` is strictly monotone, decreasing iff
+    /// `decreasing`, with `f(lo)`, `f(up)` of opposite signs (or one of them 0, then that end):
+    /// Newton's method on the analytic `f'` of [`residual_and_slope`], safeguarded by the
+    /// bracket (a bisection step whenever the Newton point leaves it or the step does not
+    /// halve: Numerical Recipes' `rtsafe`). Never fails: after [`SOFT_PHASE_ITERATIONS`] steps
+    /// (not reached in the tests) the last iterate is returned.
+    fn root(&self, mut lo: f64, mut up: f64, decreasing: bool) -> f64 {
+        // g = ±f, increasing: g(lo) < 0 < g(up).
+        let g = |t: f64| {
+            let (f, df) = residual_and_slope(self.w_max, self.w_min, self.rho, self.s0, t);
+            if decreasing { (-f, -df) } else { (f, df) }
+        };
+        let mut x = 0.5 * (lo + up);
+        let mut dx_old = up - lo;
+        let mut dx = dx_old;
+        let (mut gx, mut dgx) = g(x);
+        for _ in 0..SOFT_PHASE_ITERATIONS {
+            if gx == 0.0 {
+                return x;
+            }
+            if gx < 0.0 {
+                lo = x;
+            } else {
+                up = x;
+            }
+            let tol = SOFT_PHASE_ABS + SOFT_PHASE_REL * lo.abs().max(up.abs());
+            if up - lo <= tol {
+                return x;
+            }
+            let newton = x - gx / dgx;
+            // Converged: the Newton correction is below the tolerance (it may round onto an
+            // end of the bracket, so this comes before the bracket test).
+            if (x - newton).abs() <= tol {
+                return newton.max(lo).min(up);
+            }
+            if !(newton > lo && newton < up) || (2.0 * gx).abs() > (dx_old * dgx).abs() {
+                dx_old = dx;
+                dx = 0.5 * (up - lo);
+                x = lo + dx;
+            } else {
+                dx_old = dx;
+                dx = x - newton;
+                x = newton;
+            }
+            if dx.abs() <= tol {
+                return x;
+            }
+            (gx, dgx) = g(x);
+        }
+        x
     }
 }
 
 /// The optimal VSA kick plan of Theorem 1 (see the [module docs](self)). Errors name the
 /// field: `inertia_kg_m2`, `theta_max_rad`, `k_min_nm_per_rad`, `k_max_nm_per_rad`,
 /// `terminal_time_secs` positive and `k_min < k_max`.
+///
+/// # The root search (corrected eq. (12), eq. (13))
+/// Write `s₀ = T − t_S₂`, `a = ω_m t₂`, `b = ω_M (s₀ − t₂)`, `A = ρ sin a + 2`, `B = cos a`,
+/// `t₂ ∈ [0, t_hi]`, `t_hi = min(s₀, π/ω_m)` (Proposition 5), so `sin a ≥ 0`, `A ≥ 2`.
+/// 1. **Pieces.** `f' = −sin b ((ρω_M − ω_m) sin a + 2ω_M)` (`residual_and_slope`) has the
+///    sign of `−sin b`: `f` is strictly monotone on each piece `k`, `b ∈ [kπ, (k+1)π]`, i.e.
+///    `t₂ ∈ [s₀ − (k+1)π/ω_M, s₀ − kπ/ω_M]` — decreasing for even `k`, increasing for odd `k` —
+///    so each piece holds at most one root. At the piece ends `sin b = 0`, `cos b = ±1` and
+///    `f = 1 ∓ A`: `≤ −1` where `k` is even, `≥ 3` where odd. Every interior piece therefore
+///    holds exactly one root, well inside it; only the two end pieces (cut at `t₂ = 0` and
+///    `t_hi`) need `f(0)`, `f(t_hi)` to tell.
+/// 2. **Speed of a root.** Where `A cos b + B sin b = 1`, eq. (13)'s `V = A sin b − B cos b`
+///    obeys `V sin b = A − cos b ≥ 1` and `V² = A² + B² − 1 = (ρ² − 1) sin²a + 4ρ sin a + 4`.
+///    So a root has `q̇(T) > 0` iff its piece is even, and `|q̇(T)|` grows with `sin a`.
+/// 3. **The fastest root.** If any even piece holds a root, the fastest root is the positive
+///    one with the largest `sin ω_m t₂`: the last positive root `≤ t_c = min(π/(2ω_m), t_hi)`
+///    or the first one after it (`sin` rises up to `π/2`, then falls). Two directed searches
+///    from the piece of `t_c` find them, each trying at most `PIECES_PER_SEARCH` pieces, and
+///    the larger eq. (13) of the two is kept (the smaller `t₂` on a tie). Otherwise there are at most
+///    three pieces (of four or more, the two interior ones after the first include an even
+///    one), and the negative roots of the odd pieces are compared by eq. (13). No root at all is [`KickError::NoSoftPhase`].
+///
+/// Each root is refined by Newton's method on the exact residual inside its piece (`Eq12`).
+/// The test `piecewise_search_matches_dense_brute_force` checks the choice against a
+/// 20 000-point sign-change scan with bisection over a wide range of joints.
 pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, KickError> {
     let (w_max, w_min) = frequencies(params)?;
     let t_final = params.terminal_time_secs;
@@ -299,9 +392,48 @@ pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, KickError> {
         });
     }
     let t_s2 = 0.5 * PI / w_max;
-    let hi = (t_final - t_s2).min(PI / w_min);
-    let f = |t2: f64| residual(w_max, w_min, t_final, t2);
-    let n = scan_intervals(w_max / w_min);
+    let s0 = t_final - t_s2;
+    let hi = s0.min(PI / w_min);
+    let eq = Eq12 {
+        w_max,
+        w_min,
+        rho: w_max / w_min,
+        s0,
+    };
+    let f_start = residual_and_slope(w_max, w_min, eq.rho, s0, 0.0).0;
+    let f_end = residual_and_slope(w_max, w_min, eq.rho, s0, hi).0;
+    // Piece indices (f64 integers) of t₂ = 0 and t₂ = t_hi: b = ω_M s₀ and ω_M (s₀ − t_hi).
+    let k_first = libm::floor(w_max * s0 / PI);
+    let k_last = libm::floor((w_max * (s0 - hi) / PI).max(0.0)).min(k_first);
+    let is_even = |k: f64| libm::fmod(k, 2.0) == 0.0;
+    // The root of piece k, if any (step 1 of the docs).
+    let root_of = |k: f64| -> Option<f64> {
+        if !(k >= k_last && k <= k_first) {
+            return None;
+        }
+        // A breakpoint's f has the sign of −1 (even index) or +1 (odd index).
+        let known = |j: f64| if is_even(j) { -1.0 } else { 1.0 };
+        let (lo, f_lo) = if k == k_first {
+            (0.0, f_start)
+        } else {
+            ((s0 - (k + 1.0) * t_t).max(0.0), known(k + 1.0))
+        };
+        let (up, f_up) = if k == k_last {
+            (hi, f_end)
+        } else {
+            ((s0 - k * t_t).min(hi), known(k))
+        };
+        if f_lo == 0.0 {
+            return Some(lo);
+        }
+        if f_up == 0.0 {
+            return Some(up);
+        }
+        if lo.partial_cmp(&up) != Some(core::cmp::Ordering::Less) || (f_lo < 0.0) == (f_up < 0.0) {
+            return None;
+        }
+        Some(eq.root(lo, up, is_even(k)))
+    };
     let mut best: Option<(f64, f64)> = None;
     let mut consider = |t2: f64| {
         let v = speed_factor(w_max, w_min, t_final, t2);
@@ -309,39 +441,67 @@ pub fn plan(params: &VsaKickParams) -> Result<VsaKickPlan, KickError> {
             best = Some((t2, v));
         }
     };
-    // The scan evaluates the residual on the grid with its sines and cosines advanced by
-    // rotations (angle addition) instead of four trig calls per point; the rounding this
-    // accumulates over the grid (~n·ε) only moves the brackets, whose roots are then solved on
-    // the exact residual `f`.
-    let h = hi / f64::from(n);
-    let (rot_a_s, rot_a_c) = (libm::sin(w_min * h), libm::cos(w_min * h));
-    let (rot_b_s, rot_b_c) = (libm::sin(w_max * h), libm::cos(w_max * h));
-    let s0 = t_final - t_s2;
-    let (mut sa, mut ca) = (0.0, 1.0);
-    let (mut sb, mut cb) = (libm::sin(w_max * s0), libm::cos(w_max * s0));
-    let rho = w_max / w_min;
-    let mut a = 0.0;
-    let mut fa = f(a);
-    if fa == 0.0 {
-        consider(a);
-    }
-    for i in 1..=n {
-        let b = h * f64::from(i);
-        // t₂ += h: rotate (sin, cos)(ω_m t₂) forward and (sin, cos)(ω_M s) back.
-        (sa, ca) = (sa * rot_a_c + ca * rot_a_s, ca * rot_a_c - sa * rot_a_s);
-        (sb, cb) = (sb * rot_b_c - cb * rot_b_s, cb * rot_b_c + sb * rot_b_s);
-        let fb = if i == n {
-            f(b)
-        } else {
-            1.0 - (rho * sa + 2.0) * cb - ca * sb
-        };
-        if fb == 0.0 {
-            consider(b);
-        } else if fa != 0.0 && (fa < 0.0) != (fb < 0.0) {
-            consider(root::find_root(f, a, b, SOFT_PHASE_TOLERANCE)?.x);
+    // Step 3: the last positive root ≤ t_c (pieces of larger k lie at smaller t₂) and the
+    // first one after it.
+    let t_c = (0.5 * PI / w_min).min(hi);
+    let k_c = libm::floor(w_max * (s0 - t_c) / PI)
+        .max(k_last)
+        .min(k_first);
+    let (mut before, mut after): (Option<f64>, Option<f64>) = (None, None);
+    let mut k = if is_even(k_c) { k_c } else { k_c + 1.0 };
+    for _ in 0..PIECES_PER_SEARCH {
+        if k > k_first {
+            break;
         }
-        a = b;
-        fa = fb;
+        if let Some(r) = root_of(k) {
+            if r <= t_c {
+                before = Some(r);
+                break;
+            }
+            after = Some(after.map_or(r, |a: f64| a.min(r)));
+        }
+        k += 2.0;
+    }
+    if after.is_none() {
+        let mut k = if is_even(k_c) { k_c - 2.0 } else { k_c - 1.0 };
+        for _ in 0..PIECES_PER_SEARCH {
+            if k < k_last {
+                break;
+            }
+            if let Some(r) = root_of(k) {
+                after = Some(r);
+                break;
+            }
+            k -= 2.0;
+        }
+    }
+    // In increasing t₂, so that a tie keeps the earlier root.
+    let (first, second) = match (before, after) {
+        (Some(b), Some(a)) if a < b => (Some(a), Some(b)),
+        pair => pair,
+    };
+    if let Some(t2) = first {
+        consider(t2);
+    }
+    if let Some(t2) = second {
+        consider(t2);
+    }
+    if first.is_none() && second.is_none() {
+        // No positive root: at most three pieces; the odd ones, in increasing t₂.
+        let mut k = if is_even(k_first) {
+            k_first - 1.0
+        } else {
+            k_first
+        };
+        for _ in 0..2 {
+            if k < k_last {
+                break;
+            }
+            if let Some(t2) = root_of(k) {
+                consider(t2);
+            }
+            k -= 2.0;
+        }
     }
     let Some((t2, v)) = best else {
         return Err(KickError::NoSoftPhase {

@@ -612,3 +612,172 @@ fn no_root_is_a_typed_error() {
         assert!(corrected_eq12_residual(&prm, t2).expect("valid") > 1.0);
     }
 }
+
+#[test]
+fn eq12_slope_is_the_derivative_of_the_residual() {
+    // residual_and_slope's f' = −sin b ((ρω_M − ω_m) sin a + 2ω_M) against central differences
+    // of the residual, on joints off Fig. 6 too.
+    for &(m, k_min, k_max, t_final) in &[
+        (1.0, 1.0, 6.25, 2.0),
+        (0.4, 0.7, 9.0, 3.7),
+        (2.0, 0.3, 30.0, 9.0),
+    ] {
+        let prm = VsaKickParams {
+            inertia_kg_m2: m,
+            theta_max_rad: 1.0,
+            k_min_nm_per_rad: k_min,
+            k_max_nm_per_rad: k_max,
+            terminal_time_secs: t_final,
+        };
+        let (w_max, w_min) = frequencies(&prm).expect("valid");
+        let s0 = t_final - 0.5 * PI / w_max;
+        let hi = s0.min(PI / w_min);
+        let h = 1e-6;
+        for i in 1..200 {
+            let t = hi * i as f64 / 200.0;
+            let (f, df) = residual_and_slope(w_max, w_min, w_max / w_min, s0, t);
+            assert_eq!(f, residual(w_max, w_min, t_final, t));
+            let fd = (residual(w_max, w_min, t_final, t + h)
+                - residual(w_max, w_min, t_final, t - h))
+                / (2.0 * h);
+            assert!(
+                (df - fd).abs() <= 1e-6 * (1.0 + fd.abs()),
+                "{prm:?} t = {t}: {df} vs {fd}"
+            );
+        }
+    }
+}
+
+/// The fastest root of the corrected eq. (12) by brute force: `n` grid intervals over
+/// `[0, min(T − t_S₂, π/ω_m)]`, every sign change bisected to the resolution of `f64`, the
+/// largest eq. (13) kept; also the number of roots seen.
+fn brute_force_root(prm: &VsaKickParams, n: u32) -> (Option<(f64, f64)>, u32) {
+    let (w_max, w_min) = frequencies(prm).expect("valid");
+    let t_final = prm.terminal_time_secs;
+    let hi = (t_final - 0.5 * PI / w_max).min(PI / w_min);
+    let f = |t: f64| residual(w_max, w_min, t_final, t);
+    let mut best: Option<(f64, f64)> = None;
+    let mut roots = 0;
+    let mut consider = |t: f64| {
+        roots += 1;
+        let v = speed_factor(w_max, w_min, t_final, t);
+        if best.is_none_or(|(_, bv)| v > bv) {
+            best = Some((t, v));
+        }
+    };
+    let (mut a, mut fa) = (0.0, f(0.0));
+    if fa == 0.0 {
+        consider(0.0);
+    }
+    for i in 1..=n {
+        let b = if i == n {
+            hi
+        } else {
+            hi * f64::from(i) / f64::from(n)
+        };
+        let fb = f(b);
+        if fb == 0.0 {
+            consider(b);
+        } else if fa != 0.0 && (fa < 0.0) != (fb < 0.0) {
+            let (mut lo, mut up, mut f_lo) = (a, b, fa);
+            loop {
+                let c = 0.5 * (lo + up);
+                if c <= lo || c >= up {
+                    break;
+                }
+                let fc = f(c);
+                if fc == 0.0 {
+                    (lo, up) = (c, c);
+                    break;
+                }
+                if (fc < 0.0) == (f_lo < 0.0) {
+                    (lo, f_lo) = (c, fc);
+                } else {
+                    up = c;
+                }
+            }
+            consider(if f(lo).abs() <= f(up).abs() { lo } else { up });
+        }
+        (a, fa) = (b, fb);
+    }
+    (best, roots)
+}
+
+/// A small deterministic generator (xorshift64*), uniform in [0, 1).
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn piecewise_search_matches_dense_brute_force() {
+    // Random-ish joints: m ∈ [0.1, 10], k_min ∈ [0.1, 10], k_max/k_min ∈ [1.01, 100]
+    // (log-uniform), θ_max ∈ [0.1, 3], T ∈ (T_t, 10]; plus the Fig. 6 joint and the ratio ends.
+    let mut rng = Lcg(0x9E37_79B9_7F4A_7C15);
+    let mut cases = std::vec::Vec::new();
+    for _ in 0..1500 {
+        let m = 0.1 * libm::pow(100.0, rng.next());
+        let k_min = 0.1 * libm::pow(100.0, rng.next());
+        let ratio = 1.01 * libm::pow(100.0 / 1.01, rng.next());
+        let k_max = k_min * ratio;
+        let t_t = PI * libm::sqrt(m / k_max);
+        if t_t >= 10.0 {
+            continue;
+        }
+        let t_final = 10.0 - (10.0 - t_t) * rng.next();
+        cases.push(VsaKickParams {
+            inertia_kg_m2: m,
+            theta_max_rad: 0.1 + 2.9 * rng.next(),
+            k_min_nm_per_rad: k_min,
+            k_max_nm_per_rad: k_max,
+            terminal_time_secs: t_final,
+        });
+    }
+    for &ratio in &[1.01, 1.1, 2.0, 6.25, 20.0, 100.0] {
+        for i in 1..=40 {
+            let t_t = PI / libm::sqrt(ratio);
+            cases.push(VsaKickParams {
+                k_max_nm_per_rad: ratio,
+                ..fig6(t_t + (10.0 - t_t) * i as f64 / 40.0)
+            });
+        }
+    }
+    let (mut several, mut none) = (0, 0);
+    for prm in &cases {
+        let (brute, roots) = brute_force_root(prm, 20_000);
+        if roots >= 3 {
+            several += 1;
+        }
+        match (plan(prm), brute) {
+            (Ok(p), Some((t2, v))) => {
+                assert!(
+                    (p.soft_duration_secs - t2).abs() <= 1e-12,
+                    "{prm:?}: t₂ = {} vs brute force {t2} ({roots} roots)",
+                    p.soft_duration_secs
+                );
+                let v = prm.theta_max_rad * v;
+                assert!(
+                    (p.final_speed_rad_per_sec - v).abs() <= 1e-12 * v.abs().max(1.0),
+                    "{prm:?}: q̇(T) = {} vs brute force {v}",
+                    p.final_speed_rad_per_sec
+                );
+            }
+            (Err(KickError::NoSoftPhase { .. }), None) => none += 1,
+            (got, brute) => panic!("{prm:?}: plan {got:?}, brute force {brute:?}"),
+        }
+    }
+    // The range exercises the choice among several roots, and the no-root case.
+    assert!(several > 300, "{several} cases with ≥ 3 roots");
+    assert!(none > 0, "no case without a root");
+    extern crate std;
+    std::println!(
+        "{} cases, {several} with >= 3 roots, {none} without",
+        cases.len()
+    );
+}
