@@ -7,7 +7,8 @@
 # target, qemu-system-arm, a Python venv with the `mcap` reader in .venv), then runs, building
 # each thing once and reusing it:
 #   1. cargo fmt --check (workspace and firmware)
-#   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target)
+#   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target), and
+#      cargo doc with warnings denied (no broken intra-doc links)
 #   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end)
 #   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
 #      the no_std build of vsa-core for thumbv7em-none-eabihf
@@ -52,6 +53,9 @@ cargo fmt --manifest-path examples/firmware/Cargo.toml --check
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings
 (cd examples/firmware && cargo clippy --release -- -D warnings)
+
+step "cargo doc -D warnings (every crate, every feature: no broken links)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --all-features --no-deps -q
 
 step "cargo test (workspace)"
 cargo test --workspace

@@ -13,7 +13,7 @@
 //!
 //! Properties of the core device: deterministic stepped clock (time moves only in
 //! [`Clock::wait_until_ns`], which integrates the plant up to the deadline; nothing reads the wall
-//! clock); commands outside [`JointLimits`] are refused with [`ErrorKind::Limit`] and change
+//! clock); commands outside [`JointLimits`] are refused with [`ErrorKind::Limit`](vsa_core::hal::ErrorKind::Limit) and change
 //! nothing; while disabled the actuators hold where they are.
 
 use vsa_core::device::{DeviceConfig, PlantDevice};

@@ -7,13 +7,13 @@ use crate::hal::{self, ErrorKind};
 /// The device operation that failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum DeviceOp {
-    /// [`Actuator::set_enabled`]`(true)` before the first tick.
+    /// [`Actuator::set_enabled`](crate::hal::Actuator::set_enabled)`(true)` before the first tick.
     Enable,
-    /// [`Actuator::read`].
+    /// [`Actuator::read`](crate::hal::Actuator::read).
     Read,
-    /// [`Actuator::command`].
+    /// [`Actuator::command`](crate::hal::Actuator::command).
     Command,
-    /// [`Actuator::set_enabled`]`(false)` after the last tick.
+    /// [`Actuator::set_enabled`](crate::hal::Actuator::set_enabled)`(false)` after the last tick.
     Disable,
 }
 
@@ -170,9 +170,9 @@ pub enum StopReason<A, C> {
 /// What a run did. `A` is the device's error type, `C` the controller's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOutcome<A, C> {
-    /// Ticks observed ([`Observer::on_tick`] calls that succeeded).
+    /// Ticks observed ([`Observer::on_tick`](super::Observer::on_tick) calls that succeeded).
     pub ticks: u64,
-    /// Ticks skipped because a read failed and was tolerated ([`RunSpec::tolerated_read_errors`]).
+    /// Ticks skipped because a read failed and was tolerated ([`RunSpec::tolerated_read_errors`](super::RunSpec::tolerated_read_errors)).
     pub missed: u64,
     /// Ticks (observed or missed) that ended after the next tick was due, `start + (k + 1)·T`: a
     /// real-time miss. Always 0 on a simulator, whose clock only moves when the loop waits.

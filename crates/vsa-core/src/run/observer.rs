@@ -17,7 +17,7 @@ pub struct Tick<'a> {
     pub started_ns: u64,
     /// Every joint's state read this tick.
     pub states: &'a [JointState],
-    /// The commands sent this tick; `None` on the final, read-only tick and in [`read_only`]
+    /// The commands sent this tick; `None` on the final, read-only tick and in [`read_only`](super::read_only)
     /// runs.
     pub commands: Option<&'a [JointCommand]>,
 }
@@ -35,7 +35,7 @@ pub struct FailedRead<'a> {
     pub error: &'a dyn hal::Error,
     /// Reads failed in a row, this one included.
     pub in_a_row: u32,
-    /// `true`: the tick is skipped and the run goes on ([`RunOutcome::missed`]); `false`: this
+    /// `true`: the tick is skipped and the run goes on ([`RunOutcome::missed`](super::RunOutcome::missed)); `false`: this
     /// error ends the run.
     pub tolerated: bool,
 }
@@ -47,7 +47,7 @@ impl FailedRead<'_> {
     }
 }
 
-/// Receives every tick: meters, log sinks, progress bars. See the [module docs](self) for how
+/// Receives every tick: meters, log sinks, progress bars. See the [module docs](crate::run) for how
 /// observers compose.
 pub trait Observer {
     /// What can go wrong while observing (I/O); it ends the run.

@@ -191,7 +191,7 @@ pub struct DampConfig {
     )]
     pub target_rad: f64,
     /// Output MCAP file; default per device: damp.mcap (simulator), damp-virtual.mcap,
-    /// damp-serial-<UTC time>.mcap (never overwritten), damp-dry-run.mcap.
+    /// `damp-serial-<UTC time>.mcap` (never overwritten), damp-dry-run.mcap.
     #[cfg_attr(feature = "cli", arg(long = "out", id = "out", value_name = "PATH"))]
     pub out: Option<PathBuf>,
     /// The simulated joint (the virtual cubes get its link and spring).

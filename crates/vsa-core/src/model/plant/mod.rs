@@ -17,7 +17,7 @@
 //!
 //! # Fast path
 //! With a linear body (constant `M`, no `C`, no `G`: the joint), linear springs, no hook and
-//! held inputs, the RK4 step is an affine map `x ↦ Φx + γ` of the state ([`affine`]); it is
+//! held inputs, the RK4 step is an affine map `x ↦ Φx + γ` of the state (`affine`); it is
 //! built once from `2N + 1` RK4 steps and reused while its inputs are unchanged (rebuilt at
 //! each stiffness switch). The map *is* the RK4 step, rearranged: the trajectories agree to
 //! rounding (tested).
