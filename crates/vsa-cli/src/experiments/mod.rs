@@ -5,3 +5,4 @@
 //! and prints.
 
 pub mod damp;
+pub mod kick;
