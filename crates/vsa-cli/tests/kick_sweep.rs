@@ -8,8 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use vsa_cli::experiments::kick::plot::{HEIGHT_PX, WIDTH_PX, plot_png};
 use vsa_cli::experiments::kick::sweep::{
-    CSV_HEADER, SEA_MODELS, SweepConfig, SweepData, SweepError, compute, csv_text, run,
-    write_csv,
+    CSV_HEADER, SEA_MODELS, SweepConfig, SweepData, SweepError, compute, csv_text, run, write_csv,
 };
 use vsa_core::control::kick::KickError;
 use vsa_core::control::kick::sea::{self, SeaKickParams, SeaModel};
@@ -75,7 +74,11 @@ fn grid_cells_are_the_planners_values_and_none_exactly_without_a_switching_time(
     let p = data.sea_grid(SeaModel::Position);
     assert!(p.at(2, 0, n_w).is_none() && p.at(0, 2, n_w).is_none() && p.at(2, 2, n_w).is_none());
     assert!(data.sea_grid(SeaModel::Speed).at(2, 2, n_w).is_none());
-    assert!(data.sea_grid(SeaModel::Acceleration).at(2, 2, n_w).is_some());
+    assert!(
+        data.sea_grid(SeaModel::Acceleration)
+            .at(2, 2, n_w)
+            .is_some()
+    );
 }
 
 #[test]
@@ -114,13 +117,19 @@ fn fig6_values_are_theorem_1_and_the_vsa_never_loses_to_the_sea() {
         let vsa_speed = v.theorem_1_rad_per_sec[i].expect("a VSA plan");
         assert_eq!(vsa_speed, direct.final_speed_rad_per_sec);
         let sea_speed = v.sea_k_max_rad_per_sec[i].expect("a SEA plan");
-        let sea_direct = sea::plan(&SeaKickParams::position(6.25, 1.0, t, cfg.theta_max_rad))
-            .expect("SEA");
+        let sea_direct =
+            sea::plan(&SeaKickParams::position(6.25, 1.0, t, cfg.theta_max_rad)).expect("SEA");
         assert_eq!(sea_speed, sea_direct.final_speed_rad_per_sec);
         // Fig. 6: the VSA is at least as fast, and the same for T ≤ T_t (Theorem 1, 1).
-        assert!(vsa_speed >= sea_speed - 1e-12, "T = {t}: {vsa_speed} < {sea_speed}");
+        assert!(
+            vsa_speed >= sea_speed - 1e-12,
+            "T = {t}: {vsa_speed} < {sea_speed}"
+        );
         if t <= tt {
-            assert!((vsa_speed - sea_speed).abs() <= 1e-12 * sea_speed, "T = {t}");
+            assert!(
+                (vsa_speed - sea_speed).abs() <= 1e-12 * sea_speed,
+                "T = {t}"
+            );
             stiff += 1;
         }
     }
@@ -176,9 +185,17 @@ fn fig5_has_an_interior_optimal_frequency_for_each_terminal_time() {
             "T = {t}: ω* = {}",
             o.omega_rad_per_sec
         );
-        let curve: Vec<f64> = c.final_speed_rad_per_sec.iter().flatten().copied().collect();
+        let curve: Vec<f64> = c
+            .final_speed_rad_per_sec
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
         let best = curve.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        assert!(o.final_speed_rad_per_sec >= best - 1e-6, "T = {t}: {o:?} vs {best}");
+        assert!(
+            o.final_speed_rad_per_sec >= best - 1e-6,
+            "T = {t}: {o:?} vs {best}"
+        );
         // Both ends of the curve are clearly slower than the optimum (§III-B: a bad
         // frequency costs up to half the speed).
         let first = c.final_speed_rad_per_sec[0].unwrap_or(0.0);
@@ -323,9 +340,13 @@ fn run_writes_both_files_and_reports_the_peaks() {
     };
     // Model S peaks at 4 u_max where ωT = 2π lies on the grid; otherwise below it.
     assert!(peak("sea_s").final_speed_rad_per_sec <= 12.0 + 1e-9);
-    assert!(peak("vsa_theorem_1").final_speed_rad_per_sec >= peak("sea_k_max").final_speed_rad_per_sec);
-    let (gain, _) = report.vsa_gain_over_sea_rad_per_sec.expect("a gain");
-    assert!(gain > 0.0);
+    assert!(
+        peak("vsa_theorem_1").final_speed_rad_per_sec >= peak("sea_k_max").final_speed_rad_per_sec
+    );
+    let gain = report.vsa_gain_over_sea.expect("a gain");
+    assert!(gain.gain_rad_per_sec > 0.0);
+    assert!(gain.terminal_time_secs > report.transition_time_secs);
+    assert_eq!(report.cells_without_plan.len(), 3);
 }
 
 #[test]
@@ -340,47 +361,188 @@ fn a_set_stop_flag_interrupts_before_anything_is_written() {
 }
 
 #[test]
+fn a_stop_flag_set_mid_sweep_ends_it_within_one_step() {
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let setter = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    };
+    let started = std::time::Instant::now();
+    let r = compute(&SweepConfig::default(), &stop);
+    let secs = started.elapsed().as_secs_f64();
+    setter.join().expect("setter");
+    assert!(matches!(r, Err(SweepError::Interrupted)), "{r:?}");
+    // The longest step between two reads is one free search or one Fig. 5 optimum (< 1 s in
+    // release; the debug test build runs the core optimized too).
+    assert!(secs < 5.0, "{secs} s");
+}
+
+/// Every TOML key of the configuration is a flag whose id is `sweep.<key>` (the binary lays
+/// flags over the `[sweep]` table by id).
+#[cfg(feature = "cli")]
+#[test]
+fn every_key_is_a_flag_with_its_toml_path_as_id() {
+    use clap::Args;
+    let cmd = SweepConfig::augment_args(clap::Command::new("sweep"));
+    let ids: BTreeSet<String> = cmd
+        .get_arguments()
+        .map(|a| a.get_id().as_str().to_owned())
+        .collect();
+    let table = toml::Table::try_from(SweepConfig::default()).expect("toml");
+    let keys: BTreeSet<String> = table.keys().map(|k| format!("sweep.{k}")).collect();
+    assert_eq!(ids, keys);
+    for a in cmd.get_arguments() {
+        assert!(a.get_help().is_some(), "{:?} has no help", a.get_id());
+    }
+}
+
+#[test]
 fn validate_names_the_field() {
     assert_eq!(SweepConfig::default().validate(), Ok(()));
     let cases: Vec<(SweepConfig, &str)> = vec![
-        (SweepConfig { t_min_secs: 0.0, ..small() }, "sweep.t_min_secs"),
-        (SweepConfig { t_min_secs: -1.0, ..small() }, "sweep.t_min_secs"),
-        (SweepConfig { t_min_secs: 5.0, ..small() }, "sweep.t_min_secs"),
-        (SweepConfig { t_max_secs: f64::NAN, ..small() }, "sweep.t_max_secs"),
-        (SweepConfig { t_max_secs: 1e3, ..small() }, "sweep.t_max_secs"),
-        (SweepConfig { t_samples: 1, ..small() }, "sweep.t_samples"),
-        (SweepConfig { t_samples: 1_000_000, ..small() }, "sweep.t_samples"),
         (
-            SweepConfig { omega_min_rad_per_sec: 10.0, ..small() },
+            SweepConfig {
+                t_min_secs: 0.0,
+                ..small()
+            },
+            "sweep.t_min_secs",
+        ),
+        (
+            SweepConfig {
+                t_min_secs: -1.0,
+                ..small()
+            },
+            "sweep.t_min_secs",
+        ),
+        (
+            SweepConfig {
+                t_min_secs: 5.0,
+                ..small()
+            },
+            "sweep.t_min_secs",
+        ),
+        (
+            SweepConfig {
+                t_max_secs: f64::NAN,
+                ..small()
+            },
+            "sweep.t_max_secs",
+        ),
+        (
+            SweepConfig {
+                t_max_secs: 1e3,
+                ..small()
+            },
+            "sweep.t_max_secs",
+        ),
+        (
+            SweepConfig {
+                t_samples: 1,
+                ..small()
+            },
+            "sweep.t_samples",
+        ),
+        (
+            SweepConfig {
+                t_samples: 1_000_000,
+                ..small()
+            },
+            "sweep.t_samples",
+        ),
+        (
+            SweepConfig {
+                omega_min_rad_per_sec: 10.0,
+                ..small()
+            },
             "sweep.omega_min_rad_per_sec",
         ),
         (
-            SweepConfig { omega_max_rad_per_sec: 1e4, ..small() },
+            SweepConfig {
+                omega_max_rad_per_sec: 1e4,
+                ..small()
+            },
             "sweep.omega_max_rad_per_sec",
         ),
-        (SweepConfig { omega_samples: 0, ..small() }, "sweep.omega_samples"),
-        (SweepConfig { inertia_kg_m2: 0.0, ..small() }, "sweep.inertia_kg_m2"),
-        (SweepConfig { theta_max_rad: -1.0, ..small() }, "sweep.theta_max_rad"),
         (
-            SweepConfig { speed_u_max_rad_per_sec: 0.0, ..small() },
+            SweepConfig {
+                omega_samples: 0,
+                ..small()
+            },
+            "sweep.omega_samples",
+        ),
+        (
+            SweepConfig {
+                inertia_kg_m2: 0.0,
+                ..small()
+            },
+            "sweep.inertia_kg_m2",
+        ),
+        (
+            SweepConfig {
+                theta_max_rad: -1.0,
+                ..small()
+            },
+            "sweep.theta_max_rad",
+        ),
+        (
+            SweepConfig {
+                speed_u_max_rad_per_sec: 0.0,
+                ..small()
+            },
             "sweep.speed_u_max_rad_per_sec",
         ),
         (
-            SweepConfig { theta_ddot_max_rad_per_sec2: f64::INFINITY, ..small() },
+            SweepConfig {
+                theta_ddot_max_rad_per_sec2: f64::INFINITY,
+                ..small()
+            },
             "sweep.theta_ddot_max_rad_per_sec2",
         ),
-        (SweepConfig { iso_times_secs: vec![], ..small() }, "sweep.iso_times_secs"),
         (
-            SweepConfig { iso_times_secs: vec![1.0, 0.0], ..small() },
+            SweepConfig {
+                iso_times_secs: vec![],
+                ..small()
+            },
             "sweep.iso_times_secs",
         ),
         (
-            SweepConfig { constrained_omega_samples: 1, ..small() },
+            SweepConfig {
+                iso_times_secs: vec![1.0, 0.0],
+                ..small()
+            },
+            "sweep.iso_times_secs",
+        ),
+        (
+            SweepConfig {
+                constrained_omega_samples: 1,
+                ..small()
+            },
             "sweep.constrained_omega_samples",
         ),
-        (SweepConfig { k_min_nm_per_rad: 6.25, ..small() }, "sweep.k_min_nm_per_rad"),
-        (SweepConfig { k_max_nm_per_rad: 0.0, ..small() }, "sweep.k_max_nm_per_rad"),
-        (SweepConfig { free_t_samples: 1, ..small() }, "sweep.free_t_samples"),
+        (
+            SweepConfig {
+                k_min_nm_per_rad: 6.25,
+                ..small()
+            },
+            "sweep.k_min_nm_per_rad",
+        ),
+        (
+            SweepConfig {
+                k_max_nm_per_rad: 0.0,
+                ..small()
+            },
+            "sweep.k_max_nm_per_rad",
+        ),
+        (
+            SweepConfig {
+                free_t_samples: 1,
+                ..small()
+            },
+            "sweep.free_t_samples",
+        ),
     ];
     for (cfg, key) in cases {
         let e = cfg.validate().expect_err(key);
@@ -391,7 +553,14 @@ fn validate_names_the_field() {
             other => panic!("{key}: {other:?}"),
         }
     }
-    assert_eq!(SweepConfig { free_t_samples: 0, ..small() }.validate(), Ok(()));
+    assert_eq!(
+        SweepConfig {
+            free_t_samples: 0,
+            ..small()
+        }
+        .validate(),
+        Ok(())
+    );
 }
 
 #[test]
@@ -407,7 +576,12 @@ fn the_config_is_a_toml_table_that_rejects_unknown_keys() {
     assert!(e.to_string().contains("t_maximum"), "{e}");
     let d = SweepConfig::default();
     assert_eq!(
-        (d.t_min_secs, d.t_max_secs, d.omega_min_rad_per_sec, d.omega_max_rad_per_sec),
+        (
+            d.t_min_secs,
+            d.t_max_secs,
+            d.omega_min_rad_per_sec,
+            d.omega_max_rad_per_sec
+        ),
         (0.1, 5.0, 0.5, 10.0)
     );
     assert_eq!((d.k_min_nm_per_rad, d.k_max_nm_per_rad), (1.0, 6.25));
@@ -416,7 +590,7 @@ fn the_config_is_a_toml_table_that_rejects_unknown_keys() {
 /// The default sweep (100 × 100, Figs. 2-6); run with
 /// `cargo test --release -p vsa-cli --test kick_sweep -- --ignored --nocapture`.
 #[test]
-#[ignore = "the full default sweep: ~10 s in release"]
+#[ignore = "the full default sweep: about 6 s in release"]
 fn default_sweep_in_release() {
     let cfg = SweepConfig::default();
     let dir = tempfile::tempdir().expect("tmp");

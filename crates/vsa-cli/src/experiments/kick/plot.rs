@@ -51,7 +51,11 @@ fn viridis(x: f64) -> RGBColor {
         (94.0, 201.0, 98.0),
         (253.0, 231.0, 37.0),
     ];
-    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let f = x * (A.len() - 1) as f64;
     let i = (f.floor() as usize).min(A.len() - 2);
     let u = f - i as f64;
@@ -65,7 +69,11 @@ fn viridis(x: f64) -> RGBColor {
 
 /// Consecutive runs of present points (a `None` or a point outside `[y_lo, y_hi]` breaks a
 /// line).
-fn runs(points: impl Iterator<Item = (f64, Option<f64>)>, y_lo: f64, y_hi: f64) -> Vec<Vec<(f64, f64)>> {
+fn runs(
+    points: impl Iterator<Item = (f64, Option<f64>)>,
+    y_lo: f64,
+    y_hi: f64,
+) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut cur = Vec::new();
     for (x, y) in points {
@@ -189,6 +197,18 @@ fn heatmap(area: &Area<'_>, data: &SweepData, grid: &SeaGrid) -> DrawResult {
             labelled = true;
         }
     }
+    if !labelled && grid.upper_bound.iter().all(Option::is_none) {
+        // Model P: no interior free-time optimum (the speed grows with ωT).
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                [(x0, y1), (x0, y1)],
+                TRANSPARENT,
+            )))
+            .map_err(err)?
+            .label("no free-time optimum (speed grows with ωT)")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], TRANSPARENT));
+        labelled = true;
+    }
     if labelled {
         chart
             .configure_series_labels()
@@ -210,7 +230,7 @@ fn heatmap(area: &Area<'_>, data: &SweepData, grid: &SeaGrid) -> DrawResult {
     bar.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_desc("q̇(T) (rad/s)")
+        .y_desc("final speed dq/dt(T) (rad/s)")
         .label_style((SANS, 13))
         .axis_desc_style((SANS, 14))
         .draw()
@@ -257,10 +277,15 @@ fn fig5(area: &Area<'_>, data: &SweepData) -> DrawResult {
                 .max(c.optimum.map_or(0.0, |o| o.final_speed_rad_per_sec))
         })
         .fold(0.0, f64::max);
-    let y1 = if top > 0.0 { 1.25 * top } else { 1.0 };
+    let y1 = if top > 0.0 { 1.5 * top } else { 1.0 };
     let mut chart = ChartBuilder::on(area)
         .caption(
-            "Fig. 5: SEA, acceleration input under |θ| ≤ θ_max, |θ̇| ≤ θ̇_max, |θ̈| ≤ θ̈_max (one reversal)",
+            format!(
+                "Fig. 5: SEA, acceleration input, |θ| ≤ {:.4} rad, |dθ/dt| ≤ {} rad/s, |d²θ/dt²| ≤ {} rad/s² (one reversal)",
+                data.config.theta_max_rad,
+                data.config.theta_dot_max_rad_per_sec,
+                data.config.theta_ddot_max_rad_per_sec2
+            ),
             (SANS, 19),
         )
         .margin(10)
@@ -271,7 +296,7 @@ fn fig5(area: &Area<'_>, data: &SweepData) -> DrawResult {
     chart
         .configure_mesh()
         .x_desc("ω = √(k/m) (rad/s)")
-        .y_desc("final speed q̇(T) (rad/s)")
+        .y_desc("final speed dq/dt(T) (rad/s)")
         .label_style((SANS, 14))
         .axis_desc_style((SANS, 15))
         .light_line_style(RGBColor(235, 235, 235))
@@ -281,7 +306,9 @@ fn fig5(area: &Area<'_>, data: &SweepData) -> DrawResult {
         let colour = COLOURS[i % COLOURS.len()];
         let mut labelled = false;
         for run in runs(
-            ws.iter().copied().zip(c.final_speed_rad_per_sec.iter().copied()),
+            ws.iter()
+                .copied()
+                .zip(c.final_speed_rad_per_sec.iter().copied()),
             0.0,
             y1,
         ) {
@@ -318,18 +345,17 @@ fn fig5(area: &Area<'_>, data: &SweepData) -> DrawResult {
             grid_ws
                 .iter()
                 .copied()
-                .zip(grid.upper_bound.iter().map(|p| p.map(|p| p.final_speed_rad_per_sec)))
+                .zip(
+                    grid.upper_bound
+                        .iter()
+                        .map(|p| p.map(|p| p.final_speed_rad_per_sec)),
+                )
                 .filter(|(w, _)| *w >= x0 && *w <= x1),
             0.0,
             y1,
         ) {
             let s = chart
-                .draw_series(DashedLineSeries::new(
-                    run,
-                    8,
-                    5,
-                    colour.stroke_width(1),
-                ))
+                .draw_series(DashedLineSeries::new(run, 8, 5, colour.stroke_width(1)))
                 .map_err(err)?;
             if !labelled {
                 let name = match model {
@@ -353,6 +379,9 @@ fn fig5(area: &Area<'_>, data: &SweepData) -> DrawResult {
         .map_err(err)?;
     Ok(())
 }
+
+/// One Fig. 6 line: its label, `T`s, speeds, colour, and whether the points get markers.
+type Series<'a> = (&'a str, &'a [f64], &'a [Option<f64>], RGBColor, bool);
 
 /// Fig. 6: the VSA (Theorem 1), θ and k free, and the SEA at k_max, over T.
 fn fig6(area: &Area<'_>, data: &SweepData) -> DrawResult {
@@ -382,13 +411,13 @@ fn fig6(area: &Area<'_>, data: &SweepData) -> DrawResult {
     chart
         .configure_mesh()
         .x_desc("terminal time T (s)")
-        .y_desc("final speed q̇(T) (rad/s)")
+        .y_desc("final speed dq/dt(T) (rad/s)")
         .label_style((SANS, 14))
         .axis_desc_style((SANS, 15))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
-    let series: [(&str, &[f64], &[Option<f64>], RGBColor, bool); 3] = [
+    let series: [Series<'_>; 3] = [
         (
             "VSA, Theorem 1 (θ, k bang-bang, one θ switch)",
             ts,
@@ -403,7 +432,13 @@ fn fig6(area: &Area<'_>, data: &SweepData) -> DrawResult {
             COLOURS[2],
             true,
         ),
-        ("SEA at k = k_max (Table I, P)", ts, &v.sea_k_max_rad_per_sec, COLOURS[3], false),
+        (
+            "SEA at k = k_max (Table I, P)",
+            ts,
+            &v.sea_k_max_rad_per_sec,
+            COLOURS[3],
+            false,
+        ),
     ];
     for (name, xs, ys, colour, markers) in series {
         let mut labelled = false;
@@ -452,7 +487,7 @@ fn draw(root: &Area<'_>, data: &SweepData) -> DrawResult {
     root.fill(&WHITE).map_err(err)?;
     let root = root
         .titled(
-            "The VSA kick (Garabini et al., ICRA 2012): final link speed q̇(T) at q(T) = 0",
+            "The VSA kick (Garabini et al., ICRA 2012): final link speed dq/dt at the terminal time T, with q(T) = 0",
             (SANS, 24),
         )
         .map_err(err)?;

@@ -14,30 +14,38 @@
 //! - **Fig. 5** (§III-B): model A under the motor limits `|θ| ≤ θ_max`, `|θ̇| ≤ θ̇_max`,
 //!   `|θ̈| ≤ θ̈_max`, one motor reversal ([`constrained::plan_one_reversal`]): `q̇(T)` over `ω`
 //!   for each iso-terminal-time `T` of [`SweepConfig::iso_times_secs`], and per `T` the optimal
-//!   constant stiffness ([`constrained::optimal_constant_stiffness`], its scan over the sweep's
-//!   `ω` range, [`CONSTRAINED_SCAN_SAMPLES`] samples). One constrained plan costs 1-30 ms in
-//!   release on this 2-core machine (more for larger `ωT`: it simulates with RK4), one optimum
-//!   80-380 ms, so Fig. 5 has its own, coarser `ω` grid,
-//!   [`SweepConfig::constrained_omega_samples`] (default 40 points). Note (core docs of
-//!   [`constrained`]): `q̇(T)` over `ω` has further lobes near `ωT ≈ 13`; over a wide `ω` range
-//!   the reported optimum is the best lobe, which for `T ≥ 1.9 s` can be the second.
+//!   constant stiffness ([`constrained::optimal_constant_stiffness`]: its scan of
+//!   [`CONSTRAINED_SCAN_SAMPLES`] points and golden refinement run between the neighbours of the
+//!   curve's best sample, so the optimum is on the best sampled lobe and never below a sampled
+//!   point). One constrained plan costs 1-30 ms in release on this 2-core machine (more for
+//!   larger `ωT`: it simulates with RK4), so Fig. 5 has its own, coarser `ω` grid,
+//!   [`SweepConfig::constrained_omega_samples`] (default 60 points). Note (core docs of
+//!   [`constrained`]): `q̇(T)` over `ω` has further lobes near `ωT ≈ 13`, nearly as fast as the
+//!   first (`T = 1.9 s`: 11.87 rad/s at `ω = 3.39`, 11.83 at 6.79 rad/s; at `T = 2.5 s` the
+//!   second lobe is the faster), so "the" optimum over a wide `ω` range can sit on either.
 //! - **Fig. 6** (§IV, Theorem 1): over the `T` grid, the VSA's speed ([`vsa::plan`], `k_min`,
 //!   `k_max`, `θ_max`; `None` where it reports no soft phase), the SEA at `k = k_max`
 //!   ([`sea::plan`], model P, `θ_max`), and the best policy with `θ(t)` and `k(t)` both free
 //!   ([`check::search`] with [`Relaxation::Free`], a local multi-start search: a lower bound of
-//!   that problem's optimum). One such search costs 0.2-0.7 s in release, so it runs on its own
-//!   coarse `T` grid of [`SweepConfig::free_t_samples`] points (default 12; 0 skips it).
+//!   that problem's optimum). One such search costs about 0.3 s in release (0.2-0.7 s), far
+//!   above the 20 ms that a full `T` grid would allow, so it runs on its own coarse `T` grid of
+//!   [`SweepConfig::free_t_samples`] points (default 12, 0 skips it; 25 points would take the
+//!   default sweep to about 11 s).
 //!
-//! The default sweep (100 × 100 grid, 5 iso-T curves of 40 points, 12 free searches) takes
-//! about 10 s in release on the 2-core machine (`cargo run --release -p vsa-cli --example`-free:
-//! measured through the `vsa kick sweep` library call; see `docs/kick.md`), nearly all of it in
-//! Fig. 5 and the free searches. It is single-threaded.
+//! # Cost
+//! The default sweep (100 × 100 `(T, ω)` grid for three models and their contours, 5 iso-T
+//! curves of 60 points and their optima, 100 Theorem 1 and SEA points, 12 free searches) takes
+//! about 6.3 s in release on the shared 2-core machine, single-threaded: Figs. 2-4 0.03 s,
+//! Fig. 5 2.6 s, the free searches 3.6 s, the CSV (30 717 rows, 2 MB) and the PNG 0.03 s. Measured with `cargo test --release -p vsa-cli --test kick_sweep -- --ignored
+//! --nocapture` (test `default_sweep_in_release`, which prints [`SweepReport`] with its
+//! [`SweepTimings`]).
 //!
 //! # Interruption
 //! The caller's stop flag is read before every row of the `(T, ω)` grid, every point of Fig. 5
 //! and every free search of Fig. 6; once it is set, [`compute`] returns
 //! [`SweepError::Interrupted`] and no partial data (nothing has been written).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -54,8 +62,9 @@ use vsa_core::control::kick::{KickError, optimal};
 use crate::config::Invalid;
 
 /// Samples of the constant-stiffness scan behind each Fig. 5 optimum
-/// ([`constrained::StiffnessScan::samples`], before its golden refinement).
-pub const CONSTRAINED_SCAN_SAMPLES: usize = 16;
+/// ([`constrained::StiffnessScan::samples`], before its golden refinement), over the two
+/// curve intervals around the curve's best sample.
+pub const CONSTRAINED_SCAN_SAMPLES: usize = 5;
 /// Most grid points along `T` or `ω` of Figs. 2-4 and 6.
 pub const MAX_GRID_SAMPLES: usize = 2000;
 /// Most `ω` points of each Fig. 5 curve (each a simulated plan search, 1-30 ms).
@@ -244,7 +253,7 @@ impl Default for SweepConfig {
             theta_dot_max_rad_per_sec: limits.theta_dot_max_rad_per_sec,
             theta_ddot_max_rad_per_sec2: limits.theta_ddot_max_rad_per_sec2,
             iso_times_secs: vec![1.0, 1.5, 1.9, 2.5, 3.0],
-            constrained_omega_samples: 40,
+            constrained_omega_samples: 60,
             k_min_nm_per_rad: 1.0,
             k_max_nm_per_rad: 6.25,
             free_t_samples: 12,
@@ -319,10 +328,18 @@ impl SweepConfig {
             self.omega_max_rad_per_sec,
             MAX_OMEGA_RAD_PER_SEC,
         )?;
-        samples("sweep.omega_samples", self.omega_samples, 2, MAX_GRID_SAMPLES)?;
+        samples(
+            "sweep.omega_samples",
+            self.omega_samples,
+            2,
+            MAX_GRID_SAMPLES,
+        )?;
         positive("sweep.inertia_kg_m2", self.inertia_kg_m2)?;
         positive("sweep.theta_max_rad", self.theta_max_rad)?;
-        positive("sweep.speed_u_max_rad_per_sec", self.speed_u_max_rad_per_sec)?;
+        positive(
+            "sweep.speed_u_max_rad_per_sec",
+            self.speed_u_max_rad_per_sec,
+        )?;
         positive(
             "sweep.accel_u_max_rad_per_sec2",
             self.accel_u_max_rad_per_sec2,
@@ -527,11 +544,7 @@ pub fn model_figure(model: SeaModel) -> &'static str {
 }
 
 /// The three SEA models in the order of Figs. 2, 3, 4.
-pub const SEA_MODELS: [SeaModel; 3] = [
-    SeaModel::Position,
-    SeaModel::Speed,
-    SeaModel::Acceleration,
-];
+pub const SEA_MODELS: [SeaModel; 3] = [SeaModel::Position, SeaModel::Speed, SeaModel::Acceleration];
 
 /// A free-time optimum: the best terminal time and its speed.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -619,6 +632,21 @@ pub struct SweepData {
     pub vsa: VsaCurves,
     /// Time spent computing (s).
     pub compute_secs: f64,
+    /// Time spent per part (s).
+    pub timings: SweepTimings,
+}
+
+/// Where [`compute`]'s time went (s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SweepTimings {
+    /// Figs. 2-4: the `(T, ω)` grids and their contours.
+    pub sea_grid_secs: f64,
+    /// Fig. 5: the constrained curves and optima.
+    pub constrained_secs: f64,
+    /// Fig. 6: Theorem 1 and the SEA at `k_max`.
+    pub vsa_secs: f64,
+    /// Fig. 6: the free searches.
+    pub free_search_secs: f64,
 }
 
 impl SeaGrid {
@@ -655,10 +683,7 @@ fn check_stop(stop: &AtomicBool) -> Result<(), SweepError> {
 
 /// A SEA plan's speed, `None` for [`KickError::NoSwitchingTime`]; other errors are the
 /// sweep's.
-fn sea_speed(
-    params: &SeaKickParams,
-    figure: &'static str,
-) -> Result<Option<f64>, SweepError> {
+fn sea_speed(params: &SeaKickParams, figure: &'static str) -> Result<Option<f64>, SweepError> {
     match sea::plan(params) {
         Ok(p) => Ok(Some(p.final_speed_rad_per_sec)),
         Err(KickError::NoSwitchingTime { .. }) => Ok(None),
@@ -733,6 +758,12 @@ pub fn compute(cfg: &SweepConfig, stop: &AtomicBool) -> Result<SweepData, SweepE
         }
     }
 
+    let mut timings = SweepTimings {
+        sea_grid_secs: started.elapsed().as_secs_f64(),
+        ..SweepTimings::default()
+    };
+    let lap = Instant::now();
+
     // Fig. 5: the constrained SEA over ω for each iso-T, and its optimum.
     let limits = cfg.motor_limits();
     let ws5 = cfg.constrained_omegas_rad_per_sec();
@@ -748,25 +779,37 @@ pub fn compute(cfg: &SweepConfig, stop: &AtomicBool) -> Result<SweepData, SweepE
             speeds.push(v);
         }
         check_stop(stop)?;
-        let scan = constrained::StiffnessScan {
-            omega_min_rad_per_sec: cfg.omega_min_rad_per_sec,
-            omega_max_rad_per_sec: cfg.omega_max_rad_per_sec,
-            samples: CONSTRAINED_SCAN_SAMPLES,
-            ..constrained::StiffnessScan::new(t, &limits)
-        };
-        let optimum = constrained::optimal_constant_stiffness(&scan)
-            .ok()
-            .filter(|o| o.final_speed_rad_per_sec.is_finite())
-            .map(|o| OmegaOptimum {
-                omega_rad_per_sec: o.omega_rad_per_sec,
-                final_speed_rad_per_sec: o.final_speed_rad_per_sec,
-            });
+        // The optimum: the core's scan and golden refinement between the neighbours of the
+        // curve's best sample (so it is never below a sampled point, and on its lobe).
+        let best = speeds
+            .iter()
+            .enumerate()
+            .filter_map(|(i, v)| v.map(|v| (i, v)))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let optimum = best.and_then(|(i, _)| {
+            let scan = constrained::StiffnessScan {
+                omega_min_rad_per_sec: ws5[i.saturating_sub(1)],
+                omega_max_rad_per_sec: ws5[(i + 1).min(ws5.len() - 1)],
+                samples: CONSTRAINED_SCAN_SAMPLES,
+                ..constrained::StiffnessScan::new(t, &limits)
+            };
+            constrained::optimal_constant_stiffness(&scan)
+                .ok()
+                .filter(|o| o.final_speed_rad_per_sec.is_finite())
+                .map(|o| OmegaOptimum {
+                    omega_rad_per_sec: o.omega_rad_per_sec,
+                    final_speed_rad_per_sec: o.final_speed_rad_per_sec,
+                })
+        });
         curves.push(IsoTimeCurve {
             terminal_time_secs: t,
             final_speed_rad_per_sec: speeds,
             optimum,
         });
     }
+
+    timings.constrained_secs = lap.elapsed().as_secs_f64();
+    let lap = Instant::now();
 
     // Fig. 6: VSA (Theorem 1), the SEA at k_max, and θ, k free.
     check_stop(stop)?;
@@ -789,6 +832,8 @@ pub fn compute(cfg: &SweepConfig, stop: &AtomicBool) -> Result<SweepData, SweepE
             "fig6",
         )?);
     }
+    timings.vsa_secs = lap.elapsed().as_secs_f64();
+    let lap = Instant::now();
     let free_ts = cfg.free_terminal_times_secs();
     let mut free = Vec::with_capacity(free_ts.len());
     for &t in &free_ts {
@@ -809,6 +854,7 @@ pub fn compute(cfg: &SweepConfig, stop: &AtomicBool) -> Result<SweepData, SweepE
             }
         });
     }
+    timings.free_search_secs = lap.elapsed().as_secs_f64();
     let omega_max = (cfg.k_max_nm_per_rad / m).sqrt();
     Ok(SweepData {
         config: cfg.clone(),
@@ -826,6 +872,7 @@ pub fn compute(cfg: &SweepConfig, stop: &AtomicBool) -> Result<SweepData, SweepE
             free_rad_per_sec: free,
         },
         compute_secs: started.elapsed().as_secs_f64(),
+        timings,
     })
 }
 
@@ -840,7 +887,14 @@ fn field(out: &mut String, x: Option<f64>) {
     }
 }
 
-fn row(out: &mut String, figure: &str, model: &str, t: Option<f64>, w: Option<f64>, v: Option<f64>) {
+fn row(
+    out: &mut String,
+    figure: &str,
+    model: &str,
+    t: Option<f64>,
+    w: Option<f64>,
+    v: Option<f64>,
+) {
     out.push_str(figure);
     out.push(',');
     out.push_str(model);
@@ -863,7 +917,14 @@ pub fn csv_text(data: &SweepData) -> String {
         let (fig, name) = (model_figure(grid.model), model_name(grid.model));
         for (i_t, &t) in data.terminal_times_secs.iter().enumerate() {
             for (i_w, &w) in data.omegas_rad_per_sec.iter().enumerate() {
-                row(&mut out, fig, name, Some(t), Some(w), grid.at(i_t, i_w, n_w));
+                row(
+                    &mut out,
+                    fig,
+                    name,
+                    Some(t),
+                    Some(w),
+                    grid.at(i_t, i_w, n_w),
+                );
             }
         }
     }
@@ -882,9 +943,19 @@ pub fn csv_text(data: &SweepData) -> String {
         }
     }
     for c in &data.constrained {
-        for (&w, &v) in data.constrained_omegas_rad_per_sec.iter().zip(&c.final_speed_rad_per_sec)
+        for (&w, &v) in data
+            .constrained_omegas_rad_per_sec
+            .iter()
+            .zip(&c.final_speed_rad_per_sec)
         {
-            row(&mut out, "fig5", "constrained_sea_a", Some(c.terminal_time_secs), Some(w), v);
+            row(
+                &mut out,
+                "fig5",
+                "constrained_sea_a",
+                Some(c.terminal_time_secs),
+                Some(w),
+                v,
+            );
         }
     }
     for c in &data.constrained {
@@ -898,11 +969,26 @@ pub fn csv_text(data: &SweepData) -> String {
         );
     }
     let v = &data.vsa;
-    for (&t, &s) in data.terminal_times_secs.iter().zip(&v.theorem_1_rad_per_sec) {
+    for (&t, &s) in data
+        .terminal_times_secs
+        .iter()
+        .zip(&v.theorem_1_rad_per_sec)
+    {
         row(&mut out, "fig6", "vsa_theorem_1", Some(t), None, s);
     }
-    for (&t, &s) in data.terminal_times_secs.iter().zip(&v.sea_k_max_rad_per_sec) {
-        row(&mut out, "fig6", "sea_k_max", Some(t), Some(v.omega_max_rad_per_sec), s);
+    for (&t, &s) in data
+        .terminal_times_secs
+        .iter()
+        .zip(&v.sea_k_max_rad_per_sec)
+    {
+        row(
+            &mut out,
+            "fig6",
+            "sea_k_max",
+            Some(t),
+            Some(v.omega_max_rad_per_sec),
+            s,
+        );
     }
     for (&t, &s) in v.free_terminal_times_secs.iter().zip(&v.free_rad_per_sec) {
         row(&mut out, "fig6", "vsa_free", Some(t), None, s);
@@ -955,9 +1041,9 @@ pub struct SweepReport {
     /// optimal constant stiffness), and Fig. 6's Theorem 1, SEA at `k_max` and free search.
     pub peaks: Vec<Peak>,
     /// Grid cells without a plan, per SEA model (`sea_p`, `sea_s`, `sea_a`).
-    pub cells_without_plan: Vec<(String, usize)>,
-    /// Fig. 6: the largest `q̇_VSA − q̇_SEA` over `T` (rad/s) and where (s).
-    pub vsa_gain_over_sea_rad_per_sec: Option<(f64, f64)>,
+    pub cells_without_plan: BTreeMap<String, usize>,
+    /// Fig. 6: the largest `q̇_VSA − q̇_SEA` over `T` (Theorem 1 against the SEA at `k_max`).
+    pub vsa_gain_over_sea: Option<VsaGain>,
     /// Fig. 6: `T_t = π√(m/k_max)` (s).
     pub transition_time_secs: f64,
     /// Rows of the CSV (header not counted).
@@ -968,6 +1054,17 @@ pub struct SweepReport {
     pub png_path: Option<PathBuf>,
     /// Time spent computing (s).
     pub compute_secs: f64,
+    /// Where the time went.
+    pub timings: SweepTimings,
+}
+
+/// The VSA's largest gain over the SEA at `k_max` (Fig. 6).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VsaGain {
+    /// Where (s).
+    pub terminal_time_secs: f64,
+    /// `q̇_VSA − q̇_SEA` there (rad/s).
+    pub gain_rad_per_sec: f64,
 }
 
 fn peak_of(
@@ -998,16 +1095,24 @@ pub fn summarize(data: &SweepData) -> SweepReport {
     let ts = &data.terminal_times_secs;
     let ws = &data.omegas_rad_per_sec;
     let mut peaks = Vec::new();
-    let mut cells_without_plan = Vec::new();
+    let mut cells_without_plan = BTreeMap::new();
     for grid in &data.sea {
         let cells = ts.iter().enumerate().flat_map(|(i_t, &t)| {
             ws.iter()
                 .enumerate()
                 .map(move |(i_w, &w)| (t, Some(w), grid.at(i_t, i_w, n_w)))
         });
-        peaks.extend(peak_of(model_figure(grid.model), model_name(grid.model), cells));
-        let empty = grid.final_speed_rad_per_sec.iter().filter(|v| v.is_none()).count();
-        cells_without_plan.push((model_name(grid.model).to_owned(), empty));
+        peaks.extend(peak_of(
+            model_figure(grid.model),
+            model_name(grid.model),
+            cells,
+        ));
+        let empty = grid
+            .final_speed_rad_per_sec
+            .iter()
+            .filter(|v| v.is_none())
+            .count();
+        cells_without_plan.insert(model_name(grid.model).to_owned(), empty);
     }
     for c in &data.constrained {
         if let Some(o) = c.optimum {
@@ -1024,7 +1129,9 @@ pub fn summarize(data: &SweepData) -> SweepReport {
     peaks.extend(peak_of(
         "fig6",
         "vsa_theorem_1",
-        ts.iter().zip(&v.theorem_1_rad_per_sec).map(|(&t, &s)| (t, None, s)),
+        ts.iter()
+            .zip(&v.theorem_1_rad_per_sec)
+            .map(|(&t, &s)| (t, None, s)),
     ));
     peaks.extend(peak_of(
         "fig6",
@@ -1041,24 +1148,32 @@ pub fn summarize(data: &SweepData) -> SweepReport {
             .zip(&v.free_rad_per_sec)
             .map(|(&t, &s)| (t, None, s)),
     ));
-    let mut gain: Option<(f64, f64)> = None;
-    for ((&t, a), b) in ts.iter().zip(&v.theorem_1_rad_per_sec).zip(&v.sea_k_max_rad_per_sec) {
+    let mut gain: Option<VsaGain> = None;
+    for ((&t, a), b) in ts
+        .iter()
+        .zip(&v.theorem_1_rad_per_sec)
+        .zip(&v.sea_k_max_rad_per_sec)
+    {
         if let (Some(a), Some(b)) = (a, b) {
             let g = a - b;
-            if gain.is_none_or(|(bg, _)| g > bg) {
-                gain = Some((g, t));
+            if gain.is_none_or(|b| g > b.gain_rad_per_sec) {
+                gain = Some(VsaGain {
+                    terminal_time_secs: t,
+                    gain_rad_per_sec: g,
+                });
             }
         }
     }
     SweepReport {
         peaks,
         cells_without_plan,
-        vsa_gain_over_sea_rad_per_sec: gain,
+        vsa_gain_over_sea: gain,
         transition_time_secs: v.transition_time_secs,
         csv_rows: data.config.csv_rows(),
         csv_path: None,
         png_path: None,
         compute_secs: data.compute_secs,
+        timings: data.timings,
     }
 }
 
@@ -1082,4 +1197,3 @@ pub fn run(
     report.png_path = png_path.map(Path::to_owned);
     Ok(report)
 }
-
