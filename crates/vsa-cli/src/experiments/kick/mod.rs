@@ -9,7 +9,9 @@
 //! - [`plan`]: each model's plan in one shape ([`KickPlan`]: inputs and predicted link state at
 //!   any time, switches with their levels);
 //! - [`run()`]: the playback (commands at the control rate, sampled at the middle of each hold;
-//!   see [`run`](mod@run)) and the log, [`KickReport`] and the terminal [`table`].
+//!   see [`run`](mod@run)) and the log, [`KickReport`] and the terminal [`table`];
+//! - [`sweep`]: `vsa kick sweep`, the data of Figs. 2-6 (final speed over `T` and `ω`, SEA vs
+//!   VSA) as CSV, and [`plot`]: its PNG.
 //!
 //! The models: `sea-position`, `sea-speed`, `sea-accel` (Table I, one switch), `sea-constrained`
 //! (§III-B), `vsa` (Table II: the best policy found with `θ` and `k` free, or Theorem 1 with
@@ -17,7 +19,9 @@
 
 pub mod config;
 pub mod plan;
+pub mod plot;
 pub mod run;
+pub mod sweep;
 
 pub use config::{Grid, KickConfig, KickModel, Resolved};
 pub use plan::{KickPlan, PlanError, PlanPoint, PlannedSwitch, Schedule};
