@@ -462,3 +462,64 @@ fn bad_input_is_a_usage_error_naming_the_field() {
         "{err}"
     );
 }
+
+#[test]
+fn vsa_kick_sweep_writes_the_csv_and_the_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (code, out, err) = vsa(
+        &[
+            "kick",
+            "sweep",
+            "--t-samples",
+            "12",
+            "--omega-samples",
+            "10",
+            "--constrained-omega-samples",
+            "6",
+            "--iso-times",
+            "1.9",
+            "--free-t-samples",
+            "2",
+            "--csv",
+            "s.csv",
+            "--png",
+            "s.png",
+            "--json",
+        ],
+        d,
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let rows = v["csv_rows"].as_u64().unwrap() as usize;
+    let csv = std::fs::read_to_string(d.join("s.csv")).unwrap();
+    assert_eq!(csv.lines().count(), rows + 1);
+    assert!(csv.starts_with(
+        "figure,model,terminal_time_secs,omega_rad_per_sec,final_speed_rad_per_sec\n"
+    ));
+    assert!(!csv.contains("NaN") && !csv.contains("nan"));
+    let png = std::fs::read(d.join("s.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let figures: Vec<&str> = v["peaks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["figure"].as_str().unwrap())
+        .collect();
+    for f in ["fig2", "fig3", "fig4", "fig5", "fig6"] {
+        assert!(figures.contains(&f), "{figures:?}");
+    }
+    // The sweep's own configuration prints as TOML with its [sweep] table; kick's flags do not
+    // mix with the subcommand; a bad value is a usage error naming the key.
+    let (code, out, _) = vsa(&["kick", "sweep", "--t-samples", "7", "--print-config"], d);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("[sweep]") && out.contains("t_samples = 7\n"),
+        "{out}"
+    );
+    let (code, _, err) = vsa(&["kick", "--model", "vsa", "sweep"], d);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = vsa(&["kick", "sweep", "--t-min", "-1"], d);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("t_min_secs"), "{err}");
+}

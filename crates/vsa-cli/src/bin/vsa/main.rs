@@ -166,6 +166,7 @@ enum Command {
     /// simulator and logged.
     #[command(
         allow_negative_numbers = true,
+        args_conflicts_with_subcommands = true,
         after_help = "Examples:\n  vsa kick                                  # the VSA, best policy found (θ and k free), T = 2 s\n  vsa kick --one-switch --terminal-time 3   # Theorem 1's class\n  vsa kick --model sea-accel --json\n  vsa kick --model hammer --out hammer.mcap\n\nThe defaults are the paper's Fig. 6 joint: m = 1 kg m², θ_max = π rad, k ∈ [1, 6.25] N m/rad\n(ω_min = 1, ω_max = 2.5 rad/s), the SEA models at k_max; motor limits 3 rad/s and 30 rad/s²."
     )]
     Kick(Box<kick::KickArgs>),
@@ -569,7 +570,11 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
 fn command() -> clap::Command {
     Cli::command()
         .mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
-        .mut_subcommand("kick", |s| args::with_defaults(s, &KickConfig::default()))
+        .mut_subcommand("kick", |s| {
+            args::with_defaults(s, &KickConfig::default()).mut_subcommand("sweep", |s| {
+                args::with_defaults(s, &kick::SweepFile::default())
+            })
+        })
 }
 
 fn main() -> ExitCode {
