@@ -11,9 +11,19 @@
 //! ([`CoulombFriction`]) in every joint.
 //!
 //! Angles are the core's: joint `i`'s angle is relative to link `i − 1`, and the first link's
-//! is measured from the horizontal (+x); gravity, in a vertical chain, points along −y (so a
-//! chain at `q = 0` sticks out horizontally and sags under its weight; a horizontal chain,
-//! moving in a horizontal plane, has no gravity).
+//! is measured from the direction [`ChainConfig::base_angle_rad`] (from the horizontal +x:
+//! 0 for [`ChainConfig::qbmove_chain`], so a chain at `q = 0` sticks out horizontally and sags
+//! under its weight); gravity, in a vertical chain, points along −y; a horizontal chain, moving
+//! in a horizontal plane, has no gravity.
+//!
+//! # The ILC experiments' chain ([`ChainConfig::ilc`], D3.2.2 §4.7, issue 12 item 2)
+//! `qbmove_chain` plus what the ILC controller does not model: Coulomb friction 0.01 N m in
+//! every joint, the motors as critically damped servos of 40 rad/s, the upright vertical at
+//! `q_1 = π/4` (base turned by π/4, so that Experiment 2's `q_1 ∈ [0, π/2]` crosses it and the
+//! gravity torque changes sign, as the paper says), and for three cubes in a vertical plane a
+//! linear parallel spring of 1.5 N m/rad at joint 1, relaxed at the vertical (Fig. 32c; about
+//! the chain's gravity stiffness). The in-process plant of the same chain, with the core's
+//! spring, is [`ChainConfig::plant`].
 
 use vsa_core::ConfigError;
 use vsa_core::disturbance::Impact;
@@ -22,7 +32,8 @@ use vsa_core::model::actuation::{Actuation, ActuatorState};
 use vsa_core::model::arm::{ArmPlant, Link, PlanarArm};
 use vsa_core::model::joint::JointTarget;
 use vsa_core::model::spring::QbmoveSpring;
-use vsa_core::model::torque::CoulombFriction;
+use vsa_core::model::spring::Spring as _;
+use vsa_core::model::torque::{CoulombFriction, ParallelSpring};
 
 use super::plant::{ArmedImpact, CubePlantConfig, CubeSpring, FACTORY_MAX_PRESET_RAD};
 use vsa_core::disturbance::DisturbanceKind;
@@ -66,7 +77,30 @@ pub struct ChainConfig {
     pub servo_transition_secs: f64,
     /// Largest RK4 sub-step (s).
     pub max_step_secs: f64,
+    /// The direction joint 1's angle is measured from, from the horizontal +x (rad).
+    pub base_angle_rad: f64,
+    /// A linear spring in parallel with joint `i`'s VSA (`τ = −k_i (q_i − q0_i)` on the link),
+    /// one per joint or none (empty); a stiffness of 0 is no spring.
+    pub parallel_springs: Vec<JointSpring>,
 }
+
+/// A linear spring in parallel with one joint ([`ChainConfig::parallel_springs`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointSpring {
+    /// Stiffness (N m/rad), `≥ 0`.
+    pub stiffness_nm_per_rad: f64,
+    /// The joint angle at which it is relaxed (rad).
+    pub rest_rad: f64,
+}
+
+/// The ILC chains' motor servo bandwidth `κ` (rad/s): critically damped, 40 rad/s (issue 12).
+pub const ILC_SERVO_KAPPA_PER_SEC: f64 = 40.0;
+/// The ILC chains' Coulomb friction per joint (N m).
+pub const ILC_COULOMB_NM: f64 = 0.01;
+/// The ILC chains' encoder resolution (counts per turn), for the in-process simulator.
+pub const ILC_COUNTS_PER_TURN: u32 = 4096;
+/// The 3-cube ILC chain's parallel spring at joint 1 (N m/rad), D3.2.2 Fig. 32c.
+pub const ILC_PARALLEL_SPRING_NM_PER_RAD: f64 = 1.5;
 
 /// The qbmove cube as a link of a chain (the ILC experiments' chains, D3.2.2 §4): 0.6 kg, centre
 /// of mass 0.05 m from its axis, 0.001 kg m² about it, the next axis 0.1 m away.
@@ -112,12 +146,149 @@ impl ChainConfig {
             spring: cube.spring,
             servo_transition_secs: cube.servo_transition_secs,
             max_step_secs: cube.max_step_secs,
+            base_angle_rad: 0.0,
+            parallel_springs: Vec::new(),
         }
+    }
+
+    /// The ILC experiments' chain of `cubes` (see the [module docs](self)): `qbmove_chain` with
+    /// Coulomb friction [`ILC_COULOMB_NM`], servos of [`ILC_SERVO_KAPPA_PER_SEC`], the upright
+    /// vertical at `q_1 = π/4`, and for 3 cubes in a vertical plane the parallel spring
+    /// [`ILC_PARALLEL_SPRING_NM_PER_RAD`] at joint 1, relaxed at the vertical.
+    pub fn ilc(cubes: usize, orientation: Orientation) -> Self {
+        let mut c = Self::qbmove_chain(cubes, orientation);
+        c.coulomb_nm = ILC_COULOMB_NM;
+        c.servo_transition_secs =
+            vsa_core::model::actuation::SERVO_95_PERCENT_KAPPA_T / ILC_SERVO_KAPPA_PER_SEC;
+        let upright = core::f64::consts::FRAC_PI_4;
+        if orientation == Orientation::Vertical {
+            c.base_angle_rad = core::f64::consts::FRAC_PI_2 - upright;
+            if cubes == 3 {
+                c.parallel_springs = vec![
+                    JointSpring {
+                        stiffness_nm_per_rad: 0.0,
+                        rest_rad: 0.0,
+                    };
+                    cubes
+                ];
+                c.parallel_springs[0] = JointSpring {
+                    stiffness_nm_per_rad: ILC_PARALLEL_SPRING_NM_PER_RAD,
+                    rest_rad: upright,
+                };
+            }
+        }
+        c
+    }
+
+    /// Check what both plants need: 1 to [`MAX_CHAIN_CUBES`] links, a positive sub-step and
+    /// servo time, non-negative friction, a finite base angle, parallel springs one per joint
+    /// (or none) with stiffness `≥ 0` and a finite rest angle. Keys are `chain.<field>`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let n = self.links.len();
+        if !(1..=MAX_CHAIN_CUBES).contains(&n) {
+            return Err(ConfigError::new(
+                "chain.cubes",
+                n as f64,
+                vsa_core::error::Allowed::Range {
+                    min: 1.0,
+                    max: MAX_CHAIN_CUBES as f64,
+                },
+            ));
+        }
+        positive("chain.max_step_secs", self.max_step_secs)?;
+        positive("chain.servo_transition_secs", self.servo_transition_secs)?;
+        non_negative("chain.coulomb_nm", self.coulomb_nm)?;
+        vsa_core::error::finite("chain.base_angle_rad", self.base_angle_rad)?;
+        if !self.parallel_springs.is_empty() && self.parallel_springs.len() != n {
+            return Err(ConfigError::new(
+                "chain.parallel_springs",
+                self.parallel_springs.len() as f64,
+                vsa_core::error::Allowed::Range {
+                    min: n as f64,
+                    max: n as f64,
+                },
+            ));
+        }
+        for p in &self.parallel_springs {
+            non_negative(
+                "chain.parallel_springs.stiffness_nm_per_rad",
+                p.stiffness_nm_per_rad,
+            )?;
+            vsa_core::error::finite("chain.parallel_springs.rest_rad", p.rest_rad)?;
+        }
+        Ok(())
+    }
+
+    /// The torques the controller does not see: Coulomb friction and the parallel springs.
+    fn torques<const N: usize>(&self) -> Result<ChainTorques<N>, ConfigError> {
+        let friction = CoulombFriction::with_default_smoothing([self.coulomb_nm; N])?;
+        let mut k = [0.0; N];
+        let mut rest = [0.0; N];
+        for (i, p) in self.parallel_springs.iter().enumerate().take(N) {
+            k[i] = p.stiffness_nm_per_rad;
+            rest[i] = p.rest_rad;
+        }
+        Ok((friction, ParallelSpring::new(k, rest)?))
+    }
+
+    /// The chain as the core's plant with the core's eq. (87) spring (`links.len()` must be
+    /// `N`): for the in-process simulator ([`crate::Sim::new`]), at rest at `q = 0` with the
+    /// equilibria at 0 and the presets at `preset_rad`.
+    pub fn plant<const N: usize>(&self, preset_rad: f64) -> Result<ChainSimPlant<N>, ConfigError> {
+        self.validate()?;
+        if self.links.len() != N {
+            return Err(ConfigError::new(
+                "chain.cubes",
+                self.links.len() as f64,
+                vsa_core::error::Allowed::Range {
+                    min: N as f64,
+                    max: N as f64,
+                },
+            ));
+        }
+        let links: [Link; N] = core::array::from_fn(|i| self.links[i]);
+        let arm = PlanarArm::new(
+            links,
+            [self.damping_nm_s_per_rad; N],
+            [self.spring; N],
+            self.gravity_m_per_s2,
+        )?
+        .with_base_angle_rad(self.base_angle_rad)?;
+        let act = Actuation::servo_from_transition(self.servo_transition_secs)?;
+        let out_of_range = || {
+            ConfigError::new(
+                "preset_rad",
+                preset_rad,
+                vsa_core::error::Allowed::Range {
+                    min: 0.0,
+                    max: self.spring.preset_max_rad,
+                },
+            )
+        };
+        if !(0.0..=self.spring.preset_max_rad).contains(&preset_rad) {
+            return Err(out_of_range());
+        }
+        let u0 = self
+            .spring
+            .input_for_preset(preset_rad)
+            .ok_or_else(out_of_range)?;
+        Ok(
+            vsa_core::model::plant::VsaPlant::at_rest(arm, act, act, [0.0; N], [u0; N])
+                .with_torques(self.torques::<N>()?),
+        )
     }
 }
 
+/// The torques of a chain besides its springs: Coulomb friction and parallel springs.
+pub type ChainTorques<const N: usize> = (CoulombFriction<N>, ParallelSpring<N>);
+
+/// The in-process plant of a chain ([`ChainConfig::plant`]): the core's arm with the core's
+/// eq. (87) spring, servo motors and [`ChainTorques`].
+pub type ChainSimPlant<const N: usize> =
+    vsa_core::model::plant::VsaPlant<PlanarArm<N, QbmoveSpring>, N, ChainTorques<N>>;
+
 type Arm<const N: usize> =
-    vsa_core::model::plant::VsaPlant<PlanarArm<N, CubeSpring>, N, CoulombFriction<N>>;
+    vsa_core::model::plant::VsaPlant<PlanarArm<N, CubeSpring>, N, ChainTorques<N>>;
 
 /// The arm of each size (boxed: a 6-joint arm with its cached step map is a few kB).
 #[derive(Clone, Debug)]
@@ -165,9 +336,9 @@ fn build<const N: usize>(
         [c.damping_nm_s_per_rad; N],
         [spring; N],
         c.gravity_m_per_s2,
-    )?;
-    let friction = CoulombFriction::with_default_smoothing([c.coulomb_nm; N])?;
-    Ok(ArmPlant::at_rest(arm, act, act, [0.0; N], [0.0; N]).with_torques(friction))
+    )?
+    .with_base_angle_rad(c.base_angle_rad)?;
+    Ok(ArmPlant::at_rest(arm, act, act, [0.0; N], [0.0; N]).with_torques(c.torques::<N>()?))
 }
 
 /// A chain of cubes with their held motor targets. See the [module docs](self).
@@ -191,18 +362,7 @@ impl ChainPlant {
     /// preset as on a single cube (the torque constant is the single cube's default).
     pub fn new(config: ChainConfig, current_limit_ma: f64) -> Result<Self, ConfigError> {
         let n = config.links.len();
-        if !(1..=MAX_CHAIN_CUBES).contains(&n) {
-            return Err(ConfigError::new(
-                "chain.cubes",
-                n as f64,
-                vsa_core::error::Allowed::Range {
-                    min: 1.0,
-                    max: MAX_CHAIN_CUBES as f64,
-                },
-            ));
-        }
-        positive("chain.max_step_secs", config.max_step_secs)?;
-        non_negative("chain.coulomb_nm", config.coulomb_nm)?;
+        config.validate()?;
         positive("current_limit_ma", current_limit_ma)?;
         let qb = QbmoveSpring::new(
             config.spring.a_per_rad,

@@ -145,7 +145,7 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
             return SMatrix::zeros();
         }
         let mut sin_abs = [0.0; N];
-        let mut phi = 0.0;
+        let mut phi = self.base_angle_rad;
         for j in 0..N {
             phi += q[j];
             sin_abs[j] = sin_cos(phi).0;

@@ -20,6 +20,11 @@
 //!
 //! # Gravity
 //! Gravity `g` acts along −y (angles from +x): `G_k = Σ_{j ≥ k} g cos φ_j Σ_{i ≥ j} m_i a_ij`.
+//! The base may be mounted turned by [`PlanarArm::base_angle_rad`] `= β`: then
+//! `φ_j = β + q_1 + … + q_j`, so `q_1` is measured from the direction at angle `β` (only gravity
+//! sees absolute angles; `M` and `C` depend on the relative ones). D3.2.2 §4's chains put the
+//! upright vertical at `q_1 = π/4` ([`PlanarArm::with_base_angle_rad`] `(π/4)`), so that
+//! Experiment 2's trajectory crosses it.
 //!
 //! # Derivatives
 //! Exact `∂M/∂q`, `∂(C q̇)/∂(q, q̇)`, `∂G/∂q` and the partials of the inverse-dynamics bias
@@ -118,6 +123,9 @@ pub struct PlanarArm<const N: usize, S> {
     pub springs: [S; N],
     /// Gravity along −y (m/s²); 0 for a horizontal arm.
     pub gravity_m_per_s2: f64,
+    /// The direction `q_1 = 0` points in, from +x (rad): `φ_1 = base_angle_rad + q_1`. 0 unless
+    /// set by [`Self::with_base_angle_rad`].
+    pub base_angle_rad: f64,
     w: [[f64; N]; N],
     wg: [f64; N],
 }
@@ -189,6 +197,7 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
             damping_nm_s_per_rad,
             springs,
             gravity_m_per_s2,
+            base_angle_rad: 0.0,
             w,
             wg,
         };
@@ -205,6 +214,16 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
         Ok(arm)
     }
 
+    /// The same arm with its base turned by `base_angle_rad` (finite): `q_1 = 0` points at that
+    /// angle from +x (see the [module docs](self)).
+    pub fn with_base_angle_rad(self, base_angle_rad: f64) -> Result<Self, ConfigError> {
+        crate::error::finite("base_angle_rad", base_angle_rad)?;
+        Ok(Self {
+            base_angle_rad,
+            ..self
+        })
+    }
+
     #[inline]
     fn trig(&self, q: &SVector<f64, N>) -> Trig<N> {
         self.trig_with(q, self.gravity_m_per_s2 != 0.0)
@@ -215,7 +234,7 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
     #[inline]
     fn trig_with(&self, q: &SVector<f64, N>, absolute: bool) -> Trig<N> {
         let mut phi = [0.0; N];
-        let mut acc = 0.0;
+        let mut acc = self.base_angle_rad;
         for j in 0..N {
             acc += q[j];
             phi[j] = acc;
@@ -319,7 +338,7 @@ impl<const N: usize, S: Spring> PlanarArm<N, S> {
         if self.gravity_m_per_s2 == 0.0 {
             return 0.0;
         }
-        let mut phi = 0.0;
+        let mut phi = self.base_angle_rad;
         let mut u = 0.0;
         for j in 0..N {
             phi += q[j];
@@ -686,5 +705,53 @@ mod tests {
             "{} vs {e0}",
             energy(&x)
         );
+    }
+
+    #[test]
+    fn a_turned_base_is_a_shift_of_the_first_angle() {
+        let arm = PlanarArm::new(
+            [Link::QBMOVE_CUBE, Link::rod(0.3, 0.2), Link::PAPER_2_4_1],
+            [0.0; 3],
+            [LinearSpring::PAPER_2_4_1; 3],
+            9.81,
+        )
+        .expect("valid");
+        let beta = core::f64::consts::FRAC_PI_4;
+        let turned = arm.with_base_angle_rad(beta).expect("finite");
+        let q = Vector3::new(0.4, -0.2, 0.9);
+        let shifted = q + Vector3::new(beta, 0.0, 0.0);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        for k in 0..3 {
+            assert!(close(turned.gravity(&q)[k], arm.gravity(&shifted)[k]));
+            for m in 0..3 {
+                assert!(close(
+                    turned.gravity_jacobian(&q)[(k, m)],
+                    arm.gravity_jacobian(&shifted)[(k, m)]
+                ));
+                // Only gravity sees the base: M is that of the unturned arm at q.
+                assert!(close(
+                    turned.mass_matrix(&q)[(k, m)],
+                    arm.mass_matrix(&q)[(k, m)]
+                ));
+            }
+        }
+        assert!(close(
+            turned.gravity_energy(&q),
+            arm.gravity_energy(&shifted)
+        ));
+        // Upright at q₁ = π/4: no gravity torque on a single link pointing up.
+        let one = PlanarArm::new(
+            [Link::QBMOVE_CUBE],
+            [0.0],
+            [LinearSpring::PAPER_2_4_1],
+            9.81,
+        )
+        .expect("valid")
+        .with_base_angle_rad(beta)
+        .expect("finite");
+        assert!(one.gravity(&Vector1::new(beta))[0].abs() < 1e-15);
+        assert!(one.gravity(&Vector1::new(0.0))[0] > 0.0);
+        assert!(one.gravity(&Vector1::new(2.0 * beta))[0] < 0.0);
+        assert!(arm.with_base_angle_rad(f64::NAN).is_err());
     }
 }
