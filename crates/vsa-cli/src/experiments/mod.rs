@@ -5,4 +5,5 @@
 //! and prints.
 
 pub mod damp;
+pub mod ilc;
 pub mod kick;
