@@ -57,7 +57,7 @@ impl Experiment {
         match self {
             Experiment::One | Experiment::Three => {
                 // eq. (88), the sign alternating along the chain.
-                let sign = if joint % 2 == 0 { 1.0 } else { -1.0 };
+                let sign = if joint.is_multiple_of(2) { 1.0 } else { -1.0 };
                 let a = -PI / 12.0 * sign;
                 let (s, c) = (2.0 * t_secs).sin_cos();
                 (a * c, -2.0 * a * s, -4.0 * a * c)
