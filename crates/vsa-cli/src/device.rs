@@ -13,7 +13,7 @@
 use std::time::Duration;
 
 use vsa_core::disturbance::{DisturbanceKind, Impact};
-use vsa_core::hal::{Actuator, Clock, ErrorKind, JointCommand, JointLimits, JointState};
+use vsa_core::hal::{Actuator, Clock, ErrorKind, JointCommand, JointLimits, JointState, Reset};
 use vsa_core::model::spring::QbmoveSpring;
 use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 use vsa_qbmove::transport::{Bus, BusConfig, SerialTransport};
@@ -352,6 +352,22 @@ impl<S: Actuator> Actuator for Device<S> {
             Inner::Sim(s) => s.command(cmds).map_err(DeviceError::Sim),
             Inner::Bus { cubes, .. } => Ok(cubes.command(cmds)?),
         }
+    }
+}
+
+/// Trials (ILC): the simulator restores its initial state; a bus drives every cube home
+/// within its limits and waits until it settles ([`vsa_qbmove::home`]). The safety envelope
+/// starts afresh, so a speed limit exceeded before the reset does not count after it.
+impl<S: Reset> Reset for Device<S> {
+    fn reset(&mut self) -> Result<(), Self::Error> {
+        match &mut self.inner {
+            Inner::Sim(s) => s.reset().map_err(DeviceError::Sim)?,
+            Inner::Bus { cubes, .. } => cubes.reset()?,
+        }
+        if let Some(env) = self.envelope.as_mut() {
+            env.restart();
+        }
+        Ok(())
     }
 }
 

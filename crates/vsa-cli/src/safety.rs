@@ -157,6 +157,12 @@ impl Envelope {
         &self.joints
     }
 
+    /// Forget the readings so far (after a reset: a speed over the limit before it does not
+    /// make the first reading after it a second one in a row).
+    pub fn restart(&mut self) {
+        self.fast.iter_mut().for_each(|f| *f = false);
+    }
+
     /// Check measured `states` (one per joint); the first quantity out of its limit, if any
     /// (the speed over two readings in a row, see the [type docs](Envelope)). A non-finite
     /// reading counts as outside.
@@ -227,6 +233,9 @@ mod tests {
         assert_eq!(env.check(&[ok, fast]), Ok(()));
         assert_eq!(env.check(&[ok, ok]), Ok(()), "a spike alone");
         assert_eq!(env.check(&[ok, fast]), Ok(()));
+        // A reset in between: the next fast reading is the first again.
+        env.restart();
+        assert_eq!(env.check(&[ok, fast]), Ok(()), "after a restart");
         let e = env.check(&[ok, fast]).expect_err("too fast");
         assert_eq!(
             (e.joint, e.id, e.quantity),

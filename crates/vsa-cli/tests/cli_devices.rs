@@ -359,3 +359,40 @@ fn the_law_help_describes_each_law() {
     assert!(!help.contains("`kmin`"), "{help}");
     assert!(help.contains("[default: 0.00326]"), "{help}");
 }
+
+/// Trials: a device from the factory resets like the device inside it (the simulator to its
+/// initial state; a virtual bus's cubes driven home and settled).
+#[test]
+fn a_device_from_the_factory_resets_for_the_next_trial() {
+    use vsa_core::hal::{Actuator, Clock, JointCommand, JointState, Reset};
+    let res = vsa_cli::damp::DampConfig::default()
+        .resolve(false)
+        .expect("defaults");
+    let mut dev = vsa_cli::device::open(
+        &vsa_cli::config::device::Target::Sim,
+        || res.simulator(),
+        &res.setup,
+    )
+    .expect("opens");
+    let mut start = [JointState::default()];
+    dev.read(&mut start).expect("reads");
+    dev.set_enabled(true).expect("on");
+    dev.command(&[JointCommand::EquilibriumStiffness {
+        equilibrium_rad: 0.5,
+        stiffness_nm_per_rad: 1.0,
+    }])
+    .expect("in range");
+    dev.wait_until_ns(1_000_000_000);
+    let mut moved = [JointState::default()];
+    dev.read(&mut moved).expect("reads");
+    assert!(
+        (moved[0].shaft_rad - start[0].shaft_rad).abs() > 0.1,
+        "{moved:?}"
+    );
+    dev.reset().expect("resets");
+    assert_eq!(dev.now_ns(), 0, "the clock starts again");
+    let mut again = [JointState::default()];
+    dev.read(&mut again).expect("reads");
+    assert_eq!(again[0].shaft_rad, start[0].shaft_rad);
+    assert_eq!(again[0].motor_1_rad, start[0].motor_1_rad);
+}
