@@ -9,7 +9,9 @@
 //!   between reads, as a real cube (which measures no velocity) would give it.
 //! - [`Sim::joint`] / [`Sim::arm`]: the 1-DoF joint and the N-link arm
 //!   ([`vsa_core::model::joint::JointPlant`], [`vsa_core::model::arm::ArmPlant`]).
-//! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server).
+//! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server), and the chains of cubes
+//!   (`qbmove::chain`), also as in-process plants for the ILC experiments.
+//! - [`bar`]: a bar on the table the arm's tip can hit (D3.2.2 Experiment 3).
 //!
 //! Properties of the core device: deterministic stepped clock (time moves only in
 //! [`Clock::wait_until_ns`], which integrates the plant up to the deadline; nothing reads the wall
@@ -25,6 +27,7 @@ use vsa_core::model::spring::Spring;
 
 pub use vsa_core::device::{Plant, QBMOVE_MOTOR_LIMIT_RAD, SimError};
 
+pub mod bar;
 pub mod qbmove;
 
 /// How the simulator integrates and measures.

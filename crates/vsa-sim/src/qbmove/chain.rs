@@ -235,6 +235,34 @@ impl ChainConfig {
     /// `N`): for the in-process simulator ([`crate::Sim::new`]), at rest at `q = 0` with the
     /// equilibria at 0 and the presets at `preset_rad`.
     pub fn plant<const N: usize>(&self, preset_rad: f64) -> Result<ChainSimPlant<N>, ConfigError> {
+        Ok(self
+            .bare::<N>(preset_rad)?
+            .with_torques(self.torques::<N>()?))
+    }
+
+    /// [`Self::plant`] with the 2-link horizontal arm's tip touching a bar lying at
+    /// `bar_position_m` (Experiment 3, [`crate::bar`]).
+    pub fn plant_with_bar<const N: usize>(
+        &self,
+        preset_rad: f64,
+        bar: crate::bar::BarConfig,
+        bar_position_m: [f64; 2],
+    ) -> Result<crate::bar::WithBar<PlanarArm<N, QbmoveSpring>, N, ChainTorques<N>>, ConfigError>
+    {
+        let base = self.bare::<N>(preset_rad)?;
+        let lengths: [f64; N] = core::array::from_fn(|i| self.links[i].length_m);
+        let contact =
+            crate::bar::BarContact::new(bar, lengths, self.base_angle_rad, bar_position_m)?;
+        Ok(crate::bar::WithBar {
+            plant: base.with_torques((self.torques::<N>()?, contact)),
+        })
+    }
+
+    /// The arm without its torque hooks, checked.
+    fn bare<const N: usize>(
+        &self,
+        preset_rad: f64,
+    ) -> Result<vsa_core::model::plant::VsaPlant<PlanarArm<N, QbmoveSpring>, N>, ConfigError> {
         self.validate()?;
         if self.links.len() != N {
             return Err(ConfigError::new(
@@ -272,10 +300,9 @@ impl ChainConfig {
             .spring
             .input_for_preset(preset_rad)
             .ok_or_else(out_of_range)?;
-        Ok(
-            vsa_core::model::plant::VsaPlant::at_rest(arm, act, act, [0.0; N], [u0; N])
-                .with_torques(self.torques::<N>()?),
-        )
+        Ok(vsa_core::model::plant::VsaPlant::at_rest(
+            arm, act, act, [0.0; N], [u0; N],
+        ))
     }
 }
 
