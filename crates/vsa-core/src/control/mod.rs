@@ -14,6 +14,12 @@
 //! given position and a fixed terminal time (the VSA Kick paper): the one-switch SEA plans and
 //! the bracketed root finder they use.
 //!
+//! - [`ilc`]: the anticipatory iterative learning control of D3.2.2 §4 (eq. (69)-(87)): the
+//!   decentralized joint model and its linearization, the nominal feed-forward, the off-line
+//!   gains, the learning update with a zero-phase Q-filter, and a controller playing a trial.
+//! - [`estimate`]: the inertia and damping of a joint from a step response (D3.2.2 §4.7: "β_i
+//!   and I_i were estimated through step response in the first phase of each experiment").
+//!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
 //! the device's [`crate::hal::Clock`], like the clock and the logs. A law that needs seconds
@@ -29,6 +35,8 @@
 //! `&mut T` is a controller where `T` is (so a caller keeps ownership), and so is `Box<T>`
 //! (including `Box<dyn Controller<Error = E>>`) with the `alloc` feature.
 pub mod damping;
+pub mod estimate;
+pub mod ilc;
 pub mod kick;
 pub mod pid;
 
