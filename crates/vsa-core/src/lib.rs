@@ -14,7 +14,9 @@
 //! - [`control`]: the whole-arm [`control::Controller`] trait and [`control::PerJoint`] (one
 //!   one-joint law per joint); the bang-bang damping law of D3.2.2 §2 and its anticipated
 //!   variant, a PID baseline; the VSA kick paper's laws ([`control::kick`]): open-loop kick
-//!   plans and the free-time hammer law ([`control::kick::hammer`]).
+//!   plans and the free-time hammer law ([`control::kick::hammer`]); the anticipatory ILC of
+//!   D3.2.2 §4 ([`control::ilc`]) and the step-response estimation of a joint's inertia and
+//!   damping it starts from ([`control::estimate`]).
 //! - [`disturbance`], [`metrics`]: impacts to inject and the streaming measures of a response.
 //! - [`closed_loop`]: a plant and a law run together in core alone (used by the firmware, the
 //!   Lyapunov test and the host reference of the firmware runs).

@@ -133,6 +133,14 @@ pub enum IlcError {
         /// The allowed range's upper end.
         max: f64,
     },
+    /// Eq. (86) is undefined: the integral of `K_don` over the horizon is zero or not finite
+    /// (`S₂₂ = 0`, e.g. `Q = 0`).
+    Eq86Undefined {
+        /// `∫K_pon` (trapezoidal sum over samples).
+        k_pon_integral: f64,
+        /// `∫K_don` (trapezoidal sum over samples).
+        k_don_integral: f64,
+    },
     /// A tick whose sample index is beyond a record buffer.
     TickBeyondBuffers {
         /// The joint.
@@ -206,6 +214,14 @@ impl fmt::Display for IlcError {
                 "joint {joint}, sample {sample}: {}; refused",
                 ConfigError::new(field, value, Allowed::Range { min, max })
             ),
+            IlcError::Eq86Undefined {
+                k_pon_integral,
+                k_don_integral,
+            } => write!(
+                f,
+                "eq. (86) K_poff = (∫K_pon / ∫K_don)·K_doff is undefined: ∫K_pon = \
+                 {k_pon_integral}, ∫K_don = {k_don_integral} (samples)"
+            ),
             IlcError::TickBeyondBuffers {
                 joint,
                 buffer,
@@ -239,6 +255,8 @@ pub enum NewtonFailure {
         /// The largest deflection tried (rad).
         deflection_tried_rad: f64,
     },
+    /// The spring is not set by a preset (an ideal linear VSA): no stiffness input for `d`.
+    SpringWithoutPreset,
     /// The iteration limit was reached before the tolerance.
     NotConverged {
         /// Iterations done.
@@ -256,6 +274,7 @@ impl fmt::Display for NewtonFailure {
             NewtonFailure::NonFinite { field, value } => {
                 write!(f, "{field} = {value} is not finite")
             }
+            NewtonFailure::SpringWithoutPreset => write!(f, "the spring is not set by a preset"),
             NewtonFailure::NoBracket {
                 required_torque_nm,
                 deflection_tried_rad,
@@ -509,15 +528,10 @@ impl<S: Spring + Clone> DecentralizedJoint<S> {
                 return Err(NewtonFailure::NonFinite { field, value });
             }
         }
-        let u = match self.spring.input_for_preset(preset_rad) {
-            Some(u) => u,
-            None => {
-                return Err(NewtonFailure::NonFinite {
-                    field: "preset_rad",
-                    value: f64::NAN,
-                });
-            }
-        };
+        let u = self
+            .spring
+            .input_for_preset(preset_rad)
+            .ok_or(NewtonFailure::SpringWithoutPreset)?;
         let target = self.inertia_kg_m2 * (self.disturbance_rad_per_s2 - qdd_rad_per_s2)
             - self.damping_nm_s_per_rad * qd_rad_per_sec;
         let phi = solve_deflection(&self.spring, u, target, newton)?;
@@ -743,20 +757,16 @@ pub fn offline_gains(
         int_d += weight * b * s[1][1] / r;
         *k = [0.0, (1.0 + alpha) / b];
     }
-    let ratio = if n == 1 {
+    if n == 1 {
         // One sample: the "integrals" are the values.
-        let (p, d) = (b[0] * s[0][1][0] / r, b[0] * s[0][1][1] / r);
-        p / d
-    } else {
-        int_p / int_d
-    };
+        int_p = b[0] * s[0][1][0] / r;
+        int_d = b[0] * s[0][1][1] / r;
+    }
+    let ratio = int_p / int_d;
     if !ratio.is_finite() {
-        return Err(IlcError::BadSample {
-            buffer: "s",
-            joint: None,
-            sample: 0,
-            value: int_d,
-            allowed: Allowed::Positive,
+        return Err(IlcError::Eq86Undefined {
+            k_pon_integral: int_p,
+            k_don_integral: int_d,
         });
     }
     // Pass 2: K_poff, and the convergence factor.
@@ -888,7 +898,7 @@ impl Butterworth2 {
 /// buffer), so a learned correction that is flat near an edge passes unchanged and no start-up
 /// transient enters the trial. `cutoff_hz = None` leaves `ff_rad` unchanged (the literal law).
 /// Choose the cut-off above the trajectory's content and below the frequencies where the
-/// literal law diverges (for eq. (88)'s 1 Hz/π trajectory with a 40 rad/s servo, 1-2 Hz).
+/// literal law diverges (for eq. (88)'s trajectory, 1/π Hz, with a 40 rad/s servo: 1-2 Hz).
 pub fn q_filter(
     ff_rad: &mut [f64],
     r0_rad: &[f64],

@@ -372,9 +372,12 @@ fn bad_gain_inputs_name_what_and_where() {
     // Q = 0: no velocity gain, eq. (86) undefined.
     let zero = vec![[[0.0; 2]; 2]; 10];
     let e = offline_gains(&zero, &[160.0; 10], 3.0, 0.9, &mut k).expect_err("∫K_don = 0");
-    assert!(
-        matches!(e, IlcError::BadSample { buffer: "s", .. }),
-        "{e:?}"
+    assert_eq!(
+        e,
+        IlcError::Eq86Undefined {
+            k_pon_integral: 0.0,
+            k_don_integral: 0.0
+        }
     );
 }
 
