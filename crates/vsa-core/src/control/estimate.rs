@@ -43,7 +43,7 @@
 //! - **Encoder quantization** of step `δ` adds noise of about `δ/√12` to `q`, amplified by
 //!   the second difference into `q̈` noise of about `δ/T²`: sampling faster makes it worse.
 //!   The fit stays unbiased in `I` only while that noise is small against `ω²·amplitude`;
-//!   choose `T` so that `δ/T² ≪ ω² Δr` (a qbmove's 14-bit encoder, `δ = 3.8e-4` rad, at
+//!   choose `T` so that `δ/T² ≪ ω² Δr` (a 14-bit encoder, `δ = 2π/2¹⁴ = 3.8e-4` rad, at
 //!   `T = 2` ms gives 96 rad/s², against `ω² Δr ≈ 45` rad/s² for `ω = 15`, `Δr = 0.2`: too
 //!   noisy; at `T = 10` ms, 3.8 rad/s²).
 

@@ -616,7 +616,7 @@ fn solve_deflection<S: Spring>(
             deflection_tried_rad: phi,
         });
     }
-    // Start from the end nearer the linear guess's side: the midpoint is safe.
+    // Newton from the bracket's midpoint; every step that leaves the bracket bisects.
     let mut x = 0.5 * (lo + hi);
     let mut residual = h(x);
     for _ in 0..newton.max_iterations {
@@ -695,7 +695,8 @@ pub fn convergence_factor(k_off: [f64; 2], b: f64, s: &Mat2, r: f64) -> f64 {
 /// The off-line gains `K_off(t) = [K_poff, K_doff]` of eq. (83), (85), (86) into `k_off_out`,
 /// from the continuous Riccati solution `S(t)` (eq. (80), from `control::lqr`), the input
 /// column `B(t) = [0, b(t)]ᵀ` (eq. (77), [`DecentralizedJoint::linearize_along`]), the input
-/// weight `R > 0` and `ε ∈ [0, 1)` ([`DEFAULT_EPSILON`]); all in continuous-time units (see
+/// weight `R > 0` (constant, as in all of the paper's experiments: 3, 1, 2, 3; the paper allows
+/// `R(t)`) and `ε ∈ [0, 1)` ([`DEFAULT_EPSILON`]); all in continuous-time units (see
 /// the [module docs](self)).
 ///
 /// Per sample: `B† = [0, 1/b]` (the Moore-Penrose pseudo-inverse of `[0, b]ᵀ`),

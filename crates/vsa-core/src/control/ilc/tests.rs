@@ -14,7 +14,7 @@ use crate::disturbance::Impact;
 use crate::hal::{Actuator, Interval, Reset};
 use crate::model::joint::JointPlant;
 use crate::model::spring::QbmoveSpring;
-use crate::run::{RunSpec, StopReason, run};
+use crate::run::{RunError, RunSpec, StopReason, run};
 
 const A: f64 = 6.7328;
 const K: f64 = 0.0222;
@@ -620,6 +620,56 @@ fn the_trial_controller_commands_records_holds_and_refuses() {
     );
 }
 
+#[test]
+fn every_joint_is_checked_before_any_is_recorded_or_commanded() {
+    let q = [0.0; 2];
+    let preset = [0.1; 2];
+    let k_on = [[0.0; 2]; 2];
+    let (mut a0, mut a1) = ([0.0; 2], [0.0; 2]);
+    let (mut m0, mut m1) = ([[0.0; 2]; 2], [[0.0; 2]; 2]);
+    let joint = |ff: &'static [f64; 2], a, m| IlcJoint {
+        q_rad: &q,
+        qd_rad_per_sec: &q,
+        preset_rad: &preset,
+        feedforward_rad: ff,
+        k_on: &k_on,
+        limits: limits(0.5),
+        applied_rad: a,
+        measured: m,
+    };
+    let ok: &'static [f64; 2] = &[0.2; 2];
+    let bad: &'static [f64; 2] = &[0.9; 2];
+    let mut c = IlcTrial::new(
+        [joint(ok, &mut a0, &mut m0), joint(bad, &mut a1, &mut m1)],
+        1000,
+    )
+    .expect("valid");
+    assert_eq!(Controller::joints(&c), Some(2));
+    c.reset();
+    let mut cmds = [JointCommand::Motors {
+        motor_1_rad: 0.0,
+        motor_2_rad: 0.0,
+    }; 2];
+    let e = c
+        .step(0, &[JointState::default(); 2], &mut cmds)
+        .expect_err("joint 1 out of range");
+    assert!(
+        matches!(
+            e,
+            IlcError::Limit {
+                joint: 1,
+                sample: 0,
+                value: 0.9,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let [j0, _] = c.into_joints();
+    assert!(j0.applied_rad[0].is_nan() && j0.measured[0][0].is_nan());
+    assert!(matches!(cmds[0], JointCommand::Motors { .. }));
+}
+
 // ---------------------------------------------------------------------------------------------
 // The learning loop on a simulated qbmove joint.
 
@@ -736,9 +786,22 @@ fn learn(l: &mut Learning, trials: usize, cutoff_hz: Option<f64>) -> Vec<Option<
             (),
         )
         .expect("no observer");
-        if !matches!(out.stop, StopReason::Completed) {
-            errors.push(None);
-            break;
+        match out.stop {
+            StopReason::Completed => {}
+            // The law asked for an equilibrium outside the device's range: refused by the
+            // controller, never sent.
+            StopReason::Failed(RunError::Controller {
+                error:
+                    IlcError::Limit {
+                        field: "equilibrium_rad",
+                        ..
+                    },
+                ..
+            }) => {
+                errors.push(None);
+                break;
+            }
+            other => panic!("trial failed otherwise: {other:?}"),
         }
         let rms = libm::sqrt(
             measured
