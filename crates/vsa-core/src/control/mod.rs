@@ -14,6 +14,10 @@
 //! given position and a fixed terminal time (the VSA Kick paper): the one-switch SEA plans and
 //! the bracketed root finder they use.
 //!
+//! [`lqr`] holds the linear-quadratic regulators of D3.2.2 §4.5: the steady-state continuous
+//! LQR (as python-control's `lqr`), the time-varying sweep of eq. (79)-(80) and its discrete
+//! counterpart.
+//!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
 //! the device's [`crate::hal::Clock`], like the clock and the logs. A law that needs seconds
@@ -30,6 +34,7 @@
 //! (including `Box<dyn Controller<Error = E>>`) with the `alloc` feature.
 pub mod damping;
 pub mod kick;
+pub mod lqr;
 pub mod pid;
 
 use core::convert::Infallible;
