@@ -4,7 +4,8 @@
 #   scripts/test.sh
 #
 # Installs what it needs when missing (rustfmt/clippy components, the thumbv7em-none-eabihf
-# target, qemu-system-arm, a Python venv with the `mcap` reader in .venv), then runs, building
+# target, qemu-system-arm, a Python venv with the `mcap` reader, `jsonschema`, `control` and
+# `scipy` in .venv), then runs, building
 # each thing once and reusing it:
 #   1. cargo fmt --check (workspace and firmware)
 #   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target), and
@@ -16,7 +17,9 @@
 #   6. `vsa damp` and `vsa kick` write MCAPs that Python's `mcap` package reads back with the
 #      expected topics, schemas and message counts, every message valid against its schema file
 #      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas)
-#   7. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
+#   7. the steady-state LQR of vsa-core against python-control's `control.lqr` (K, S and the
+#      closed-loop eigenvalues on systems of every size up to 8 states x 4 inputs)
+#   8. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
 #      features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain, the only one here)
 set -euo pipefail
 
@@ -43,7 +46,7 @@ VENV="$ROOT/.venv"
 if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
 fi
-"$VENV/bin/python" -c 'import mcap, jsonschema' 2>/dev/null ||
+"$VENV/bin/python" -c 'import mcap, jsonschema, control, scipy' 2>/dev/null ||
     "$VENV/bin/pip" install -q -r tests/python/requirements.txt
 
 step "cargo fmt --check"
@@ -88,6 +91,10 @@ cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
 step "vsa kick -> MCAP read back by Python's mcap, every message validated with jsonschema"
 cargo run -q -p vsa-cli --bin vsa -- kick --one-switch --out target/ci/kick.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/kick.mcap --expect tests/python/kick_expect.json
+
+step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m 1..4)"
+cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json
+"$VENV/bin/python" tests/python/check_lqr.py target/ci/lqr_cases.json
 
 step "fuzz the qbmove frame decoder (${VSA_FUZZ_SECS:-15} s)"
 command -v cargo-fuzz >/dev/null || cargo install -q cargo-fuzz --locked
