@@ -875,21 +875,55 @@ pub struct JointSweep<'a> {
     pub r: PerSample<'a, f64>,
 }
 
-/// `dS/dτ` (τ = t_fin − t) of eq. (80) for the 2 × 1 case with `S = [[s0, s1], [s1, s2]]`:
-/// `SA + AᵀS − SbR⁻¹bᵀS + Q`, with `q = [q00, q01, q11]`.
-#[inline(always)]
-fn joint_rhs(s: [f64; 3], a: &[[f64; 2]; 2], b: &[f64; 2], q: &[f64; 3], r_inv: f64) -> [f64; 3] {
-    let m00 = s[0] * a[0][0] + s[1] * a[1][0];
-    let m01 = s[0] * a[0][1] + s[1] * a[1][1];
-    let m10 = s[1] * a[0][0] + s[2] * a[1][0];
-    let m11 = s[1] * a[0][1] + s[2] * a[1][1];
-    let p0 = s[0] * b[0] + s[1] * b[1];
-    let p1 = s[1] * b[0] + s[2] * b[1];
-    [
-        2.0 * m00 - p0 * p0 * r_inv + q[0],
-        m01 + m10 - p0 * p1 * r_inv + q[1],
-        2.0 * m11 - p1 * p1 * r_inv + q[2],
-    ]
+/// The right-hand side of eq. (80) at one point in time, premultiplied by a weight `w`, for the
+/// 2 × 1 case with `S = [[s0, s1], [s1, s2]]`: [`Coef::eval`] is `w·(SA + AᵀS − SbR⁻¹bᵀS + Q)`,
+/// i.e. `w·dS/dτ` with `τ = t_fin − t`. The coefficients are formed once per point, off the
+/// sweep's dependency chain, so each evaluation is four dependent operations deep.
+#[derive(Clone, Copy)]
+struct Coef {
+    /// `2w·a00`, `2w·a10`, `2w·a01`, `2w·a11`.
+    a00_2: f64,
+    a10_2: f64,
+    a01_2: f64,
+    a11_2: f64,
+    /// `w·a01`, `w·(a00 + a11)`, `w·a10`.
+    a01: f64,
+    tr: f64,
+    a10: f64,
+    /// `w·q`.
+    q: [f64; 3],
+    /// `b·√(w/R)`, so that `w·SbR⁻¹bᵀS = ppᵀ` with `p = S·c`.
+    c: [f64; 2],
+}
+
+impl Coef {
+    /// The coefficients at weight `w` from `A`, `b`, `q` and `cw = √(w/R)`.
+    #[inline(always)]
+    fn new(w: f64, a: &[[f64; 2]; 2], b: &[f64; 2], q: &[f64; 3], cw: f64) -> Self {
+        let w2 = 2.0 * w;
+        Self {
+            a00_2: w2 * a[0][0],
+            a10_2: w2 * a[1][0],
+            a01_2: w2 * a[0][1],
+            a11_2: w2 * a[1][1],
+            a01: w * a[0][1],
+            tr: w * (a[0][0] + a[1][1]),
+            a10: w * a[1][0],
+            q: [w * q[0], w * q[1], w * q[2]],
+            c: [b[0] * cw, b[1] * cw],
+        }
+    }
+
+    #[inline(always)]
+    fn eval(&self, s: [f64; 3]) -> [f64; 3] {
+        let p0 = s[0] * self.c[0] + s[1] * self.c[1];
+        let p1 = s[1] * self.c[0] + s[2] * self.c[1];
+        [
+            (s[0] * self.a00_2 + s[1] * self.a10_2 + self.q[0]) - p0 * p0,
+            (s[0] * self.a01 + s[1] * self.tr) + (s[2] * self.a10 + self.q[1]) - p0 * p1,
+            (s[1] * self.a01_2 + s[2] * self.a11_2 + self.q[2]) - p1 * p1,
+        ]
+    }
 }
 
 #[inline(always)]
@@ -1009,16 +1043,34 @@ pub fn tvlqr_joint(
     let last = n - 1;
     s_out[last] = s;
     k_out[last] = [0.0; 2];
+    // RK4 from t_{k+1} to t_k in τ = t_fin − t, with the stages as weighted slopes:
+    // g1 = (h/2)F(t_{k+1}, S), g2 = (h/2)F(t_mid, S + g1), g3 = (h/2)F(t_mid, S + g2),
+    // g4 = (h/6)F(t_k, S + 2g3), S_k = S + (g1 + 2g2 + 2g3)/3 + g4, which is
+    // S + (h/6)(k1 + 2k2 + 2k3 + k4) regrouped. The sweep is bound by the latency of this
+    // chain (about 20 dependent floating-point operations per step), not by throughput.
     // Data at the later end of the step (t_{k+1}), carried to the next step.
+    // √w for the four weights, and 1/R, √(1/R) (once for a constant R).
+    let (sq_half, sq_full, sq_sixth) = (libm::sqrt(half), libm::sqrt(h), libm::sqrt(sixth));
+    let r_terms = |r: f64| {
+        let ri = 1.0 / r;
+        (ri, libm::sqrt(ri))
+    };
+    let constant_r = match p.r {
+        PerSample::Constant(r) => Some(r_terms(r)),
+        PerSample::Samples(_) => None,
+    };
     let mut a1 = p.a.at(last).ok_or(missing)?;
     let mut b1 = p.b.at(last).ok_or(missing)?;
     let mut q1 = sym3(&p.q.at(last).ok_or(missing)?);
     let mut r1 = p.r.at(last).ok_or(missing)?;
+    let (_, mut sr1) = constant_r.unwrap_or_else(|| r_terms(r1));
     for k in (0..last).rev() {
         let a0 = p.a.at(k).ok_or(missing)?;
         let b0 = p.b.at(k).ok_or(missing)?;
         let q0 = sym3(&p.q.at(k).ok_or(missing)?);
         let r0 = p.r.at(k).ok_or(missing)?;
+        let (ri0, sr0) = constant_r.unwrap_or_else(|| r_terms(r0));
+        let (_, srm) = constant_r.unwrap_or_else(|| r_terms(0.5 * (r0 + r1)));
         let am = lerp2(&a0, &a1);
         let bm = [0.5 * (b0[0] + b1[0]), 0.5 * (b0[1] + b1[1])];
         let qm = [
@@ -1026,24 +1078,17 @@ pub fn tvlqr_joint(
             0.5 * (q0[1] + q1[1]),
             0.5 * (q0[2] + q1[2]),
         ];
-        let (ri0, ri1, rim) = (1.0 / r0, 1.0 / r1, 1.0 / (0.5 * (r0 + r1)));
-        let k1 = joint_rhs(s, &a1, &b1, &q1, ri1);
-        let s2 = [
-            s[0] + half * k1[0],
-            s[1] + half * k1[1],
-            s[2] + half * k1[2],
-        ];
-        let k2 = joint_rhs(s2, &am, &bm, &qm, rim);
-        let s3 = [
-            s[0] + half * k2[0],
-            s[1] + half * k2[1],
-            s[2] + half * k2[2],
-        ];
-        let k3 = joint_rhs(s3, &am, &bm, &qm, rim);
-        let s4 = [s[0] + h * k3[0], s[1] + h * k3[1], s[2] + h * k3[2]];
-        let k4 = joint_rhs(s4, &a0, &b0, &q0, ri0);
+        let c1 = Coef::new(half, &a1, &b1, &q1, sq_half * sr1);
+        let cm = Coef::new(half, &am, &bm, &qm, sq_half * srm);
+        let cm_full = Coef::new(h, &am, &bm, &qm, sq_full * srm);
+        let c0 = Coef::new(sixth, &a0, &b0, &q0, sq_sixth * sr0);
+        let g1 = c1.eval(s);
+        let g2 = cm.eval([s[0] + g1[0], s[1] + g1[1], s[2] + g1[2]]);
+        // 2·g3 directly (weight h), one operation less on the dependency chain.
+        let g3x2 = cm_full.eval([s[0] + g2[0], s[1] + g2[1], s[2] + g2[2]]);
+        let g4 = c0.eval([s[0] + g3x2[0], s[1] + g3x2[1], s[2] + g3x2[2]]);
         for i in 0..3 {
-            s[i] += sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            s[i] = (s[i] + (g1[i] + 2.0 * g2[i] + g3x2[i]) * (1.0 / 3.0)) + g4[i];
         }
         s_out[k] = s;
         // eq. (79): K_on = R⁻¹ bᵀ S.
@@ -1051,7 +1096,7 @@ pub fn tvlqr_joint(
             ri0 * (b0[0] * s[0] + b0[1] * s[1]),
             ri0 * (b0[0] * s[1] + b0[1] * s[2]),
         ];
-        (a1, b1, q1, r1) = (a0, b0, q0, r0);
+        (a1, b1, q1, r1, sr1) = (a0, b0, q0, r0, sr0);
     }
     for (k, x) in s_out.iter().enumerate() {
         if !(x[0].is_finite() && x[1].is_finite() && x[2].is_finite()) {

@@ -551,7 +551,7 @@ fn matrix_reference(
     a: impl Fn(f64) -> [[f64; 2]; 2],
     b: impl Fn(f64) -> [f64; 2],
     q: Matrix2<f64>,
-    r: f64,
+    r: impl Fn(f64) -> f64,
 ) -> Matrix2<f64> {
     let f = |t: f64, s: &Matrix2<f64>| {
         let am = a(t);
@@ -559,7 +559,7 @@ fn matrix_reference(
         let bv = b(t);
         let bv = Vector2::new(bv[0], bv[1]);
         // dS/dt = −SA − AᵀS + SBR⁻¹BᵀS − Q.
-        -(s * am) - am.transpose() * s + s * bv * bv.transpose() * s / r - q
+        -(s * am) - am.transpose() * s + s * bv * bv.transpose() * s / r(t) - q
     };
     let steps = (t_fin / h).round() as usize;
     let mut s = Matrix2::zeros();
@@ -576,18 +576,40 @@ fn matrix_reference(
 
 #[test]
 fn time_varying_sweep_matches_an_independent_integration() {
-    // Stiffness and input gain varying smoothly (a qbmove joint moving through deflections).
+    // Stiffness, input gain and R varying smoothly (a qbmove joint moving through deflections).
     let w2 = |t: f64| 150.0 + 80.0 * libm::sin(6.0 * t);
     let a = move |t: f64| joint_ab(w2(t), 1.5, 0.0).0;
     let b = move |t: f64| [0.0, 120.0 + 60.0 * libm::cos(4.0 * t)];
+    let r = |t: f64| 3.0 + libm::sin(5.0 * t);
     let t_fin = 1.0;
     let q = Matrix2::new(1.0, 0.0, 0.0, 0.0);
-    let reference = matrix_reference(t_fin, 1e-5, a, b, q, 3.0);
+    let reference = matrix_reference(t_fin, 1e-5, a, b, q, r);
     let mut errs = Vec::new();
     for dt in [4e-3, 2e-3, 1e-3] {
         let n = (t_fin / dt).round() as usize + 1;
         let (ac, bc) = joint_samples(n, dt, a, b);
-        let (s, _) = sweep(dt, &ac, &bc, 3.0);
+        let rs: Vec<f64> = (0..n).map(|k| r(k as f64 * dt)).collect();
+        let mut s = vec![[0.0; 3]; n];
+        let mut k = vec![[0.0; 2]; n];
+        tvlqr_joint(
+            &JointSweep {
+                dt_secs: dt,
+                a: PerSample::Samples(&ac),
+                b: PerSample::Samples(&bc),
+                q: PerSample::Constant([[1.0, 0.0], [0.0, 0.0]]),
+                r: PerSample::Samples(&rs),
+            },
+            &mut s,
+            &mut k,
+        )
+        .expect("sweep");
+        // eq. (79) at every sample.
+        for i in 0..n {
+            let kp = bc[i][1] * s[i][1] / rs[i];
+            let kd = bc[i][1] * s[i][2] / rs[i];
+            assert!((k[i][0] - kp).abs() <= 1e-14 * kp.abs().max(1e-300));
+            assert!((k[i][1] - kd).abs() <= 1e-14 * kd.abs().max(1e-300));
+        }
         let e = (s[0][0] - reference[(0, 0)])
             .abs()
             .max((s[0][1] - reference[(0, 1)]).abs())
@@ -597,7 +619,7 @@ fn time_varying_sweep_matches_an_independent_integration() {
     let r1 = errs[0] / errs[1];
     let r2 = errs[1] / errs[2];
     println!(
-        "smooth A(t), B(t): S(0) relative errors {} vs the exact-data matrix RK4, \
+        "smooth A(t), B(t), R(t): S(0) relative errors {} vs the exact-data matrix RK4, \
          ratios {r1:.2} {r2:.2} (4 for the O(dt²) midpoint interpolation)",
         exps(&errs)
     );
@@ -606,6 +628,38 @@ fn time_varying_sweep_matches_an_independent_integration() {
         (3.0..5.5).contains(&r1) && (3.0..5.5).contains(&r2),
         "{r1} {r2}"
     );
+}
+
+#[test]
+fn per_sample_weights_equal_constant_ones() {
+    let (a, b) = joint_ab(200.0, 2.0, 200.0);
+    let n = 500;
+    let qs = vec![[[1.0, 0.0], [0.0, 0.0]]; n];
+    let rs = vec![2.0; n];
+    let as_ = vec![a; n];
+    let bs = vec![b; n];
+    let run = |p: JointSweep<'_>| {
+        let mut s = vec![[0.0; 3]; n];
+        let mut k = vec![[0.0; 2]; n];
+        tvlqr_joint(&p, &mut s, &mut k).expect("sweep");
+        (s, k)
+    };
+    let constant = run(JointSweep {
+        dt_secs: 1e-3,
+        a: PerSample::Constant(a),
+        b: PerSample::Constant(b),
+        q: PerSample::Constant(qs[0]),
+        r: PerSample::Constant(2.0),
+    });
+    let samples = run(JointSweep {
+        dt_secs: 1e-3,
+        a: PerSample::Samples(&as_),
+        b: PerSample::Samples(&bs),
+        q: PerSample::Samples(&qs),
+        r: PerSample::Samples(&rs),
+    });
+    assert_eq!(constant, samples);
+    assert!(constant.0[0][0] > 0.0);
 }
 
 #[test]
