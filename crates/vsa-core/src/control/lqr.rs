@@ -21,7 +21,7 @@
 //!    `λ_min ≥ −10⁻¹²·‖Q‖_F`).
 //! 2. The sign function of the Hamiltonian `H = [[A, −G], [−Q, −Aᵀ]]`, `G = BR⁻¹Bᵀ`, by the
 //!    Newton iteration `Z ← (cZ + (cZ)⁻¹)/2` with determinant scaling `c = |det Z|^(−1/2n)`
-//!    (LU with partial pivoting), until the relative change is `≤ 10⁻¹²` (at most 100
+//!    (LU with partial pivoting), until the relative change is `≤ 10⁻⁹` (at most 100
 //!    iterations). A singular iterate, or no convergence, means `H` has eigenvalues on (or
 //!    numerically at) the imaginary axis: [`LqrError::ImaginaryAxis`].
 //! 3. With `W = sign(H)`, `S` solves `[W₁₂; W₂₂ + I] S = −[W₁₁ + I; W₂₁]` (2n × n, Householder
@@ -86,6 +86,10 @@ const _: () = assert!(EIG_CAP == MAX_STATES + 1);
 
 /// Entrywise symmetry tolerance relative to the largest entry.
 const SYMMETRY_TOL: f64 = 1e-10;
+/// The sign iteration stops at this relative change; the Newton–Kleinman refinement, which
+/// converges quadratically from there, does the rest (one step from an `S` accurate to
+/// `√SIGN_TOL` reaches rounding).
+const SIGN_TOL: f64 = 1e-9;
 /// Positive-semidefiniteness tolerance: `λ_min ≥ −PSD_TOL·‖Q‖_F`.
 const PSD_TOL: f64 = 1e-12;
 
@@ -770,7 +774,7 @@ fn sign_function_solution(a: &Mat, g: &Mat, q: &Mat, n: usize) -> Result<Mat, Lq
             return Err(LqrError::ImaginaryAxis { iterations });
         }
         let relative = change / size;
-        if relative <= 1e-12 {
+        if relative <= SIGN_TOL {
             converged = true;
             break;
         }
