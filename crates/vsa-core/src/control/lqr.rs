@@ -223,6 +223,14 @@ impl fmt::Display for LqrError {
                 value,
                 min,
                 max,
+            } if max == usize::MAX => {
+                write!(f, "{field} = {value} is out of range: must be ≥ {min}")
+            }
+            LqrError::Size {
+                field,
+                value,
+                min,
+                max,
             } => write!(
                 f,
                 "{field} = {value} is out of range: must be in [{min}, {max}] (fixed storage)"
@@ -572,7 +580,9 @@ fn sort_eigenvalues(e: &mut [(f64, f64)]) {
 }
 
 /// The steady-state continuous LQR `(K, S, E)` of `ẋ = Ax + Bu` with the cost
-/// `∫ xᵀQx + uᵀRu dt`, as python-control's `control.lqr(A, B, Q, R)`: `u = −Kx`, `S` the
+/// `∫ xᵀQx + uᵀRu dt`: the constant-data, infinite-horizon limit of D3.2.2 eq. (78)-(80)
+/// (`Ṡ = 0` in eq. (80), the gain of eq. (79)), and the CARE of Anderson & Moore, *Optimal
+/// Control* (1990) §3.3. As python-control's `control.lqr(A, B, Q, R)`: `u = −Kx`, `S` the
 /// stabilizing CARE solution, `K = R⁻¹BᵀS`, `E = eig(A − BK)`. See the
 /// [module docs](self) for the method (Hamiltonian sign function, least squares,
 /// Newton–Kleinman refinement, Francis QR).
@@ -1166,7 +1176,9 @@ pub struct DiscreteSweep<'a> {
     pub q_final: Option<&'a [f64]>,
 }
 
-/// The backward discrete Riccati recursion (see the [module docs](self)):
+/// The backward discrete Riccati recursion, the discrete-time counterpart of D3.2.2
+/// eq. (79)-(80) (Anderson & Moore, *Optimal Control* (1990) §2.4; see the
+/// [module docs](self)):
 /// `S_N = Q_N`, `K_k = (R_d + BᵀS_{k+1}B)⁻¹BᵀS_{k+1}A`, `S_k = Q_d + AᵀS_{k+1}(A − BK_k)`,
 /// with `Q_d = Q·dt`, `R_d = R·dt`; the control is `u_k = −K_k x_k`.
 ///

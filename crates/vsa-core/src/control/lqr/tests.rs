@@ -1057,9 +1057,7 @@ fn discrete_terminal_weight_and_errors() {
         &mut k,
     );
     assert!(matches!(e, Err(LqrError::Config(_))), "{e:?}");
-    let e = discrete_tvlqr(&DiscreteSweep { steps: 0, ..good }, &mut s, &mut k);
-    assert!(
-        matches!(e, Err(LqrError::Size { field: "steps", .. })),
-        "{e:?}"
-    );
+    let e = discrete_tvlqr(&DiscreteSweep { steps: 0, ..good }, &mut s, &mut k)
+        .map_err(|e| e.to_string());
+    assert_eq!(e, Err("steps = 0 is out of range: must be ≥ 1".to_string()));
 }
