@@ -19,6 +19,9 @@
 //!   gains, the learning update with a zero-phase Q-filter, and a controller playing a trial.
 //! - [`estimate`]: the inertia and damping of a joint from a step response (D3.2.2 §4.7: "β_i
 //!   and I_i were estimated through step response in the first phase of each experiment").
+//! - [`lqr`]: the linear-quadratic regulators of D3.2.2 §4.5: the steady-state continuous
+//!   LQR (as python-control's `lqr`), the time-varying sweep of eq. (79)-(80) and its discrete
+//!   counterpart.
 //!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
@@ -38,6 +41,7 @@ pub mod damping;
 pub mod estimate;
 pub mod ilc;
 pub mod kick;
+pub mod lqr;
 pub mod pid;
 
 use core::convert::Infallible;
