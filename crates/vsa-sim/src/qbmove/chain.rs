@@ -235,8 +235,18 @@ impl ChainConfig {
     /// `N`): for the in-process simulator ([`crate::Sim::new`]), at rest at `q = 0` with the
     /// equilibria at 0 and the presets at `preset_rad`.
     pub fn plant<const N: usize>(&self, preset_rad: f64) -> Result<ChainSimPlant<N>, ConfigError> {
+        self.plant_at::<N>(preset_rad, [0.0; N])
+    }
+
+    /// [`Self::plant`] at rest at `q = r = start_rad` (not in balance: gravity acts from the
+    /// first step; [`settle`] it first for a start at rest under load).
+    pub fn plant_at<const N: usize>(
+        &self,
+        preset_rad: f64,
+        start_rad: [f64; N],
+    ) -> Result<ChainSimPlant<N>, ConfigError> {
         Ok(self
-            .bare::<N>(preset_rad)?
+            .bare::<N>(preset_rad, start_rad)?
             .with_torques(self.torques::<N>()?))
     }
 
@@ -249,7 +259,7 @@ impl ChainConfig {
         bar_position_m: [f64; 2],
     ) -> Result<crate::bar::WithBar<PlanarArm<N, QbmoveSpring>, N, ChainTorques<N>>, ConfigError>
     {
-        let base = self.bare::<N>(preset_rad)?;
+        let base = self.bare::<N>(preset_rad, [0.0; N])?;
         let lengths: [f64; N] = core::array::from_fn(|i| self.links[i].length_m);
         let contact =
             crate::bar::BarContact::new(bar, lengths, self.base_angle_rad, bar_position_m)?;
@@ -262,6 +272,7 @@ impl ChainConfig {
     fn bare<const N: usize>(
         &self,
         preset_rad: f64,
+        start_rad: [f64; N],
     ) -> Result<vsa_core::model::plant::VsaPlant<PlanarArm<N, QbmoveSpring>, N>, ConfigError> {
         self.validate()?;
         if self.links.len() != N {
@@ -300,10 +311,32 @@ impl ChainConfig {
             .spring
             .input_for_preset(preset_rad)
             .ok_or_else(out_of_range)?;
+        for &q in &start_rad {
+            vsa_core::error::finite("start_rad", q)?;
+        }
         Ok(vsa_core::model::plant::VsaPlant::at_rest(
-            arm, act, act, [0.0; N], [u0; N],
+            arm, act, act, start_rad, [u0; N],
         ))
     }
+}
+
+/// `plant` left to come to rest holding its equilibria at `hold_rad` (presets unchanged) for
+/// `settle_secs`, its clock then set back to 0: a start at rest under its own weight, as a real
+/// chain is before a trial (friction makes "at rest" approximate; the chain is lightly
+/// damped, so give it several seconds).
+pub fn settle<const N: usize>(
+    plant: &mut ChainSimPlant<N>,
+    hold_rad: [f64; N],
+    settle_secs: f64,
+    max_step_secs: f64,
+) {
+    let mut targets = plant.current_targets();
+    for (t, &r) in targets.iter_mut().zip(&hold_rad) {
+        t.equilibrium_rad = r;
+    }
+    let t_end = plant.t_secs + settle_secs.max(0.0);
+    plant.advance_to(t_end, max_step_secs, &targets, &Impact::NONE);
+    plant.t_secs = 0.0;
 }
 
 /// The torques of a chain besides its springs: Coulomb friction and parallel springs.

@@ -3,6 +3,9 @@
 //!
 //! - [`spec`]: the experiments of §4.7 as data (trajectories, stiffness profiles, weights) and
 //!   the paper's measures (the error integral of Fig. 34a, the feed-forward/feedback ratio of
-//!   Fig. 34b).
+//!   Fig. 34b);
+//! - [`learn`]: the learning loop on any `Actuator + Clock + Reset` (plans per joint: `r⁰`, the
+//!   linearization, the TVLQR, the off-line gains; each trial one run of the core's loop).
 
+pub mod learn;
 pub mod spec;
