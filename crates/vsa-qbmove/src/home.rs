@@ -270,3 +270,48 @@ impl<T: Transport> Reset for QbmoveBus<T> {
         go_home(self, &ids, &HomeConfig::default()).map(|_| ())
     }
 }
+
+/// A bus of cubes whose [`Reset`] goes to a home of its own (the ILC trials of D3.2.2 §4 start
+/// at the trajectory's first pose, not at `r = 0`). Everything else is the bus's.
+pub struct HomedBus<T: Transport> {
+    /// The cubes.
+    pub cubes: QbmoveBus<T>,
+    /// Where [`Reset::reset`] sends them.
+    pub home: HomeConfig,
+}
+
+impl<T: Transport> Actuator for HomedBus<T> {
+    type Error = Error;
+    fn joints(&self) -> usize {
+        self.cubes.joints()
+    }
+    fn limits(&self, joint: usize) -> vsa_core::hal::JointLimits {
+        self.cubes.limits(joint)
+    }
+    fn set_enabled(&mut self, on: bool) -> Result<(), Error> {
+        self.cubes.set_enabled(on)
+    }
+    fn read(&mut self, out: &mut [JointState]) -> Result<(), Error> {
+        self.cubes.read(out)
+    }
+    fn command(&mut self, cmds: &[JointCommand]) -> Result<(), Error> {
+        self.cubes.command(cmds)
+    }
+}
+
+impl<T: Transport> Clock for HomedBus<T> {
+    fn now_ns(&self) -> u64 {
+        self.cubes.now_ns()
+    }
+    fn wait_until_ns(&mut self, deadline_ns: u64) {
+        self.cubes.wait_until_ns(deadline_ns);
+    }
+}
+
+/// [`go_home`] with [`HomedBus::home`], then the motors are off.
+impl<T: Transport> Reset for HomedBus<T> {
+    fn reset(&mut self) -> Result<(), Error> {
+        let ids: Vec<u8> = self.cubes.devices().map(|d| d.id).collect();
+        go_home(&mut self.cubes, &ids, &self.home).map(|_| ())
+    }
+}
