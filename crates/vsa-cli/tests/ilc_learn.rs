@@ -7,7 +7,7 @@
 use std::sync::atomic::AtomicBool;
 
 use vsa_cli::experiments::ilc::learn::{
-    JointPlan, LearnSettings, TrialRecord, constant_disturbances, learn,
+    JointPlan, LearnSettings, TrialSummary, constant_disturbances, learn,
 };
 use vsa_cli::experiments::ilc::spec::{Experiment, experiment_1_preset_rad};
 use vsa_core::control::ilc::DecentralizedJoint;
@@ -71,7 +71,7 @@ fn run<const N: usize>(
     filter: Option<f64>,
     inertia_scale: f64,
     iterations: usize,
-) -> Vec<TrialRecord> {
+) -> Vec<TrialSummary> {
     let s = settings(e, filter);
     let start: [f64; N] = core::array::from_fn(|j| e.desired(j, 0.0).0);
     let mut device = sim::<N>(chain, preset(0, 0.0), start);
@@ -118,7 +118,7 @@ fn run<const N: usize>(
     .unwrap()
 }
 
-fn errors(recs: &[TrialRecord]) -> Vec<f64> {
+fn errors(recs: &[TrialSummary]) -> Vec<f64> {
     recs.iter()
         .map(|r| r.error_rad.unwrap_or(f64::INFINITY))
         .collect()
@@ -138,7 +138,7 @@ fn experiment_2_learns_past_the_papers_95_percent_with_the_q_filter() {
     let chain = ChainConfig::ilc(1, Orientation::Vertical);
     let recs = run::<1>(&chain, Experiment::Two, |_, _| 0.0, Some(1.0), 1.0, 15);
     let e = errors(&recs);
-    assert!(recs.iter().all(TrialRecord::completed));
+    assert!(recs.iter().all(TrialSummary::completed));
     let reduction = 1.0 - e[e.len() - 1] / e[0];
     assert!(reduction > 0.95, "{e:?}");
     assert!(never_diverges(&e), "{e:?}");
@@ -199,7 +199,7 @@ fn experiment_1_learns_on_every_chain_and_hands_over_to_the_feedforward() {
         };
         let e = errors(&recs);
         assert!(
-            recs.iter().all(TrialRecord::completed),
+            recs.iter().all(TrialSummary::completed),
             "{cubes} cubes: {e:?}"
         );
         // The paper: more than 60 %; here far more.
@@ -222,7 +222,7 @@ fn with_the_q_filter_150_iterations_never_diverge_under_a_wrong_inertia() {
     for scale in [0.8, 1.2] {
         let recs = run::<1>(&chain, Experiment::Two, |_, _| 0.0, Some(1.0), scale, 150);
         let e = errors(&recs);
-        assert!(recs.iter().all(TrialRecord::completed), "×{scale}: {e:?}");
+        assert!(recs.iter().all(TrialSummary::completed), "×{scale}: {e:?}");
         assert!(never_diverges(&e), "×{scale}: {e:?}");
         assert!(e[149] < 0.05 * e[0], "×{scale}: {} → {}", e[0], e[149]);
     }

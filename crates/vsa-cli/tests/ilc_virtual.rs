@@ -8,7 +8,7 @@
 use std::sync::atomic::AtomicBool;
 
 use vsa_cli::experiments::ilc::learn::{
-    JointPlan, LearnSettings, TrialRecord, constant_disturbances, learn,
+    JointPlan, LearnSettings, TrialSummary, constant_disturbances, learn,
 };
 use vsa_cli::experiments::ilc::spec::{Experiment, experiment_1_preset_rad};
 use vsa_core::control::ilc::DecentralizedJoint;
@@ -50,7 +50,7 @@ fn learn_on_bus<const N: usize>(
     e: Experiment,
     preset: impl Fn(usize, f64) -> f64,
     iterations: usize,
-) -> Vec<TrialRecord> {
+) -> Vec<TrialSummary> {
     let ids: Vec<u8> = (1..=N as u8).collect();
     let chain = ChainConfig::ilc(N, Orientation::Vertical);
     let mut dev = bus(&ids, &chain);
@@ -107,14 +107,14 @@ fn learn_on_bus<const N: usize>(
     .expect("learns")
 }
 
-fn check(recs: &[TrialRecord], what: &str) {
+fn check(recs: &[TrialSummary], what: &str) {
     let e: Vec<f64> = recs
         .iter()
         .map(|r| r.error_rad.unwrap_or(f64::INFINITY))
         .collect();
     println!("{what}: {e:?}");
     assert!(
-        recs.iter().all(TrialRecord::completed),
+        recs.iter().all(TrialSummary::completed),
         "{what}: {:?}",
         recs.last().map(|r| r.stop.to_string())
     );

@@ -11,9 +11,9 @@ use std::collections::BTreeSet;
 
 use serde_json::{Value, json};
 use vsa_log::{
-    DampSummary, Impact, ImpactKind, JointState, JointStates, KickInput, KickPlanSample,
-    KickSummary, KickSwitch, Log, LogLevel, Message, Recorder, Stiffness, StiffnessSwitch,
-    Timestamp, for_each_message,
+    DampSummary, IlcIteration, IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput,
+    KickPlanSample, KickSummary, KickSwitch, Log, LogLevel, Message, Recorder, Stiffness,
+    StiffnessSwitch, Timestamp, for_each_message,
 };
 
 /// A type's schema, checked against its meta-schema and compiled.
@@ -507,6 +507,62 @@ fn vsa_kick_summary_conforms() {
     assert_invalid::<KickSummary>(bad);
 }
 
+fn full_ilc_sample() -> IlcSample {
+    IlcSample {
+        timestamp: TS,
+        iteration: 3,
+        joint: "joint_1".into(),
+        desired_rad: -0.26,
+        desired_rad_per_sec: 0.1,
+        position_rad: -0.25,
+        velocity_rad_per_sec: 0.12,
+        error_rad: -0.01,
+        input_rad: -0.2,
+        feedforward_rad: -0.21,
+        feedback_rad: 0.01,
+        nominal_rad: -0.22,
+        preset_rad: 0.22,
+    }
+}
+
+fn full_ilc_iteration() -> IlcIteration {
+    IlcIteration {
+        timestamp: TS,
+        iteration: 7,
+        error_rad: Some(0.004),
+        error_reduction: Some(0.9),
+        feedforward_ratio: Some(12.0),
+        completed: true,
+        stop: "completed".into(),
+    }
+}
+
+#[test]
+fn vsa_ilc_messages_conform() {
+    assert_versioned::<IlcSample>();
+    assert_valid(&full_ilc_sample());
+    assert_no_drift(&full_ilc_sample(), &[]);
+    let mut bad = serde_json::to_value(full_ilc_sample()).unwrap();
+    bad["error_rad"] = Value::Null;
+    assert_invalid::<IlcSample>(bad);
+    assert_versioned::<IlcIteration>();
+    assert_valid(&full_ilc_iteration());
+    assert_no_drift(&full_ilc_iteration(), &[]);
+    let failed = IlcIteration {
+        error_rad: None,
+        error_reduction: Some(f64::NAN),
+        feedforward_ratio: None,
+        completed: false,
+        stop: "failed at 0.3 s: refused".into(),
+        ..full_ilc_iteration()
+    };
+    let v = assert_valid(&failed);
+    assert!(v.get("error_rad").is_none() && v.get("error_reduction").is_none());
+    let mut bad = serde_json::to_value(full_ilc_iteration()).unwrap();
+    bad["iteration"] = json!(-1);
+    assert_invalid::<IlcIteration>(bad);
+}
+
 /// Writes one message of every type, then validates every message in the file against the
 /// schema the file carries for its channel, which must be the type's `JSON_SCHEMA` byte for byte.
 #[test]
@@ -529,6 +585,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     put!("/kp", full_plan_sample());
     put!("/ks", full_kick_switch());
     put!("/ky", full_kick_summary());
+    put!("/is", full_ilc_sample());
+    put!("/ii", full_ilc_iteration());
     rec.finish().unwrap();
     let mut n = 0;
     let known = [
@@ -541,6 +599,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         (KickPlanSample::SCHEMA_NAME, KickPlanSample::JSON_SCHEMA),
         (KickSwitch::SCHEMA_NAME, KickSwitch::JSON_SCHEMA),
         (KickSummary::SCHEMA_NAME, KickSummary::JSON_SCHEMA),
+        (IlcSample::SCHEMA_NAME, IlcSample::JSON_SCHEMA),
+        (IlcIteration::SCHEMA_NAME, IlcIteration::JSON_SCHEMA),
     ];
     let summary = for_each_message(&path, |m| {
         let (_, schema) = known.iter().find(|(s, _)| *s == m.schema_name).unwrap();
@@ -559,7 +619,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         n += 1;
     })
     .unwrap();
-    assert_eq!(n, 9);
-    assert_eq!(summary.topics.len(), 9);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 9);
+    assert_eq!(n, 11);
+    assert_eq!(summary.topics.len(), 11);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 11);
 }

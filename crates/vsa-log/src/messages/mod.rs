@@ -12,6 +12,8 @@
 //! | [`KickPlanSample`] | `vsa.KickPlanSample` | `schemas/vsa/KickPlanSample.json` |
 //! | [`KickSwitch`] | `vsa.KickSwitch` | `schemas/vsa/KickSwitch.json` |
 //! | [`KickSummary`] | `vsa.KickSummary` | `schemas/vsa/KickSummary.json` |
+//! | [`IlcSample`] | `vsa.IlcSample` | `schemas/vsa/IlcSample.json` |
+//! | [`IlcIteration`] | `vsa.IlcIteration` | `schemas/vsa/IlcIteration.json` |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
@@ -21,13 +23,13 @@ pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use vsa::{
-    DampSummary, Impact, ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness,
-    StiffnessSwitch,
+    DampSummary, IlcIteration, IlcSample, Impact, ImpactKind, KickInput, KickPlanSample,
+    KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 9] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 11] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -42,5 +44,7 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 9] = {
         (KickPlanSample::SCHEMA_NAME, KickPlanSample::SCHEMA_VERSION),
         (KickSwitch::SCHEMA_NAME, KickSwitch::SCHEMA_VERSION),
         (KickSummary::SCHEMA_NAME, KickSummary::SCHEMA_VERSION),
+        (IlcSample::SCHEMA_NAME, IlcSample::SCHEMA_VERSION),
+        (IlcIteration::SCHEMA_NAME, IlcIteration::SCHEMA_VERSION),
     ]
 };

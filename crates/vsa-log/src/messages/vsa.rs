@@ -299,3 +299,72 @@ impl Message for KickSummary {
     const SCHEMA_VERSION: u32 = 1;
     const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/KickSummary.json");
 }
+
+/// `vsa.IlcSample`: one joint at one tick of an ILC trial (`vsa ilc`: the first and the last
+/// iteration), the tracked trajectory and the input's parts.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IlcSample {
+    /// The tick, from the trial's start.
+    pub timestamp: Timestamp,
+    /// The iteration (0 = the first trial).
+    pub iteration: u32,
+    /// The joint.
+    pub joint: Cow<'static, str>,
+    /// The desired position `q_d` (rad).
+    pub desired_rad: f64,
+    /// The desired speed `q̇_d` (rad/s).
+    pub desired_rad_per_sec: f64,
+    /// The measured position `q` (rad).
+    pub position_rad: f64,
+    /// The measured speed `q̇` (rad/s).
+    pub velocity_rad_per_sec: f64,
+    /// The tracking error `q_d − q` (rad).
+    pub error_rad: f64,
+    /// The whole input applied, the equilibrium `r` (rad).
+    pub input_rad: f64,
+    /// Its feed-forward part `ff^k` (rad).
+    pub feedforward_rad: f64,
+    /// Its feedback part `r − ff^k` (rad).
+    pub feedback_rad: f64,
+    /// The nominal feed-forward `r⁰` (rad).
+    pub nominal_rad: f64,
+    /// The preset commanded `d` (rad).
+    pub preset_rad: f64,
+}
+
+impl Message for IlcSample {
+    const SCHEMA_NAME: &'static str = "vsa.IlcSample";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/IlcSample.json");
+}
+
+/// `vsa.IlcIteration`: what one ILC iteration measured (`vsa ilc`, one message per
+/// iteration, stamped at the iteration's index in seconds so a plot's time axis counts
+/// iterations).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IlcIteration {
+    /// The iteration's index, as seconds.
+    pub timestamp: Timestamp,
+    /// The iteration (0 = the first trial).
+    pub iteration: u32,
+    /// The time-normalized L1 error averaged over joints, D3.2.2 Fig. 34a (rad); absent when
+    /// the trial did not complete.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub error_rad: Option<f64>,
+    /// `1 − error / first error`; absent when the trial did not complete.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub error_reduction: Option<f64>,
+    /// `∫|ff − r⁰| / ∫|r_fb|`, D3.2.2 Fig. 34b; absent without feedback or a complete trial.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub feedforward_ratio: Option<f64>,
+    /// Whether the trial ran to its end.
+    pub completed: bool,
+    /// `completed`, `interrupted` or `failed at T s: …`.
+    pub stop: String,
+}
+
+impl Message for IlcIteration {
+    const SCHEMA_NAME: &'static str = "vsa.IlcIteration";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/IlcIteration.json");
+}

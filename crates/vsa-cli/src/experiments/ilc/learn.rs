@@ -253,9 +253,31 @@ impl TrialRecord {
     }
 }
 
+/// What one trial gave, without its samples.
+#[derive(Clone, Debug)]
+pub struct TrialSummary {
+    /// The iteration (0 = the first trial).
+    pub iteration: usize,
+    /// The paper's error measure (rad); `None` if the trial did not complete.
+    pub error_rad: Option<f64>,
+    /// The feed-forward/feedback ratio; `None` if the trial did not complete or had no
+    /// feedback.
+    pub feedforward_ratio: Option<f64>,
+    /// Why the trial ended.
+    pub stop: crate::runner::StopReason,
+}
+
+impl TrialSummary {
+    /// Whether the trial ran to its end.
+    pub fn completed(&self) -> bool {
+        matches!(self.stop, crate::runner::StopReason::Completed)
+    }
+}
+
 /// Run `iterations` trials of the learning on `device` (see the [module docs](self)), handing
-/// each trial's record to `on_trial` (for logs and progress; its error ends the learning).
-/// Learning stops after a trial that does not complete (interrupted, refused, failed).
+/// each trial's record (with its samples) to `on_trial` (for logs and progress; its error
+/// ends the learning); returns every trial's summary. Learning stops after a trial that does
+/// not complete (interrupted, refused, failed).
 pub fn learn<D, const N: usize, E>(
     device: &mut D,
     plans: &[JointPlan; N],
@@ -263,7 +285,7 @@ pub fn learn<D, const N: usize, E>(
     iterations: usize,
     stop: &AtomicBool,
     mut on_trial: impl FnMut(&TrialRecord) -> Result<(), E>,
-) -> Result<Vec<TrialRecord>, LearnOrObserver<E>>
+) -> Result<Vec<TrialSummary>, LearnOrObserver<E>>
 where
     D: Actuator + Clock + Reset,
     D::Error: Send + Sync + 'static,
@@ -369,7 +391,12 @@ where
             measured: measured.clone(),
         };
         on_trial(&record).map_err(LearnOrObserver::Observer)?;
-        out.push(record);
+        out.push(TrialSummary {
+            iteration,
+            error_rad,
+            feedforward_ratio: ratio,
+            stop: record.stop,
+        });
         if !completed {
             break;
         }
