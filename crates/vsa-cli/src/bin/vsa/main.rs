@@ -8,10 +8,12 @@ use std::process::ExitCode;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use vsa_cli::damp::DampConfig;
+use vsa_cli::experiments::ilc::IlcConfig;
 use vsa_cli::kick::KickConfig;
 
 mod args;
 mod damp;
+mod ilc;
 mod interrupt;
 mod kick;
 mod progress;
@@ -170,6 +172,12 @@ enum Command {
         after_help = "Examples:\n  vsa kick                                  # the VSA, best policy found (θ and k free), T = 2 s\n  vsa kick --one-switch --terminal-time 3   # Theorem 1's class\n  vsa kick --model sea-accel --json\n  vsa kick --model hammer --out hammer.mcap\n\nThe defaults are the paper's Fig. 6 joint: m = 1 kg m², θ_max = π rad, k ∈ [1, 6.25] N m/rad\n(ω_min = 1, ω_max = 2.5 rad/s), the SEA models at k_max; motor limits 3 rad/s and 30 rad/s²."
     )]
     Kick(Box<kick::KickArgs>),
+    /// Anticipatory control (D3.2.2 §4): a TVLQR feedback and a feed-forward learned by
+    /// iterative learning control, on a simulated chain of qbmoves.
+    #[command(
+        after_help = "Examples:\n  vsa ilc                                   # Experiment 1, one cube, 150 iterations\n  vsa ilc --chain 3 --iterations 30\n  vsa ilc --experiment 2 --preset 0.44 --json\n  vsa ilc --experiment 2 --q-filter 0       # the paper's literal law: diverges with a servo motor\n\nThe chain has what the controller does not model: servo motors of 40 rad/s, Coulomb friction,\nencoders of 4096 counts per turn, the arm's coupling and gravity (docs/ilc.md)."
+    )]
+    Ilc(Box<ilc::IlcArgs>),
 }
 
 /// How to reach a qbmove bus.
@@ -451,6 +459,12 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 .ok_or_else(|| failure(anyhow::anyhow!("no damp arguments")))?;
             return damp::run(args, sub);
         }
+        Command::Ilc(args) => {
+            let sub = matches
+                .subcommand_matches("ilc")
+                .ok_or_else(|| failure(anyhow::anyhow!("no ilc arguments")))?;
+            return ilc::run(args, sub);
+        }
         Command::Kick(args) => {
             let sub = matches
                 .subcommand_matches("kick")
@@ -570,6 +584,7 @@ fn served_summary(c: &vsa_sim::qbmove::Counters) -> String {
 fn command() -> clap::Command {
     Cli::command()
         .mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
+        .mut_subcommand("ilc", |s| args::with_defaults(s, &IlcConfig::default()))
         .mut_subcommand("kick", |s| {
             args::with_defaults(s, &KickConfig::default()).mut_subcommand("sweep", |s| {
                 args::with_defaults(s, &kick::SweepFile::default())

@@ -1,0 +1,66 @@
+//! `vsa ilc`: flags and printing around [`vsa_cli::experiments::ilc`].
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::{ArgMatches, Args};
+use vsa_cli::experiments::ilc::{self, IlcConfig, IlcRunError};
+
+use crate::{Failure, failure, usage};
+
+/// Flags of `vsa ilc`: the experiment's configuration (each flag overrides the key of the same
+/// path of `--config`), and how to print it.
+#[derive(Args)]
+pub struct IlcArgs {
+    /// TOML file with the experiment's configuration (keys as in docs/ilc.md).
+    #[arg(long = "config", value_name = "PATH")]
+    pub config_file: Option<PathBuf>,
+    /// The experiment.
+    #[command(flatten)]
+    pub config: IlcConfig,
+    /// Print the resolved configuration as TOML (what the run would use) and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// Print the report as one JSON object on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Learn, record and print.
+pub fn run(args: &IlcArgs, matches: &ArgMatches) -> Result<u8, Failure> {
+    let (config, _) =
+        crate::args::merge(args.config_file.as_deref(), &args.config, matches).map_err(usage)?;
+    let resolved = config.resolve().map_err(usage)?;
+    if args.print_config {
+        print!("{}", resolved.to_toml().map_err(failure)?);
+        return Ok(0);
+    }
+    let stop = crate::interrupt::stop_flag();
+    let mut bar = crate::progress::Bar::new(std::io::stderr().is_terminal());
+    let report = ilc::run(&resolved, stop, &mut bar).map_err(|e| match e {
+        IlcRunError::Output { .. } => usage(e),
+        other => failure(other),
+    })?;
+    if args.json {
+        let mut v = serde_json::to_value(&report).map_err(failure)?;
+        if let serde_json::Value::Object(m) = &mut v {
+            m.insert(
+                "config".into(),
+                serde_json::to_value(&resolved.config).map_err(failure)?,
+            );
+        }
+        println!("{v}");
+    } else {
+        print!("{}", ilc::table(&report));
+        eprintln!("log: {}", report.out.display());
+    }
+    if report.interrupted {
+        eprintln!("interrupted: the log holds what ran so far");
+        return Ok(3);
+    }
+    if !report.completed {
+        eprintln!("error: learning stopped: {}", report.stop);
+        return Ok(1);
+    }
+    Ok(0)
+}
