@@ -158,3 +158,38 @@ fn bad_combinations_are_usage_errors_naming_the_key() {
         "{out}"
     );
 }
+
+#[test]
+fn experiment_3_meets_the_bar_at_both_stiffnesses() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = vsa(
+        &[
+            "ilc",
+            "--experiment",
+            "3",
+            "--iterations",
+            "4",
+            "--json",
+            "--out",
+            "e3.mcap",
+        ],
+        dir.path(),
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let impacts = v["impacts"].as_array().unwrap();
+    assert_eq!(impacts.len(), 2);
+    assert_eq!(impacts[0]["preset_rad"], 0.0);
+    assert_eq!(impacts[1]["preset_rad"], 0.44);
+    let travel = |i: usize| impacts[i]["bar_travel_m"].as_f64().unwrap();
+    assert!(travel(1) > 3.0 * travel(0), "{v}");
+    assert_eq!(v["error_per_iteration"].as_array().unwrap().len(), 4);
+    let s = read_summary(dir.path().join("e3.mcap")).unwrap();
+    for d in ["0.00", "0.44"] {
+        assert_eq!(s.topics[&format!("/ilc/d_{d}/iterations")].message_count, 4);
+        assert_eq!(
+            s.topics[&format!("/ilc/d_{d}/impact/joint_2")].message_count,
+            4001
+        );
+    }
+}

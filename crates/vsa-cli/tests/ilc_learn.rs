@@ -247,3 +247,30 @@ fn experiment_2_at_medium_and_high_stiffness() {
         );
     }
 }
+
+#[test]
+#[ignore = "the numbers of docs/ilc.md's Experiment 1 table; run with --release --ignored --nocapture"]
+fn explore_experiment_1() {
+    for cubes in [1usize, 2, 3] {
+        let chain = ChainConfig::ilc(cubes, Orientation::Vertical);
+        let p = experiment_1_preset_rad;
+        let recs = match cubes {
+            1 => run::<1>(&chain, Experiment::One, p, Some(1.0), 1.0, 20),
+            2 => run::<2>(&chain, Experiment::One, p, Some(1.0), 1.0, 20),
+            _ => run::<3>(&chain, Experiment::One, p, Some(1.0), 1.0, 20),
+        };
+        let e = errors(&recs);
+        let q: Vec<f64> = recs
+            .iter()
+            .map(|r| r.feedforward_ratio.unwrap_or(0.0))
+            .collect();
+        println!(
+            "{cubes} cubes: first {:.4}, last {:.5}, reduction {:.1} %, ratio {:.1} → {:.1}",
+            e[0],
+            e[19],
+            100.0 * (1.0 - e[19] / e[0]),
+            q[1],
+            q[19]
+        );
+    }
+}

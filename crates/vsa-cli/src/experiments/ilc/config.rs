@@ -15,14 +15,15 @@ use crate::config::Invalid;
 #[serde(deny_unknown_fields, default)]
 pub struct IlcConfig {
     /// D3.2.2 §4.7's experiment: 1 (chains of 1-3 cubes, time-varying stiffness), 2 (one cube
-    /// crossing the upright, constant stiffness).
+    /// crossing the upright, constant stiffness), 3 (two cubes in a horizontal plane meet a
+    /// bar after learning, at d = 0 and 0.44 rad unless --preset).
     #[cfg_attr(
         feature = "cli",
         arg(long = "experiment", id = "experiment", value_name = "N")
     )]
     pub experiment: u8,
-    /// Cubes in the chain: 1, 2 or 3 for Experiment 1; Experiment 2 has one (any other value
-    /// is refused).
+    /// Cubes in the chain: 1, 2 or 3 for Experiment 1; Experiment 2 has one, Experiment 3 two
+    /// (any other value is refused).
     #[cfg_attr(
         feature = "cli",
         arg(long = "chain", id = "chain", value_name = "CUBES")
@@ -34,7 +35,7 @@ pub struct IlcConfig {
         arg(long = "iterations", id = "iterations", value_name = "N")
     )]
     pub iterations: usize,
-    /// The input weight R of eq. (78); default the paper's: 3 (Experiment 1), 1 (2).
+    /// The input weight R of eq. (78); default the paper's: 3 (Experiment 1), 1 (2), 2 (3).
     #[cfg_attr(feature = "cli", arg(long = "r", id = "r_weight", value_name = "R"))]
     pub r_weight: Option<f64>,
     /// ε of eq. (85), in [0, 1).
@@ -133,12 +134,12 @@ impl IlcConfig {
         let experiment = match self.experiment {
             1 => Experiment::One,
             2 => Experiment::Two,
+            3 => Experiment::Three,
             other => {
                 return Err(Invalid::new(
                     "experiment",
                     other,
-                    "is not one of D3.2.2 §4.7's experiments run here: 1 or 2 (Experiment 3, \
-                     the bar, is not built yet)",
+                    "is not one of D3.2.2 §4.7's experiments run here: 1, 2 or 3",
                 ));
             }
         };
@@ -152,12 +153,20 @@ impl IlcConfig {
                     "is out of range: Experiment 1 runs chains of 1, 2 or 3 cubes",
                 ));
             }
-            (_, None | Some(1)) => 1,
-            (_, Some(c)) => {
+            (Experiment::Two, None | Some(1)) => 1,
+            (Experiment::Three, None | Some(2)) => 2,
+            (Experiment::Two, Some(c)) => {
                 return Err(Invalid::new(
                     "chain",
                     c,
                     "does not fit Experiment 2, which has one cube (drop --chain)",
+                ));
+            }
+            (Experiment::Three, Some(c)) => {
+                return Err(Invalid::new(
+                    "chain",
+                    c,
+                    "does not fit Experiment 3, which has two cubes (drop --chain)",
                 ));
             }
         };
@@ -272,7 +281,7 @@ mod tests {
         assert_eq!(r.preset_rad(0, 3.0), 0.0);
         for (text, key) in [
             ("experiment = 4", "experiment"),
-            ("experiment = 3", "experiment"),
+            ("experiment = 3\nchain = 3", "chain"),
             ("chain = 4", "chain"),
             ("experiment = 2\nchain = 2", "chain"),
             ("iterations = 0", "iterations"),

@@ -284,8 +284,36 @@ pub fn learn<D, const N: usize, E>(
     settings: &LearnSettings,
     iterations: usize,
     stop: &AtomicBool,
-    mut on_trial: impl FnMut(&TrialRecord) -> Result<(), E>,
+    on_trial: impl FnMut(&TrialRecord) -> Result<(), E>,
 ) -> Result<Vec<TrialSummary>, LearnOrObserver<E>>
+where
+    D: Actuator + Clock + Reset,
+    D::Error: Send + Sync + 'static,
+{
+    learn_from(device, plans, settings, iterations, None, stop, on_trial).map(|l| l.trials)
+}
+
+/// What [`learn_from`] learned.
+#[derive(Clone, Debug)]
+pub struct Learned {
+    /// Every trial's summary.
+    pub trials: Vec<TrialSummary>,
+    /// The feed-forward the next trial would play, per joint (rad).
+    pub feedforward_rad: Vec<Vec<f64>>,
+}
+
+/// [`learn`] from the feed-forward `initial_rad` (per joint; `None`: `r⁰`), also returning
+/// the feed-forward learned. `iterations = 1` with a learned feed-forward replays it once
+/// (Experiment 3: the learned motion meets the bar).
+pub fn learn_from<D, const N: usize, E>(
+    device: &mut D,
+    plans: &[JointPlan; N],
+    settings: &LearnSettings,
+    iterations: usize,
+    initial_rad: Option<&[Vec<f64>]>,
+    stop: &AtomicBool,
+    mut on_trial: impl FnMut(&TrialRecord) -> Result<(), E>,
+) -> Result<Learned, LearnOrObserver<E>>
 where
     D: Actuator + Clock + Reset,
     D::Error: Send + Sync + 'static,
@@ -298,7 +326,16 @@ where
     }
     let n = plans.first().map_or(0, JointPlan::samples);
     let dt = settings.period_ns as f64 * 1e-9;
-    let mut ff: Vec<Vec<f64>> = plans.iter().map(|p| p.r0_rad.clone()).collect();
+    let mut ff: Vec<Vec<f64>> = match initial_rad {
+        Some(v) if v.len() == N && v.iter().all(|x| x.len() == n) => v.to_vec(),
+        Some(_) => {
+            return Err(LearnOrObserver::Learn(LearnError::Joints {
+                plans: N,
+                device: initial_rad.map_or(0, <[Vec<f64>]>::len),
+            }));
+        }
+        None => plans.iter().map(|p| p.r0_rad.clone()).collect(),
+    };
     let mut applied: Vec<Vec<f64>> = vec![vec![f64::NAN; n]; N];
     let mut measured: Vec<Vec<[f64; 2]>> = vec![vec![[f64::NAN; 2]; n]; N];
     let mut out = Vec::with_capacity(iterations);
@@ -416,7 +453,10 @@ where
             ff[j] = next;
         }
     }
-    Ok(out)
+    Ok(Learned {
+        trials: out,
+        feedforward_rad: ff,
+    })
 }
 
 /// [`learn`]'s error: the learning's own, or the observer's.

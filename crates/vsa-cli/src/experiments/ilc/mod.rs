@@ -9,6 +9,7 @@
 //! - [`learn`]: the learning loop on any `Actuator + Clock + Reset` (plans per joint: `r⁰`, the
 //!   linearization, the TVLQR, the off-line gains; each trial one run of the core's loop).
 
+pub mod bar;
 pub mod config;
 pub mod learn;
 pub mod run;

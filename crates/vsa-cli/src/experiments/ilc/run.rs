@@ -108,6 +108,8 @@ pub struct IlcReport {
     pub stop: String,
     /// The log.
     pub out: PathBuf,
+    /// Experiment 3: what each preset's learned motion did with the bar.
+    pub impacts: Vec<super::bar::ImpactReport>,
     /// Messages per topic.
     pub messages: BTreeMap<String, u64>,
 }
@@ -164,11 +166,142 @@ pub fn run(
     stop: &AtomicBool,
     progress: &mut dyn Progress,
 ) -> Result<IlcReport, IlcRunError> {
+    if res.experiment == super::spec::Experiment::Three {
+        return run_bar(res, stop, progress);
+    }
     match res.cubes {
         1 => run_n::<1>(res, stop, progress),
         2 => run_n::<2>(res, stop, progress),
         _ => run_n::<3>(res, stop, progress),
     }
+}
+
+/// Experiment 3: for each preset (0 and 0.44 rad, or the configured one) learn without the
+/// bar, then play the learned motion into it; logged under `/ilc/d_<preset>/`.
+fn run_bar(
+    res: &Resolved,
+    stop: &AtomicBool,
+    progress: &mut dyn Progress,
+) -> Result<IlcReport, IlcRunError> {
+    let presets: Vec<f64> = match res.config.preset_rad {
+        Some(d) => vec![d],
+        None => vec![0.0, 0.44],
+    };
+    let mut rec = Recorder::create(&res.out).map_err(|source| IlcRunError::Output {
+        path: res.out.clone(),
+        source,
+    })?;
+    rec.config(
+        &ConfigRecord::new()
+            .with("toml", res.to_toml()?)
+            .with("experiment", "ilc")
+            .with("device", "sim")
+            .with("vsa_version", crate::VERSION),
+    )?;
+    let log_ch = rec.channel::<Log>("/log")?;
+    let mut impacts = Vec::new();
+    let mut first_errors: Vec<Option<f64>> = Vec::new();
+    let mut first_ratios: Vec<Option<f64>> = Vec::new();
+    for (n, &d) in presets.iter().enumerate() {
+        let scope = format!("/ilc/d_{d:.2}");
+        let it_ch = rec.channel::<IlcIteration>(format!("{scope}/iterations"))?;
+        let hit: Vec<Channel<IlcSample>> = (1..=2)
+            .map(|j| rec.channel(format!("{scope}/impact/joint_{j}")))
+            .collect::<Result<_, _>>()?;
+        progress.begin(&format!("ilc d = {d}"), res.config.iterations as u64 + 1);
+        let mut first: Option<f64> = None;
+        let mut errors = Vec::new();
+        let mut ratios = Vec::new();
+        let (report, plans, with_bar) = super::bar::impact_observed(
+            d,
+            res.config.iterations,
+            res.config.rate_hz,
+            res.q_filter_hz,
+            stop,
+            |t| {
+                if first.is_none() {
+                    first = t.error_rad;
+                }
+                errors.push(t.error_rad);
+                ratios.push(t.feedforward_ratio);
+                let at_ns = t.iteration as u64 * 1_000_000_000;
+                progress.tick();
+                rec.write(
+                    it_ch,
+                    at_ns,
+                    &IlcIteration {
+                        timestamp: Timestamp::from_ns(at_ns),
+                        iteration: t.iteration as u32,
+                        error_rad: t.error_rad,
+                        error_reduction: match (first, t.error_rad) {
+                            (Some(f), Some(e)) if f > 0.0 => Some(1.0 - e / f),
+                            _ => None,
+                        },
+                        feedforward_ratio: t.feedforward_ratio,
+                        completed: t.completed(),
+                        stop: t.stop.to_string(),
+                    },
+                )
+            },
+        )?;
+        progress.tick();
+        write_trial(&mut rec, &hit, &plans, &with_bar, res.period_ns)?;
+        rec.write(
+            log_ch,
+            0,
+            &log_line(
+                LogLevel::Info,
+                format!(
+                    "d = {d} rad: the bar moved {:.4} m; peak deflection {:?} rad; error before \
+                     the impact {:.4} rad, back below it {} after",
+                    report.bar_travel_m,
+                    report.peak_deflection_rad,
+                    report.error_before_rad,
+                    report
+                        .recovered_after_secs
+                        .map_or("never".to_owned(), |s| format!("{s:.3} s"))
+                ),
+            ),
+        )?;
+        if n == 0 {
+            first_errors = errors;
+            first_ratios = ratios;
+        }
+        impacts.push(report);
+    }
+    progress.finish();
+    let stats = rec.finish()?;
+    let done: Vec<f64> = first_errors.iter().flatten().copied().collect();
+    let error_reduction = match (done.first(), done.last()) {
+        (Some(&f), Some(&l)) if f > 0.0 => Some(1.0 - l / f),
+        _ => None,
+    };
+    let completed =
+        first_errors.len() == res.config.iterations && first_errors.iter().all(Option::is_some);
+    Ok(IlcReport {
+        experiment: "ilc",
+        paper_experiment: 3,
+        chain: 2,
+        iterations: first_errors.len(),
+        error_per_iteration: first_errors,
+        error_reduction,
+        feedforward_ratio_per_iteration: first_ratios,
+        joints: Vec::new(),
+        completed,
+        interrupted: stop.load(std::sync::atomic::Ordering::Relaxed),
+        stop: if completed {
+            "completed".into()
+        } else {
+            "stopped".into()
+        },
+        out: res.out.clone(),
+        impacts,
+        messages: stats
+            .topics
+            .iter()
+            .map(|(t, s)| (t.clone(), s.message_count))
+            .collect(),
+    })
 }
 
 struct Logs {
@@ -410,6 +543,7 @@ fn run_n<const N: usize>(
         interrupted,
         stop: stop_text,
         out: res.out.clone(),
+        impacts: Vec::new(),
         messages: stats
             .topics
             .iter()
@@ -440,6 +574,16 @@ pub fn table(r: &IlcReport) -> String {
     }
     if let Some(red) = r.error_reduction {
         t += &format!("error reduction: {:.1} %\n", 100.0 * red);
+    }
+    for i in &r.impacts {
+        t += &format!(
+            "d = {:.2} rad: the bar moved {:.4} m, peak deflection {:.4} rad, back on track {}\n",
+            i.preset_rad,
+            i.bar_travel_m,
+            i.peak_deflection_rad.iter().copied().fold(0.0, f64::max),
+            i.recovered_after_secs
+                .map_or("never".to_owned(), |s| format!("{s:.2} s after the impact"))
+        );
     }
     t += &format!("status: {}\n", r.stop);
     t
