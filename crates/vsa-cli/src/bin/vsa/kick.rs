@@ -163,26 +163,16 @@ pub fn run(args: &KickArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         KickRunError::Plan(_) | KickRunError::Output { .. } => usage(e),
         other => failure(other),
     })?;
-    if args.json {
-        let mut v = serde_json::to_value(&report).map_err(failure)?;
-        if let serde_json::Value::Object(m) = &mut v {
-            m.insert(
-                "config".into(),
-                serde_json::to_value(&resolved.config).map_err(failure)?,
-            );
-        }
-        println!("{v}");
-    } else {
-        print!("{}", kick::table(&report));
-        eprintln!("log: {}", report.out.display());
-    }
-    if report.interrupted {
-        eprintln!("interrupted: the log holds what ran so far");
-        return Ok(3);
-    }
-    if !report.completed {
-        eprintln!("error: the playback {}", report.stop);
-        return Ok(1);
-    }
-    Ok(0)
+    crate::report(
+        args.json,
+        &report,
+        &resolved.config,
+        || kick::table(&report),
+        &report.out,
+        crate::Ending {
+            interrupted: report.interrupted,
+            completed: report.completed,
+            stopped: &format!("the playback {}", report.stop),
+        },
+    )
 }

@@ -242,6 +242,51 @@ pub(crate) fn failure(error: impl Into<anyhow::Error>) -> Failure {
     }
 }
 
+/// How an experiment's run ended, for [`report`].
+pub(crate) struct Ending<'a> {
+    /// The stop flag ended it.
+    pub interrupted: bool,
+    /// Every part of it ran.
+    pub completed: bool,
+    /// What to say when it did not complete.
+    pub stopped: &'a str,
+}
+
+/// Print an experiment's report: one JSON object with the resolved `config` added under
+/// `"config"`, or the table and the log's path; then the exit code (0 ok, 1 did not complete,
+/// 3 interrupted).
+pub(crate) fn report<R: serde::Serialize, C: serde::Serialize>(
+    json: bool,
+    report: &R,
+    config: &C,
+    table: impl FnOnce() -> String,
+    out: &std::path::Path,
+    ending: Ending<'_>,
+) -> Result<u8, Failure> {
+    if json {
+        let mut v = serde_json::to_value(report).map_err(failure)?;
+        if let serde_json::Value::Object(m) = &mut v {
+            m.insert(
+                "config".into(),
+                serde_json::to_value(config).map_err(failure)?,
+            );
+        }
+        println!("{v}");
+    } else {
+        print!("{}", table());
+        eprintln!("log: {}", out.display());
+    }
+    if ending.interrupted {
+        eprintln!("interrupted: the log holds what ran so far");
+        return Ok(3);
+    }
+    if !ending.completed {
+        eprintln!("error: {}", ending.stopped);
+        return Ok(1);
+    }
+    Ok(0)
+}
+
 /// `vsa ports` as a table: one port a line, or a sentence when there is none.
 fn ports_table(v: &serde_json::Value) -> String {
     let ports = v["ports"].as_array().map(Vec::as_slice).unwrap_or(&[]);
