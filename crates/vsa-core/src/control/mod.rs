@@ -17,6 +17,8 @@
 //! - [`ilc`]: the anticipatory iterative learning control of D3.2.2 §4 (eq. (69)-(87)): the
 //!   decentralized joint model and its linearization, the nominal feed-forward, the off-line
 //!   gains, the learning update with a zero-phase Q-filter, and a controller playing a trial.
+//! - [`energy`]: energy-optimal stiffness and pre-load for cyclic tasks (D3.2.2 §3): the SEA
+//!   and PEA cost coefficients and costs (eq. (36)-(48), Table 1).
 //! - [`estimate`]: the inertia and damping of a joint from a step response (D3.2.2 §4.7: "β_i
 //!   and I_i were estimated through step response in the first phase of each experiment").
 //! - [`lqr`]: the linear-quadratic regulators of D3.2.2 §4.5: the steady-state continuous
@@ -38,6 +40,7 @@
 //! `&mut T` is a controller where `T` is (so a caller keeps ownership), and so is `Box<T>`
 //! (including `Box<dyn Controller<Error = E>>`) with the `alloc` feature.
 pub mod damping;
+pub mod energy;
 pub mod estimate;
 pub mod ilc;
 pub mod kick;
