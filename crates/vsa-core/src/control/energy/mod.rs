@@ -130,6 +130,7 @@ mod tests {
 
     /// A sampled cycle of a single joint: `q = B + A sin ωt`, `f = M q̈ + mgL cos q` (a link
     /// with inertia `M` about its axis, gravity along −y), by the midpoint rule.
+    #[allow(clippy::type_complexity)]
     fn cycle(
         n: usize,
     ) -> (
