@@ -12,6 +12,8 @@
 //! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server), and the chains of cubes
 //!   (`qbmove::chain`), also as in-process plants for the ILC experiments.
 //! - [`bar`]: a bar on the table the arm's tip can hit (D3.2.2 Experiment 3).
+//! - [`energy`]: torque-driven SEA and PEA plants tracking a periodic trajectory, with the motor
+//!   effort measured (D3.2.2 §3).
 //!
 //! Properties of the core device: deterministic stepped clock (time moves only in
 //! [`Clock::wait_until_ns`], which integrates the plant up to the deadline; nothing reads the wall
@@ -28,6 +30,7 @@ use vsa_core::model::spring::Spring;
 pub use vsa_core::device::{Plant, QBMOVE_MOTOR_LIMIT_RAD, SimError};
 
 pub mod bar;
+pub mod energy;
 pub mod qbmove;
 
 /// How the simulator integrates and measures.
