@@ -193,3 +193,43 @@ fn experiment_3_meets_the_bar_at_both_stiffnesses() {
         );
     }
 }
+
+/// The same experiment through the qbmove driver on the emulated firmware (virtual time).
+#[test]
+fn vsa_ilc_learns_through_the_driver_on_the_virtual_bus() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = vsa(
+        &[
+            "ilc",
+            "--experiment",
+            "2",
+            "--iterations",
+            "4",
+            "--device",
+            "virtual",
+            "--json",
+            "--out",
+            "v.mcap",
+        ],
+        dir.path(),
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let e: Vec<f64> = v["error_per_iteration"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(e.windows(2).all(|w| w[1] < w[0]), "{e:?}");
+    assert!(e[3] < 0.1 * e[0], "{e:?}");
+    let s = read_summary(dir.path().join("v.mcap")).unwrap();
+    let config = s.config().unwrap();
+    assert_eq!(config.get("device"), Some("virtual"), "{config:?}");
+    let (code, _, err) = vsa(
+        &["ilc", "--experiment", "3", "--device", "virtual"],
+        dir.path(),
+    );
+    assert_eq!(code, 2);
+    assert!(err.contains("device"), "{err}");
+}

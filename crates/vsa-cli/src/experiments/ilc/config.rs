@@ -9,6 +9,18 @@ use vsa_core::error::{Allowed, ConfigError, positive};
 use super::spec::Experiment;
 use crate::config::Invalid;
 
+/// Where the trials run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum IlcDevice {
+    /// The in-process simulated chain (`vsa_sim::qbmove::chain`).
+    Sim,
+    /// The same chain behind the emulated qbmove firmware, reached through the qbmove driver
+    /// in virtual time (no pty, deterministic): the code path of real cubes.
+    Virtual,
+}
+
 /// The whole experiment: the TOML file (every key optional) and the flags of `vsa ilc`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
@@ -67,6 +79,13 @@ pub struct IlcConfig {
     /// Control rate (Hz).
     #[cfg_attr(feature = "cli", arg(long = "rate", id = "rate_hz", value_name = "HZ"))]
     pub rate_hz: f64,
+    /// Where the trials run: the simulated chain, or the virtual qbmove bus through the driver
+    /// (Experiments 1 and 2).
+    #[cfg_attr(
+        feature = "cli",
+        arg(long = "device", id = "device", value_enum, value_name = "DEVICE")
+    )]
+    pub device: IlcDevice,
     /// Output MCAP file; default ilc.mcap.
     #[cfg_attr(feature = "cli", arg(long = "out", id = "out", value_name = "PATH"))]
     pub out: Option<PathBuf>,
@@ -84,6 +103,7 @@ impl Default for IlcConfig {
             preset_rad: None,
             inertia_scale: 1.0,
             rate_hz: 200.0,
+            device: IlcDevice::Sim,
             out: None,
         }
     }
@@ -241,6 +261,13 @@ impl IlcConfig {
                 Allowed::Range { min: 0.2, max: 5.0 },
             )
             .into());
+        }
+        if self.device == IlcDevice::Virtual && experiment == Experiment::Three {
+            return Err(Invalid::new(
+                "device",
+                "virtual",
+                "does not fit Experiment 3: the bar exists in the simulator only (use --device sim)",
+            ));
         }
         let period_ns = (1e9 / self.rate_hz).round() as u64;
         let samples = (experiment.final_time_secs() * 1e9 / period_ns as f64).round() as usize + 1;

@@ -23,9 +23,13 @@ use vsa_core::hal::Interval;
 use vsa_log::{
     Channel, ConfigRecord, IlcIteration, IlcSample, Log, LogLevel, Recorder, Timestamp, WriteError,
 };
+use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
+use vsa_qbmove::home::{HomeConfig, HomedBus};
+use vsa_qbmove::transport::Bus;
 use vsa_sim::qbmove::chain::{
     ChainConfig, ChainSimPlant, ILC_COUNTS_PER_TURN, Orientation, settle,
 };
+use vsa_sim::qbmove::{VirtualBusConfig, VirtualTransport};
 use vsa_sim::{Sim, SimConfig};
 
 use super::config::Resolved;
@@ -49,6 +53,12 @@ pub enum IlcRunError {
     /// The chain's configuration.
     #[error("the chain: {0}")]
     Chain(#[from] vsa_core::ConfigError),
+    /// The virtual qbmove bus could not be started or its cubes connected.
+    #[error("the virtual qbmove bus: {0}")]
+    Bus(String),
+    /// The static test on the virtual bus failed.
+    #[error("the static test on the bus: {0}")]
+    BusTest(#[from] vsa_qbmove::error::Error),
     /// Planning or learning refused its input.
     #[error(transparent)]
     Learn(#[from] LearnError),
@@ -146,6 +156,30 @@ pub fn chain_sim<const N: usize>(
     let mut plant = chain.plant_at::<N>(preset_rad, hold_rad)?;
     settle(&mut plant, hold_rad, SETTLE_SECS, SIM_STEP_SECS);
     Ok(Sim::new(plant, config, Impact::NONE)?)
+}
+
+/// The chain behind the emulated qbmove firmware, through the driver in virtual time, sent home
+/// to `start_rad` with `preset_rad` between trials.
+fn virtual_bus<const N: usize>(
+    chain: &ChainConfig,
+    start_rad: &[f64; N],
+    preset_rad: &[f64; N],
+) -> Result<HomedBus<VirtualTransport>, IlcRunError> {
+    let ids: Vec<u8> = (1..=N as u8).collect();
+    let mut cfg = VirtualBusConfig::with_ids(&ids);
+    cfg.chain = Some(chain.clone());
+    let transport = VirtualTransport::new(&cfg).map_err(|e| IlcRunError::Bus(e.to_string()))?;
+    let cubes = QbmoveBus::connect(Bus::new(transport), &ids, QbmoveBusConfig::default())
+        .map_err(|e| IlcRunError::Bus(e.to_string()))?;
+    Ok(HomedBus {
+        cubes,
+        home: HomeConfig {
+            equilibrium_rad: start_rad.to_vec(),
+            preset_rad: preset_rad.to_vec(),
+            timeout_secs: 15.0,
+            ..HomeConfig::default()
+        },
+    })
 }
 
 fn log_line(level: LogLevel, message: String) -> Log {
@@ -366,7 +400,13 @@ fn run_n<const N: usize>(
         &ConfigRecord::new()
             .with("toml", res.to_toml()?)
             .with("experiment", "ilc")
-            .with("device", "sim")
+            .with(
+                "device",
+                match res.config.device {
+                    super::config::IlcDevice::Sim => "sim",
+                    super::config::IlcDevice::Virtual => "virtual",
+                },
+            )
             .with("vsa_version", crate::VERSION),
     )?;
     let logs = Logs {
@@ -391,15 +431,25 @@ fn run_n<const N: usize>(
     let inertia: [f64; N] =
         core::array::from_fn(|j| nominal_inertia_kg_m2(&chain, j) * res.config.inertia_scale);
     // The static test: Δ of eq. (73) at the trajectory's start.
-    let mut probe = chain_sim::<N>(&chain, presets[0], start)?;
-    let delta = constant_disturbances(
-        &mut probe,
-        &chain.spring,
-        &inertia,
-        &start,
-        &presets,
-        (SETTLE_SECS * 1e9) as u64,
-    )?;
+    let settle_ns = (SETTLE_SECS * 1e9) as u64;
+    let mut bus = match res.config.device {
+        super::config::IlcDevice::Virtual => Some(virtual_bus(&chain, &start, &presets)?),
+        super::config::IlcDevice::Sim => None,
+    };
+    let delta = match &mut bus {
+        Some(b) => constant_disturbances(b, &chain.spring, &inertia, &start, &presets, settle_ns)?,
+        None => {
+            let mut probe = chain_sim::<N>(&chain, presets[0], start)?;
+            constant_disturbances(
+                &mut probe,
+                &chain.spring,
+                &inertia,
+                &start,
+                &presets,
+                settle_ns,
+            )?
+        }
+    };
     let mut plans = Vec::with_capacity(N);
     for j in 0..N {
         let model = DecentralizedJoint::new(
@@ -457,54 +507,63 @@ fn run_n<const N: usize>(
     )?;
     // The trials start at rest holding the nominal feed-forward's first sample.
     let hold: [f64; N] = core::array::from_fn(|j| plans[j].r0_rad[0]);
-    let mut device = chain_sim::<N>(&chain, presets[0], hold)?;
     progress.begin("ilc", res.config.iterations as u64);
     let mut first_error: Option<f64> = None;
     let mut last: Option<TrialRecord> = None;
-    let result = learn(
-        &mut device,
-        &plans,
-        &settings,
-        res.config.iterations,
-        stop,
-        |t: &TrialRecord| -> Result<(), WriteError> {
-            if t.iteration == 0 {
-                write_trial(&mut rec, &logs.first, &plans, t, res.period_ns)?;
-                first_error = t.error_rad;
-            }
-            let reduction = match (first_error, t.error_rad) {
-                (Some(f), Some(e)) if f > 0.0 => Some(1.0 - e / f),
-                _ => None,
-            };
-            let at_ns = t.iteration as u64 * 1_000_000_000;
+    let on_trial = |t: &TrialRecord| -> Result<(), WriteError> {
+        if t.iteration == 0 {
+            write_trial(&mut rec, &logs.first, &plans, t, res.period_ns)?;
+            first_error = t.error_rad;
+        }
+        let reduction = match (first_error, t.error_rad) {
+            (Some(f), Some(e)) if f > 0.0 => Some(1.0 - e / f),
+            _ => None,
+        };
+        let at_ns = t.iteration as u64 * 1_000_000_000;
+        rec.write(
+            logs.iterations,
+            at_ns,
+            &IlcIteration {
+                timestamp: Timestamp::from_ns(at_ns),
+                iteration: t.iteration as u32,
+                error_rad: t.error_rad,
+                error_reduction: reduction,
+                feedforward_ratio: t.feedforward_ratio,
+                completed: t.completed(),
+                stop: t.stop.to_string(),
+            },
+        )?;
+        if !t.completed() {
             rec.write(
-                logs.iterations,
+                logs.log,
                 at_ns,
-                &IlcIteration {
-                    timestamp: Timestamp::from_ns(at_ns),
-                    iteration: t.iteration as u32,
-                    error_rad: t.error_rad,
-                    error_reduction: reduction,
-                    feedforward_ratio: t.feedforward_ratio,
-                    completed: t.completed(),
-                    stop: t.stop.to_string(),
-                },
+                &log_line(
+                    LogLevel::Error,
+                    format!("iteration {}: the trial {}", t.iteration, t.stop),
+                ),
             )?;
-            if !t.completed() {
-                rec.write(
-                    logs.log,
-                    at_ns,
-                    &log_line(
-                        LogLevel::Error,
-                        format!("iteration {}: the trial {}", t.iteration, t.stop),
-                    ),
-                )?;
-            }
-            last = Some(t.clone());
-            progress.tick();
-            Ok(())
-        },
-    );
+        }
+        last = Some(t.clone());
+        progress.tick();
+        Ok(())
+    };
+    let result = match &mut bus {
+        Some(b) => {
+            b.home.equilibrium_rad = hold.to_vec();
+            learn(b, &plans, &settings, res.config.iterations, stop, on_trial)
+        }
+        None => {
+            let mut device = chain_sim::<N>(&chain, presets[0], hold)?;
+            learn(
+                &mut device,
+                &plans,
+                &settings,
+                res.config.iterations,
+                stop,
+                on_trial,
+            )
+        }
+    };
     progress.finish();
     let trials = match result {
         Ok(t) => t,
