@@ -160,6 +160,18 @@ fn round_trip_times_over_a_pty() {
     assert!(t[0] >= Duration::from_micros(160), "{:?}", t[0]);
 }
 
+/// Whether `cond` holds within a second (polled every millisecond).
+fn eventually(cond: impl Fn() -> bool) -> bool {
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(1) {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    cond()
+}
+
 #[test]
 fn a_session_over_a_pty_connects_enables_reads_commands_and_switches_off() {
     let _serial = one_at_a_time();
@@ -167,7 +179,13 @@ fn a_session_over_a_pty_connects_enables_reads_commands_and_switches_off() {
     let bus = Bus::open_with(server.path(), BaudRate::B2000000, test_config()).unwrap();
     let mut cubes = QbmoveBus::connect(bus, &[1, 2], QbmoveBusConfig::default()).unwrap();
     cubes.set_enabled(true).unwrap();
-    assert!(server.snapshot().iter().all(|c| c.motors_on));
+    // The server's snapshot follows the firmware's cycles: on a loaded machine it lags the
+    // reply by a few milliseconds.
+    assert!(
+        eventually(|| server.snapshot().iter().all(|c| c.motors_on)),
+        "{:?}",
+        server.snapshot()
+    );
     let mut states = [JointState::default(); 2];
     let hold = [JointCommand::EquilibriumPreset {
         equilibrium_rad: 0.2,
@@ -188,6 +206,9 @@ fn a_session_over_a_pty_connects_enables_reads_commands_and_switches_off() {
     cubes.shutdown().unwrap();
     // Give the server a cycle and a snapshot.
     std::thread::sleep(Duration::from_millis(5));
-    assert!(server.snapshot().iter().all(|c| !c.motors_on));
+    assert!(eventually(|| server
+        .snapshot()
+        .iter()
+        .all(|c| !c.motors_on)));
     assert_eq!(cubes.bus().stats().failures, 0);
 }
