@@ -39,6 +39,11 @@
 //! Table 1's `K̂ = (q̂_e H_P − I_P) / (2(q̂_e² T + L_P − q̂_e M_P))` and
 //! `q̂_e = (H_P + K̂ M_P)/(2K̂ T)` are this `J₂`'s stationarity conditions (checked in the
 //! tests).
+//!
+//! - [`optimal`]: the optimal `K̂` (and `q̂_e`) from these coefficients and bounds (eq. (46)-(49),
+//!   Table 1, cases 1-3), nonlinear springs (Remark 4) and the single-joint closed forms of §3.4.1.
+
+pub mod optimal;
 
 /// The SEA cost coefficients of one joint over one cycle (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
