@@ -62,7 +62,9 @@
 //! `φ̇ = −ḟ/σ(φ)`, `φ̈ = −(f̈ + σ'(φ) φ̇²)/σ(φ)`; then `θ = q − φ`, `θ̇ = q̇ − φ̇`,
 //! `θ̈ = q̈ − φ̈` and `τ = J_m θ̈ + f` (eq. (53)). For `τ_e = Kφ` these are eq. (41)-(44).
 //!
-//! PEA (eq. (54)): `τ = f + τ_e(q − q_e, p)` with the pre-load `q_e` given, and `θ̇ = q̇`.
+//! PEA (eq. (54)): `τ = f + τ_e(q − q_e, p)` and `θ̇ = q̇`, with the pre-load `q_e` given
+//! ([`pea_nonlinear_optimum`]) or searched too, nested inside the parameter search and within
+//! pre-load bounds ([`pea_nonlinear_optimum_with_preload`]).
 //!
 //! # Single joint (§3.4.1)
 //! For `q_d = B + A sin ωt` and the joint of eq. (62)-(63), with the Bessel functions
@@ -643,39 +645,59 @@ pub fn pea_optimum(
     })
 }
 
-/// The Bessel function of the first kind `J_n(x)`.
+/// The Bessel function of the first kind `J_n(x)`, accurate to a few `1e-16` absolute for
+/// every finite `x` (and relative to the value for `|x| < 2`); NaN for a non-finite `x`.
 ///
-/// For `|x| < 2` the power series `Σ_k (−1)^k (x/2)^{2k+n} / (k!(k+n)!)` (accurate relative to
-/// the value, which matters for `J₂(A)/A²` at small `A`); otherwise Bessel's integral
-/// `J_n(x) = (1/2π)∫₀^{2π} cos(nτ − x sin τ) dτ` by the trapezoidal rule on `N ≥ |x| + n + 40`
-/// points. The integrand is periodic and entire, so the rule's error is the aliased
-/// `J_{N±n}(x)`, below `1e-20` for that `N`: the result is accurate to a few `1e-16`
-/// absolute. The cost grows as `|x|`. NaN for a non-finite `x`.
+/// - `|x| < 2`: the power series `Σ_k (−1)^k (x/2)^{2k+n} / (k!(k+n)!)` (accurate relative to
+///   the value, which matters for `J₂(A)/A²` at small `A`);
+/// - `2 ≤ |x| < 25`: Bessel's integral `J_n(x) = (1/2π)∫₀^{2π} cos(nτ − x sin τ) dτ` by the
+///   trapezoidal rule on `N ≥ |x| + n + 40` points. The integrand is periodic and entire, so
+///   the rule's error is the aliased `J_{N±n}(x)`, below `1e-20` for that `N`;
+/// - `|x| ≥ 25`: Hankel's asymptotic expansion
+///   `J_n(x) = √(2/(πx)) (P cos χ − Q sin χ)`, `χ = x − nπ/2 − π/4`, summed up to its smallest
+///   term (about `e^{−2|x|}`, below `1e-21`). (For `n ≳ √|x|` the switch points should move
+///   up; this crate needs `n ≤ 2`.)
 pub fn bessel_j(n: u32, x: f64) -> f64 {
     if !x.is_finite() {
         return f64::NAN;
     }
     let ax = x.abs();
     if ax < 2.0 {
-        let h = 0.5 * x;
-        let mut term = 1.0;
-        for i in 1..=n {
-            term *= h / i as f64;
-        }
-        let h2 = h * h;
-        let mut sum = 0.0;
-        let mut k = 0u32;
-        while k < 60 {
-            sum += term;
-            k += 1;
-            term *= -h2 / (k as f64 * (k + n) as f64);
-            if term.abs() <= 1e-18 * sum.abs() {
-                break;
-            }
-        }
-        return sum + term;
+        bessel_series(n, x)
+    } else if ax < BESSEL_ASYMPTOTIC_FROM {
+        bessel_integral(n, x)
+    } else {
+        // J_n(−x) = (−1)^n J_n(x).
+        let v = bessel_asymptotic(n, ax);
+        if x < 0.0 && n % 2 == 1 { -v } else { v }
     }
-    let count = (ax + n as f64 + 40.0) as u64 + 1;
+}
+
+/// Where [`bessel_j`] switches to the asymptotic expansion.
+const BESSEL_ASYMPTOTIC_FROM: f64 = 25.0;
+
+fn bessel_series(n: u32, x: f64) -> f64 {
+    let h = 0.5 * x;
+    let mut term = 1.0;
+    for i in 1..=n {
+        term *= h / i as f64;
+    }
+    let h2 = h * h;
+    let mut sum = 0.0;
+    let mut k = 0u32;
+    while k < 60 {
+        sum += term;
+        k += 1;
+        term *= -h2 / (k as f64 * (k + n) as f64);
+        if term.abs() <= 1e-18 * sum.abs() {
+            break;
+        }
+    }
+    sum + term
+}
+
+fn bessel_integral(n: u32, x: f64) -> f64 {
+    let count = (x.abs() + n as f64 + 40.0) as u64 + 1;
     let step = core::f64::consts::TAU / count as f64;
     let mut sum = 0.0;
     for i in 0..count {
@@ -684,6 +706,36 @@ pub fn bessel_j(n: u32, x: f64) -> f64 {
         sum += libm::cos(n as f64 * tau - x * s);
     }
     sum / count as f64
+}
+
+/// Hankel's expansion for `x > 0`: the terms `a_k/x^k`, `a_k = Π_{j≤k}(4n² − (2j−1)²)/(k! 8^k)`,
+/// alternate between `P` (even `k`, signs `+ − + …`) and `Q` (odd `k`).
+fn bessel_asymptotic(n: u32, x: f64) -> f64 {
+    let mu = 4.0 * (n as f64) * (n as f64);
+    let (mut p, mut q) = (0.0, 0.0);
+    let mut term: f64 = 1.0; // a_k / x^k
+    let mut last = f64::INFINITY;
+    for k in 0..200u32 {
+        if term.abs() >= last {
+            break;
+        }
+        last = term.abs();
+        // (−1)^⌊k/2⌋ goes into P for even k and into Q for odd k.
+        let sign = if (k / 2) % 2 == 0 { 1.0 } else { -1.0 };
+        if k % 2 == 0 {
+            p += sign * term;
+        } else {
+            q += sign * term;
+        }
+        let j = (2 * k + 1) as f64;
+        term *= (mu - j * j) / ((k + 1) as f64 * 8.0 * x);
+        if term == 0.0 {
+            break;
+        }
+    }
+    let chi = x - (n as f64 * 0.5 + 0.25) * core::f64::consts::PI;
+    let (s, c) = sin_cos(chi);
+    sqrt(2.0 / (core::f64::consts::PI * x)) * (p * c - q * s)
 }
 
 /// The single joint of eq. (62)-(63): `M q̈ + c q̇ + mgL cos q + …`.
@@ -1190,5 +1242,66 @@ pub fn pea_nonlinear_optimum<S: SpringCurve>(
         cost_rigid: rigid,
         saving_fraction: saving(j, rigid),
         candidate,
+    })
+}
+
+/// The optimum of a nonlinear PEA spring's parameter and pre-load
+/// ([`pea_nonlinear_optimum_with_preload`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NonlinearPeaOptimum {
+    /// The parameter's optimum; its `cost_at_min`/`cost_at_max` are the least costs over the
+    /// pre-load bounds at `p_min`/`p_max`, its `candidate` where `p̂` lies.
+    pub optimum: NonlinearOptimum,
+    /// `q̂_e` (rad).
+    pub preload_rad: f64,
+    /// Where `q̂_e` lies in its bounds.
+    pub preload_candidate: Candidate,
+}
+
+/// The PEA spring parameter *and* pre-load minimizing `J₁` or `J₂` (Remark 4, eq. (54)): for
+/// each parameter the pre-load is minimized by the same grid and golden-section search over
+/// `q_e_bounds`, and the parameter by the outer search over the spring's range (nested, so the
+/// cost is evaluated about `(grid_points + 60)²` times).
+pub fn pea_nonlinear_optimum_with_preload<S: SpringCurve>(
+    spring: &S,
+    q_e_bounds: PreloadBounds,
+    cycle: &CycleSamples<'_>,
+    cost: Cost,
+    grid_points: u32,
+) -> Result<NonlinearPeaOptimum, ConfigError> {
+    q_e_bounds.check()?;
+    let (e_lo, e_hi) = (q_e_bounds.q_e_min_rad, q_e_bounds.q_e_max_rad);
+    let best_preload = |p: f64| {
+        grid_golden(e_lo, e_hi, grid_points, |e| {
+            pea_nonlinear_cost(spring, p, e, cycle, cost)
+        })
+    };
+    let n = cycle.check()?;
+    let (lo, hi) = check_range(spring)?;
+    let (p, j, j_lo, j_hi, candidate) =
+        grid_golden(lo, hi, grid_points, |p| best_preload(p).map(|r| r.1))?;
+    let (e, _, _, _, preload_candidate) = best_preload(p)?;
+    let mut rigid = 0.0;
+    for i in 0..n {
+        let g = match cost {
+            Cost::SquaredPower => cycle.f_nm[i] * cycle.q_dot_rad_per_sec[i],
+            Cost::SquaredTorque => cycle.f_nm[i],
+        };
+        rigid += g * g;
+    }
+    rigid *= cycle.dt_secs;
+    Ok(NonlinearPeaOptimum {
+        optimum: NonlinearOptimum {
+            parameter: p,
+            stiffness_at_zero_nm_per_rad: spring.stiffness_at_zero(p),
+            cost: j,
+            cost_at_min: j_lo,
+            cost_at_max: j_hi,
+            cost_rigid: rigid,
+            saving_fraction: saving(j, rigid),
+            candidate,
+        },
+        preload_rad: e,
+        preload_candidate,
     })
 }

@@ -206,6 +206,21 @@ fn bessel_functions_match_reference_values() {
         assert!((bessel_j(2, x) - r).abs() <= 3e-15, "{x}");
     }
     assert!(bessel_j(0, f64::NAN).is_nan());
+    // The integral and Hankel's expansion agree where they meet, and far out the expansion
+    // is cheap (a bounded number of terms) and still satisfies the recurrence.
+    for x in [20.0, 25.0, 31.7, 60.0] {
+        for n in 0..3 {
+            let (i, h) = (bessel_integral(n, x), bessel_asymptotic(n, x));
+            assert!((i - h).abs() <= 2e-15, "J{n}({x}): {i:e} vs {h:e}");
+        }
+    }
+    for x in [40.0, 1e3, 1e8, -77.7] {
+        let r = 2.0 * bessel_j(1, x) / x - bessel_j(0, x);
+        assert!(
+            (bessel_j(2, x) - r).abs() <= 1e-15 * (1.0 + x.abs()).sqrt(),
+            "{x}"
+        );
+    }
     println!("Bessel: worst |error| {worst:e}");
 }
 
@@ -803,6 +818,18 @@ fn pea_box_constraints_match_a_dense_scan() {
         }
     }
     assert_eq!(seen, [true; 4], "every case exercised");
+    // The paper picks the case from which unconstrained value is out of range: here only K̂ is
+    // (its case 1: K at a bound, q_e interior), yet the optimum is a corner.
+    let free = pea_optimum(&c, Cost::SquaredPower, wide(), wide_e()).expect("valid");
+    let (k, e) = (free.stiffness_nm_per_rad, free.preload_rad);
+    let kb = StiffnessBounds::new(1.1 * k, 1.3 * k).expect("ok");
+    let eb = PreloadBounds::new(e - 0.02, e + 0.3).expect("ok");
+    let o = pea_optimum(&c, Cost::SquaredPower, kb, eb).expect("valid");
+    assert_eq!(o.case, PeaCase::Corner);
+    assert_eq!((o.stiffness_nm_per_rad, o.preload_rad), (1.1 * k, e - 0.02));
+    // Case 1 with the conditional optimum q̂_e(K_min) left unclamped leaves the box.
+    let e_cond = (c.b_p + 1.1 * k * c.e_p) / (2.0 * 1.1 * k * c.d_p);
+    assert!(e_cond < e - 0.02, "{e_cond}");
 }
 
 #[test]
@@ -834,6 +861,44 @@ fn nonlinear_search_with_a_linear_spring_is_the_closed_form() {
         );
         assert!(rel(nl.cost, closed.cost) <= 1e-10);
         assert!(rel(nl.cost_rigid, closed.cost_rigid) <= 1e-12);
+    }
+}
+
+#[test]
+fn nonlinear_pea_with_preload_search_is_table_1_for_a_linear_spring() {
+    let s = Sampled::new(&JOINT, &TASK, 400);
+    let cy = s.cycle();
+    let p = s.pea();
+    let spring = LinearSpring::new(0.01, 2.0).expect("ok");
+    let b = StiffnessBounds::new(0.01, 2.0).expect("ok");
+    for (e_lo, e_hi) in [(-1.0, 2.0), (0.0, 0.5)] {
+        let eb = PreloadBounds::new(e_lo, e_hi).expect("ok");
+        for cost in [Cost::SquaredPower, Cost::SquaredTorque] {
+            let closed = pea_optimum(&p, cost, b, eb).expect("valid");
+            let nl = pea_nonlinear_optimum_with_preload(&spring, eb, &cy, cost, 11).expect("valid");
+            println!(
+                "nonlinear PEA search, linear spring, {cost:?}, q_e in [{e_lo}, {e_hi}]: \
+                 (K {}, q_e {}) vs pea_optimum (K {}, q_e {}, {:?})",
+                nl.optimum.parameter,
+                nl.preload_rad,
+                closed.stiffness_nm_per_rad,
+                closed.preload_rad,
+                closed.case
+            );
+            assert!(
+                rel(nl.optimum.parameter, closed.stiffness_nm_per_rad) <= 1e-6,
+                "{cost:?}"
+            );
+            assert!(
+                (nl.preload_rad - closed.preload_rad).abs() <= 1e-6,
+                "{cost:?}"
+            );
+            assert!(rel(nl.optimum.cost, closed.cost) <= 1e-9);
+            assert!(rel(nl.optimum.cost_at_min, closed.cost_at_k_min) <= 1e-9);
+            assert!(rel(nl.optimum.cost_at_max, closed.cost_at_k_max) <= 1e-9);
+            let at_bound = closed.case == PeaCase::PreloadAtBound || closed.case == PeaCase::Corner;
+            assert_eq!(nl.preload_candidate != Candidate::Stationary, at_bound);
+        }
     }
 }
 
