@@ -40,6 +40,12 @@
 //! `q̂_e = (H_P + K̂ M_P)/(2K̂ T)` are this `J₂`'s stationarity conditions (checked in the
 //! tests).
 
+pub mod coefficients;
+pub mod dynamics;
+pub mod error;
+pub mod spectral;
+pub mod trajectory;
+
 /// The SEA cost coefficients of one joint over one cycle (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SeaCoefficients {

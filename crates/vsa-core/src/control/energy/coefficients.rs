@@ -1,0 +1,279 @@
+//! The coefficients of D3.2.2 §3 ([`SeaCoefficients`], eq. (45)-(47); [`PeaCoefficients`],
+//! Table 1 and eq. (26)) accumulated sample by sample, without allocation.
+//!
+//! # Quadrature
+//! Each coefficient is `∫₀ᵀ g(t) dt` of a product of the periodic signals. On the uniform
+//! periodic grid `t_i = iT/n` (`i = 0 … n − 1`) the rectangle rule `Σ g(t_i) T/n` *is* the
+//! trapezoid rule (the end point is the start again), and for a periodic integrand it is
+//! spectrally accurate: exact for a trigonometric polynomial of degree `< n`, with an error
+//! falling faster than any power of `n` for a smooth one (tested below). So a
+//! [`CoefficientAccumulator`] takes one `dt` per sample and sums `g dt`: on a uniform grid over
+//! exactly one period this is the spectrally accurate rule; on any other grid it is the
+//! (first-order) left rectangle rule.
+//!
+//! # Entry points
+//! - [`CoefficientAccumulator`]: feed `(q, q̇, q̈, f, ḟ, f̈)` and `dt` per sample, one joint.
+//! - [`cycle_coefficients`]: one joint from sampled buffers of one cycle.
+//! - [`single_joint_coefficients`]: the §3.4.1 joint on an analytic trajectory, no buffers.
+//! - [`model_free_coefficients`] (§3.6.1): from a measured torque cycle `f_a`, its derivatives
+//!   by low-passed spectral differentiation (see [`super::spectral`]).
+
+use crate::error::{ConfigError, non_negative, positive};
+
+use super::dynamics::SingleJoint;
+use super::error::{EnergyError, check_len, check_samples};
+use super::spectral::SpectralDifferentiator;
+use super::trajectory::PeriodicTrajectory;
+use super::{PeaCoefficients, SeaCoefficients};
+
+/// One sample of one joint: the desired trajectory and the link-side inverse dynamics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CycleSample {
+    /// `q_d` (rad).
+    pub q: f64,
+    /// `q̇_d` (rad/s).
+    pub qd: f64,
+    /// `q̈_d` (rad/s²).
+    pub qdd: f64,
+    /// `f` (N m).
+    pub f: f64,
+    /// `ḟ` (N m/s).
+    pub fd: f64,
+    /// `f̈` (N m/s²).
+    pub fdd: f64,
+}
+
+/// Sums the SEA and PEA coefficient integrals of one joint over a cycle (see the
+/// [module docs](self) for the quadrature).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoefficientAccumulator {
+    joint: usize,
+    motor_inertia_kg_m2: f64,
+    torque_limit_nm: Option<f64>,
+    samples: usize,
+    sea: SeaCoefficients,
+    pea: PeaCoefficients,
+}
+
+impl CoefficientAccumulator {
+    /// An empty sum for joint `joint` (0-based, named in errors) with motor inertia `J_m ≥ 0`
+    /// (kg m²) and an optional limit on `|f|` (N m, `> 0`) checked at every sample.
+    pub fn new(
+        joint: usize,
+        motor_inertia_kg_m2: f64,
+        torque_limit_nm: Option<f64>,
+    ) -> Result<Self, ConfigError> {
+        non_negative("motor_inertia_kg_m2", motor_inertia_kg_m2)?;
+        if let Some(l) = torque_limit_nm {
+            positive("torque_limit_nm", l)?;
+        }
+        Ok(Self {
+            joint,
+            motor_inertia_kg_m2,
+            torque_limit_nm,
+            samples: 0,
+            sea: SeaCoefficients::default(),
+            pea: PeaCoefficients::default(),
+        })
+    }
+
+    /// Samples added so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Adds `g(t_i) dt` of every integrand, with `a = J_m f̈ ḟ`,
+    /// `b = J_m(f̈ q̇ + ḟ q̈) + f ḟ`, `c = J_m q̈ q̇ + f q̇` (eq. (45)) and `g = J_m q̈ + f`
+    /// (eq. (47)). Errors: a non-finite input ([`EnergyError::NonFinite`]), `dt ≤ 0`, or
+    /// `|f|` beyond the limit ([`EnergyError::TorqueLimit`]); the sum is unchanged then.
+    pub fn push(&mut self, s: &CycleSample, dt_secs: f64) -> Result<(), EnergyError> {
+        positive("dt_secs", dt_secs)?;
+        for (quantity, x) in [
+            ("q", s.q),
+            ("qd", s.qd),
+            ("qdd", s.qdd),
+            ("f", s.f),
+            ("fd", s.fd),
+            ("fdd", s.fdd),
+        ] {
+            if !x.is_finite() {
+                return Err(EnergyError::NonFinite {
+                    quantity,
+                    joint: self.joint,
+                    sample: self.samples,
+                });
+            }
+        }
+        if let Some(limit) = self.torque_limit_nm
+            && s.f.abs() > limit
+        {
+            return Err(EnergyError::TorqueLimit {
+                joint: self.joint,
+                sample: self.samples,
+                torque_nm: s.f,
+                limit_nm: limit,
+            });
+        }
+        let jm = self.motor_inertia_kg_m2;
+        let dt = dt_secs;
+        // SEA, eq. (45)-(47).
+        let a = jm * s.fdd * s.fd;
+        let b = jm * (s.fdd * s.qd + s.fd * s.qdd) + s.f * s.fd;
+        let c = jm * s.qdd * s.qd + s.f * s.qd;
+        let g = jm * s.qdd + s.f;
+        let jf = jm * s.fdd;
+        let sea = &mut self.sea;
+        sea.a_s += a * a * dt;
+        sea.b_s += 2.0 * a * b * dt;
+        sea.c_s += (2.0 * a * c + b * b) * dt;
+        sea.d_s += 2.0 * b * c * dt;
+        sea.e_s += c * c * dt;
+        sea.f_s += jf * jf * dt;
+        sea.g_s += 2.0 * jf * g * dt;
+        sea.h_s += g * g * dt;
+        // PEA, Table 1 and eq. (26).
+        let v2 = s.qd * s.qd;
+        let p = &mut self.pea;
+        p.period_secs += dt;
+        p.a_p += s.f * s.f * v2 * dt;
+        p.b_p += 2.0 * s.f * v2 * dt;
+        p.c_p += 2.0 * s.f * v2 * s.q * dt;
+        p.d_p += v2 * dt;
+        p.e_p += 2.0 * v2 * s.q * dt;
+        p.f_p += v2 * s.q * s.q * dt;
+        p.h_p += 2.0 * s.f * dt;
+        p.i_p += 2.0 * s.f * s.q * dt;
+        p.l_p += s.q * s.q * dt;
+        p.m_p += 2.0 * s.q * dt;
+        p.n_p += s.f * s.f * dt;
+        self.samples += 1;
+        Ok(())
+    }
+
+    /// The coefficients (the PEA's `period_secs` is `Σ dt`); [`EnergyError::TooFewSamples`]
+    /// below 8 samples.
+    pub fn finish(&self) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
+        check_samples(self.samples)?;
+        Ok((self.sea, self.pea))
+    }
+}
+
+/// The coefficients of joint `joint` from one cycle sampled on `t_i = iT/n` (all six buffers
+/// of length `n ≥ 8`; the end point is not repeated).
+#[allow(clippy::too_many_arguments)]
+pub fn cycle_coefficients(
+    joint: usize,
+    motor_inertia_kg_m2: f64,
+    torque_limit_nm: Option<f64>,
+    period_secs: f64,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    f: &[f64],
+    fd: &[f64],
+    fdd: &[f64],
+) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
+    let n = q.len();
+    check_samples(n)?;
+    positive("period_secs", period_secs)?;
+    for (name, len) in [
+        ("qd", qd.len()),
+        ("qdd", qdd.len()),
+        ("f", f.len()),
+        ("fd", fd.len()),
+        ("fdd", fdd.len()),
+    ] {
+        check_len(name, len, n)?;
+    }
+    let mut acc = CoefficientAccumulator::new(joint, motor_inertia_kg_m2, torque_limit_nm)?;
+    let dt = period_secs / n as f64;
+    for i in 0..n {
+        acc.push(
+            &CycleSample {
+                q: q[i],
+                qd: qd[i],
+                qdd: qdd[i],
+                f: f[i],
+                fd: fd[i],
+                fdd: fdd[i],
+            },
+            dt,
+        )?;
+    }
+    acc.finish()
+}
+
+/// The coefficients of the §3.4.1 joint (eq. (62)-(63)) on an analytic trajectory, from
+/// `n ≥ 8` samples on `t_i = iT/n` with `f, ḟ, f̈` by the chain rule
+/// ([`SingleJoint::inverse_dynamics`]); no buffers.
+pub fn single_joint_coefficients<T: PeriodicTrajectory + ?Sized>(
+    joint: &SingleJoint,
+    trajectory: &T,
+    motor_inertia_kg_m2: f64,
+    torque_limit_nm: Option<f64>,
+    n: usize,
+) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
+    check_samples(n)?;
+    let period = positive("period_secs", trajectory.period_secs())?;
+    let mut acc = CoefficientAccumulator::new(0, motor_inertia_kg_m2, torque_limit_nm)?;
+    let dt = period / n as f64;
+    for i in 0..n {
+        let d = trajectory.at(i as f64 * dt);
+        let id = joint.inverse_dynamics(&d);
+        acc.push(
+            &CycleSample {
+                q: d.q,
+                qd: d.qd,
+                qdd: d.qdd,
+                f: id.f,
+                fd: id.fd,
+                fdd: id.fdd,
+            },
+            dt,
+        )?;
+    }
+    acc.finish()
+}
+
+/// Model-free coefficients (D3.2.2 §3.6.1): from a measured link torque `f_a` over one cycle
+/// (`measured`, `n` samples on `t_i = iT/n` of the desired trajectory's period; for a closed
+/// record use [`super::spectral::open_cycle`] first) and the desired trajectory. `f, ḟ, f̈`
+/// are the spectral derivatives of `f_a` low-passed to `cutoff_harmonic` harmonics
+/// ([`SpectralDifferentiator::derivatives`]), written to `f, fd, fdd` (length `n`, the
+/// differentiator's); `q, q̇, q̈` come from the trajectory.
+#[allow(clippy::too_many_arguments)]
+pub fn model_free_coefficients<T: PeriodicTrajectory + ?Sized>(
+    spectral: &mut SpectralDifferentiator<'_>,
+    trajectory: &T,
+    cutoff_harmonic: usize,
+    measured: &[f64],
+    motor_inertia_kg_m2: f64,
+    torque_limit_nm: Option<f64>,
+    f: &mut [f64],
+    fd: &mut [f64],
+    fdd: &mut [f64],
+) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
+    let period = positive("period_secs", trajectory.period_secs())?;
+    spectral.derivatives(period, Some(cutoff_harmonic), measured, f, fd, fdd)?;
+    let n = measured.len();
+    let mut acc = CoefficientAccumulator::new(0, motor_inertia_kg_m2, torque_limit_nm)?;
+    let dt = period / n as f64;
+    for i in 0..n {
+        let d = trajectory.at(i as f64 * dt);
+        acc.push(
+            &CycleSample {
+                q: d.q,
+                qd: d.qd,
+                qdd: d.qdd,
+                f: f[i],
+                fd: fd[i],
+                fdd: fdd[i],
+            },
+            dt,
+        )?;
+    }
+    acc.finish()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,582 @@
+//! Spectral differentiation of a sampled periodic cycle, `no_std` and allocation-free on
+//! caller-owned buffers: the `ḟ, f̈` of D3.2.2 eq. (42)-(44) when `f` is only known at samples
+//! (a model evaluated on a grid, or a measured torque `f_a(t)`, §3.6.1).
+//!
+//! # Method
+//! A cycle of `n` samples `x_i = x(iT/n)` (the end point `t = T` is the start and is not
+//! repeated) has the discrete Fourier transform `X_b = Σ_i x_i e^{−2πi b i/n}`. Bin `b` is the
+//! harmonic `h = b` for `b < n/2` and `h = b − n` for `b > n/2`, at `ν_h = 2πh/T`; the `k`-th
+//! derivative of the trigonometric interpolant is the inverse transform of `(iν_h)^k X_b`.
+//! This is exact for a band-limited cycle (harmonics `< n/2`) and spectrally accurate for a
+//! smooth one.
+//!
+//! - **Nyquist bin** (`b = n/2`, even `n`): its interpolant `cos(πnt/T)` is real only for even
+//!   `k`, so for odd `k` the bin is set to zero (the usual convention: the derivative stays
+//!   real and the operator stays antisymmetric); for even `k` it is multiplied by
+//!   `(−1)^{k/2} ν^k`.
+//! - **Low-pass** (the model-free differentiator): with a cut-off `H`, every bin with `|h| > H`
+//!   is zeroed before differentiating, so noise above the `H`-th harmonic — which the `k`-th
+//!   derivative would amplify by `ν^k` — is removed. Choose `H` above the task's harmonics and
+//!   well below `n/2`.
+//!
+//! # The FFT
+//! A mixed-radix Stockham autosort FFT (no bit reversal; it ping-pongs between the data and a
+//! scratch buffer) with radix-4, 2, 3, 5 and 7 stages. Accepted lengths are `n ≥ 8` with no
+//! prime factor above 7 (`2^a 3^b 5^c 7^d`: 1024, 4096, 10 000, 6000, …); any other length is
+//! [`EnergyError::UnsupportedLength`]. The `n` twiddles `e^{−2πij/n}` live in a caller-owned
+//! table filled once by [`Fft::new`].
+//!
+//! Stage with radix `p` after `L` points have been combined (`L' = pL`, `r' = n/L'`): with the
+//! partial transforms stored at `y[k + L s]`,
+//! `y'[k + Lq + L's'] = Σ_{m<p} ω_p^{mq} ω_{L'}^{mk} y[k + L(s' + r'm)]`, `ω_N = e^{−2πi/N}`.
+
+use nalgebra::Complex;
+
+use crate::error::positive;
+use crate::math::sin_cos;
+
+use super::error::{EnergyError, check_len, check_samples};
+
+type C = Complex<f64>;
+
+/// The most stages an accepted length can have (`n < 2^64` in radix ≥ 2).
+const MAX_STAGES: usize = 64;
+
+/// A planned FFT of one length, over a caller-owned twiddle table.
+#[derive(Debug)]
+pub struct Fft<'a> {
+    twiddles: &'a [C],
+    radices: [u8; MAX_STAGES],
+    stages: usize,
+}
+
+impl<'a> Fft<'a> {
+    /// Plans an FFT of length `n = twiddles.len()` and fills the table with `e^{−2πij/n}`.
+    /// Errors: [`EnergyError::UnsupportedLength`] unless `n ≥ 8` has no prime factor above 7.
+    pub fn new(twiddles: &'a mut [C]) -> Result<Self, EnergyError> {
+        let n = twiddles.len();
+        if n < 8 {
+            return Err(EnergyError::UnsupportedLength { len: n });
+        }
+        let mut radices = [0u8; MAX_STAGES];
+        let mut stages = 0;
+        let mut rest = n;
+        for p in [4usize, 2, 3, 5, 7] {
+            while rest.is_multiple_of(p) {
+                radices[stages] = p as u8;
+                stages += 1;
+                rest /= p;
+            }
+        }
+        if rest != 1 {
+            return Err(EnergyError::UnsupportedLength { len: n });
+        }
+        let step = -core::f64::consts::TAU / n as f64;
+        for (j, w) in twiddles.iter_mut().enumerate() {
+            let (s, c) = sin_cos(step * j as f64);
+            *w = C::new(c, s);
+        }
+        Ok(Self {
+            twiddles,
+            radices,
+            stages,
+        })
+    }
+
+    /// The length `n`.
+    pub fn len(&self) -> usize {
+        self.twiddles.len()
+    }
+
+    /// Never true (`n ≥ 8`); for clippy's `len_without_is_empty`.
+    pub fn is_empty(&self) -> bool {
+        self.twiddles.is_empty()
+    }
+
+    /// `X_b = Σ_i x_i e^{−2πi b i/n}` in place; `data` and `scratch` of length `n`.
+    pub fn forward(&self, data: &mut [C], scratch: &mut [C]) -> Result<(), EnergyError> {
+        let n = self.len();
+        check_len("data", data.len(), n)?;
+        check_len("scratch", scratch.len(), n)?;
+        let mut l = 1;
+        let mut in_data = true;
+        for stage in 0..self.stages {
+            let p = usize::from(self.radices[stage]);
+            if in_data {
+                self.stage(p, l, data, scratch);
+            } else {
+                self.stage(p, l, scratch, data);
+            }
+            in_data = !in_data;
+            l *= p;
+        }
+        if !in_data {
+            data.copy_from_slice(scratch);
+        }
+        Ok(())
+    }
+
+    /// `x_i = (1/n) Σ_b X_b e^{2πi b i/n}` in place (the inverse of [`Self::forward`]), by
+    /// `conj(forward(conj X))/n`.
+    pub fn inverse(&self, data: &mut [C], scratch: &mut [C]) -> Result<(), EnergyError> {
+        for x in data.iter_mut() {
+            x.im = -x.im;
+        }
+        self.forward(data, scratch)?;
+        let inv = 1.0 / self.len() as f64;
+        for x in data.iter_mut() {
+            *x = C::new(x.re * inv, -x.im * inv);
+        }
+        Ok(())
+    }
+
+    /// One Stockham stage of radix `p` after `l` points (see the [module docs](self)).
+    fn stage(&self, p: usize, l: usize, x: &[C], y: &mut [C]) {
+        let n = self.len();
+        let lp = l * p;
+        let r = n / lp;
+        let tw_step = n / lp;
+        let w = self.twiddles;
+        match p {
+            2 => {
+                for s in 0..r {
+                    for k in 0..l {
+                        let a = x[k + l * s];
+                        let b = w[k * tw_step] * x[k + l * (s + r)];
+                        y[k + lp * s] = a + b;
+                        y[k + l + lp * s] = a - b;
+                    }
+                }
+            }
+            4 => {
+                for s in 0..r {
+                    for k in 0..l {
+                        let z0 = x[k + l * s];
+                        let z1 = w[k * tw_step] * x[k + l * (s + r)];
+                        let z2 = w[2 * k * tw_step] * x[k + l * (s + 2 * r)];
+                        let z3 = w[3 * k * tw_step] * x[k + l * (s + 3 * r)];
+                        let (a, b) = (z0 + z2, z0 - z2);
+                        let (c, d) = (z1 + z3, z1 - z3);
+                        // −i d
+                        let md = C::new(d.im, -d.re);
+                        let o = k + lp * s;
+                        y[o] = a + c;
+                        y[o + l] = b + md;
+                        y[o + 2 * l] = a - c;
+                        y[o + 3 * l] = b - md;
+                    }
+                }
+            }
+            _ => {
+                // Radix 3, 5, 7: the p-point DFT directly, ω_p^j = w[j n/p].
+                let wp = n / p;
+                let mut z = [C::new(0.0, 0.0); 7];
+                for s in 0..r {
+                    for k in 0..l {
+                        for (m, zm) in z.iter_mut().enumerate().take(p) {
+                            *zm = w[m * k * tw_step] * x[k + l * (s + r * m)];
+                        }
+                        for q in 0..p {
+                            let mut acc = z[0];
+                            for (m, zm) in z.iter().enumerate().take(p).skip(1) {
+                                acc += w[((m * q) % p) * wp] * zm;
+                            }
+                            y[k + l * q + lp * s] = acc;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The angular frequency `ν_h` of bin `b` of an `n`-point cycle of period `period_secs`, and
+/// whether it is the Nyquist bin.
+#[inline]
+fn bin_frequency(b: usize, n: usize, period_secs: f64) -> (i64, f64, bool) {
+    let h = if 2 * b <= n {
+        b as i64
+    } else {
+        b as i64 - n as i64
+    };
+    let nyquist = 2 * b == n;
+    (h, core::f64::consts::TAU * h as f64 / period_secs, nyquist)
+}
+
+/// Spectral differentiation on caller-owned buffers: an [`Fft`] plus a workspace of `3n`
+/// complex numbers (`spectrum | work | scratch`).
+#[derive(Debug)]
+pub struct SpectralDifferentiator<'a> {
+    fft: Fft<'a>,
+    workspace: &'a mut [C],
+}
+
+impl<'a> SpectralDifferentiator<'a> {
+    /// Plans the length `n = twiddles.len()` (see [`Fft::new`] for the lengths accepted); the
+    /// `workspace` must hold `3n` complex numbers.
+    pub fn new(twiddles: &'a mut [C], workspace: &'a mut [C]) -> Result<Self, EnergyError> {
+        let n = twiddles.len();
+        let fft = Fft::new(twiddles)?;
+        check_len("workspace", workspace.len(), 3 * n)?;
+        Ok(Self { fft, workspace })
+    }
+
+    /// The cycle length `n`.
+    pub fn len(&self) -> usize {
+        self.fft.len()
+    }
+
+    /// Never true (`n ≥ 8`).
+    pub fn is_empty(&self) -> bool {
+        self.fft.is_empty()
+    }
+
+    /// The planned FFT.
+    pub fn fft(&self) -> &Fft<'a> {
+        &self.fft
+    }
+
+    /// `spectrum ← FFT(signal)`, checked: lengths `n`, period `> 0`, every sample finite.
+    fn transform(&mut self, period_secs: f64, signal: &[f64]) -> Result<(), EnergyError> {
+        let n = self.len();
+        positive("period_secs", period_secs)?;
+        check_samples(signal.len())?;
+        check_len("signal", signal.len(), n)?;
+        let (spectrum, rest) = self.workspace.split_at_mut(n);
+        for (i, (s, &x)) in spectrum.iter_mut().zip(signal).enumerate() {
+            if !x.is_finite() {
+                return Err(EnergyError::NonFinite {
+                    quantity: "signal",
+                    joint: 0,
+                    sample: i,
+                });
+            }
+            *s = C::new(x, 0.0);
+        }
+        self.fft.forward(spectrum, &mut rest[n..])
+    }
+
+    /// `out ← d^k x/dt^k` of the cycle `signal` (period `period_secs`), low-passed to
+    /// harmonics `|h| ≤ cutoff_harmonic` if given (see the [module docs](self) for the
+    /// Nyquist bin). `order = 0` with a cut-off is the low-pass filter alone.
+    pub fn differentiate(
+        &mut self,
+        period_secs: f64,
+        order: u32,
+        cutoff_harmonic: Option<usize>,
+        signal: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), EnergyError> {
+        let n = self.len();
+        check_len("out", out.len(), n)?;
+        self.transform(period_secs, signal)?;
+        let (spectrum, rest) = self.workspace.split_at_mut(n);
+        for (b, x) in spectrum.iter_mut().enumerate() {
+            let (h, nu, nyquist) = bin_frequency(b, n, period_secs);
+            let cut = cutoff_harmonic.is_some_and(|c| h.unsigned_abs() > c as u64);
+            if cut || (nyquist && order % 2 == 1) {
+                *x = C::new(0.0, 0.0);
+                continue;
+            }
+            // (iν)^k = ν^k i^k.
+            let mag = libm::pow(nu, f64::from(order));
+            let ik = match order % 4 {
+                0 => C::new(1.0, 0.0),
+                1 => C::new(0.0, 1.0),
+                2 => C::new(-1.0, 0.0),
+                _ => C::new(0.0, -1.0),
+            };
+            *x *= ik * mag;
+        }
+        self.fft.inverse(spectrum, &mut rest[n..])?;
+        for (o, x) in out.iter_mut().zip(spectrum.iter()) {
+            *o = x.re;
+        }
+        Ok(())
+    }
+
+    /// The cycle and its first two derivatives at once: `f ← x` (low-passed if
+    /// `cutoff_harmonic` is given), `fd ← ẋ`, `fdd ← ẍ`, with one forward and one or two inverse
+    /// transforms (`ẋ` and `ẍ` share one: both spectra are Hermitian, so the inverse of
+    /// `D₁ + i D₂` is `ẋ + i ẍ`).
+    pub fn derivatives(
+        &mut self,
+        period_secs: f64,
+        cutoff_harmonic: Option<usize>,
+        signal: &[f64],
+        f: &mut [f64],
+        fd: &mut [f64],
+        fdd: &mut [f64],
+    ) -> Result<(), EnergyError> {
+        let n = self.len();
+        check_len("f", f.len(), n)?;
+        check_len("fd", fd.len(), n)?;
+        check_len("fdd", fdd.len(), n)?;
+        self.transform(period_secs, signal)?;
+        let filtering = cutoff_harmonic.is_some_and(|c| 2 * c < n);
+        let (spectrum, rest) = self.workspace.split_at_mut(n);
+        let (work, scratch) = rest.split_at_mut(n);
+        for (b, (x, z)) in spectrum.iter_mut().zip(work.iter_mut()).enumerate() {
+            let (h, nu, nyquist) = bin_frequency(b, n, period_secs);
+            if cutoff_harmonic.is_some_and(|c| h.unsigned_abs() > c as u64) {
+                *x = C::new(0.0, 0.0);
+                *z = C::new(0.0, 0.0);
+                continue;
+            }
+            // D₁ = iν X (0 at Nyquist), D₂ = −ν² X; z = D₁ + i D₂.
+            let d1 = if nyquist {
+                C::new(0.0, 0.0)
+            } else {
+                C::new(-nu * x.im, nu * x.re)
+            };
+            let d2 = *x * (-nu * nu);
+            *z = C::new(d1.re - d2.im, d1.im + d2.re);
+        }
+        self.fft.inverse(work, scratch)?;
+        for ((a, b), z) in fd.iter_mut().zip(fdd.iter_mut()).zip(work.iter()) {
+            *a = z.re;
+            *b = z.im;
+        }
+        if filtering {
+            self.fft.inverse(spectrum, scratch)?;
+            for (o, x) in f.iter_mut().zip(spectrum.iter()) {
+                *o = x.re;
+            }
+        } else {
+            f.copy_from_slice(signal);
+        }
+        Ok(())
+    }
+}
+
+/// The open cycle of a closed one: `closed` holds `n + 1` samples at `t_i = iT/n`,
+/// `i = 0 … n`, so its last sample is its first one period later; if they meet within
+/// `tolerance` the first `n` are returned, else [`EnergyError::NotPeriodic`] naming `signal`.
+/// For a measured (noisy) cycle, `tolerance` must allow for the noise.
+pub fn open_cycle<'s>(
+    signal: &'static str,
+    closed: &'s [f64],
+    tolerance: f64,
+) -> Result<&'s [f64], EnergyError> {
+    crate::error::non_negative("tolerance", tolerance)?;
+    check_samples(closed.len().saturating_sub(1))?;
+    let (start, end) = (closed[0], closed[closed.len() - 1]);
+    if (end - start).abs() <= tolerance {
+        Ok(&closed[..closed.len() - 1])
+    } else {
+        Err(EnergyError::NotPeriodic {
+            signal,
+            start,
+            end,
+            tolerance,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::vec;
+    use std::vec::Vec;
+
+    fn naive_dft(x: &[C]) -> Vec<C> {
+        let n = x.len();
+        (0..n)
+            .map(|b| {
+                let mut acc = C::new(0.0, 0.0);
+                for (i, xi) in x.iter().enumerate() {
+                    let (s, c) =
+                        libm::sincos(-core::f64::consts::TAU * ((b * i) % n) as f64 / n as f64);
+                    acc += C::new(c, s) * xi;
+                }
+                acc
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_fft_is_the_dft_for_every_radix() {
+        for n in [8usize, 12, 16, 30, 49, 60, 64, 105, 120, 128, 250, 1000] {
+            let x: Vec<C> = (0..n)
+                .map(|i| {
+                    C::new(
+                        libm::sin(0.7 * i as f64 + 0.3),
+                        libm::cos(1.9 * i as f64 * i as f64),
+                    )
+                })
+                .collect();
+            let mut tw = vec![C::new(0.0, 0.0); n];
+            let fft = Fft::new(&mut tw).expect("supported");
+            let mut y = x.clone();
+            let mut scratch = vec![C::new(0.0, 0.0); n];
+            fft.forward(&mut y, &mut scratch).expect("lengths");
+            let d = naive_dft(&x);
+            let err = y
+                .iter()
+                .zip(&d)
+                .map(|(a, b)| (a - b).norm_sqr().sqrt())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-12 * n as f64, "{n}: {err}");
+            fft.inverse(&mut y, &mut scratch).expect("lengths");
+            let err = y
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| (a - b).norm_sqr().sqrt())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-13 * n as f64, "{n}: round trip {err}");
+        }
+    }
+
+    #[test]
+    fn unsupported_lengths_and_buffers_are_refused() {
+        for n in [0usize, 4, 7, 11, 22, 1001] {
+            let mut tw = vec![C::new(0.0, 0.0); n];
+            assert_eq!(
+                Fft::new(&mut tw).map(|_| ()),
+                Err(EnergyError::UnsupportedLength { len: n })
+            );
+        }
+        let mut tw = vec![C::new(0.0, 0.0); 16];
+        let mut ws = vec![C::new(0.0, 0.0); 47];
+        assert_eq!(
+            SpectralDifferentiator::new(&mut tw, &mut ws).map(|_| ()),
+            Err(EnergyError::LengthMismatch {
+                buffer: "workspace",
+                len: 47,
+                expected: 48
+            })
+        );
+        let mut tw = vec![C::new(0.0, 0.0); 16];
+        let mut ws = vec![C::new(0.0, 0.0); 48];
+        let mut d = SpectralDifferentiator::new(&mut tw, &mut ws).expect("ok");
+        let x = [1.0; 16];
+        let mut out = [0.0; 15];
+        assert_eq!(
+            d.differentiate(1.0, 1, None, &x, &mut out),
+            Err(EnergyError::LengthMismatch {
+                buffer: "out",
+                len: 15,
+                expected: 16
+            })
+        );
+        let mut out = [0.0; 16];
+        assert!(matches!(
+            d.differentiate(0.0, 1, None, &x, &mut out),
+            Err(EnergyError::Config(crate::error::ConfigError {
+                field: "period_secs",
+                ..
+            }))
+        ));
+        let mut bad = x;
+        bad[5] = f64::NAN;
+        assert_eq!(
+            d.differentiate(1.0, 1, None, &bad, &mut out),
+            Err(EnergyError::NonFinite {
+                quantity: "signal",
+                joint: 0,
+                sample: 5
+            })
+        );
+    }
+
+    #[test]
+    fn derivatives_of_a_band_limited_cycle_are_exact() {
+        // x = Σ_h a_h cos(hωt) + b_h sin(hωt), h ≤ 7, on n = 16 (harmonics below Nyquist).
+        let (t, n) = (1.7, 16usize);
+        let w = core::f64::consts::TAU / t;
+        let a = [0.3, -0.5, 0.2, 0.1, 0.05, -0.02, 0.01];
+        let b = [0.7, 0.1, -0.3, 0.04, 0.06, 0.03, -0.02];
+        let eval = |tt: f64, k: u32| -> f64 {
+            let mut s = if k == 0 { 0.4 } else { 0.0 };
+            for h in 0..7 {
+                let nu = (h + 1) as f64 * w;
+                let ph = nu * tt + f64::from(k) * core::f64::consts::FRAC_PI_2;
+                s += libm::pow(nu, f64::from(k)) * (a[h] * libm::cos(ph) + b[h] * libm::sin(ph));
+            }
+            s
+        };
+        let x: Vec<f64> = (0..n).map(|i| eval(i as f64 * t / n as f64, 0)).collect();
+        let mut tw = vec![C::new(0.0, 0.0); n];
+        let mut ws = vec![C::new(0.0, 0.0); 3 * n];
+        let mut d = SpectralDifferentiator::new(&mut tw, &mut ws).expect("ok");
+        let mut out = vec![0.0; n];
+        for k in 0..=4u32 {
+            d.differentiate(t, k, None, &x, &mut out).expect("ok");
+            let scale = libm::pow(7.0 * w, f64::from(k));
+            for (i, o) in out.iter().enumerate() {
+                let e = eval(i as f64 * t / n as f64, k);
+                assert!(
+                    (o - e).abs() <= 1e-12 * scale,
+                    "k = {k}, i = {i}: {o} vs {e}"
+                );
+            }
+        }
+        let (mut f, mut fd, mut fdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        d.derivatives(t, None, &x, &mut f, &mut fd, &mut fdd)
+            .expect("ok");
+        for i in 0..n {
+            let tt = i as f64 * t / n as f64;
+            assert_eq!(f[i], x[i]);
+            assert!((fd[i] - eval(tt, 1)).abs() <= 1e-12 * 7.0 * w);
+            assert!((fdd[i] - eval(tt, 2)).abs() <= 1e-12 * 49.0 * w * w);
+        }
+        // A cut-off at 3 harmonics keeps exactly harmonics 1-3.
+        d.derivatives(t, Some(3), &x, &mut f, &mut fd, &mut fdd)
+            .expect("ok");
+        for i in 0..n {
+            let tt = i as f64 * t / n as f64;
+            let mut e = [0.4, 0.0];
+            for h in 0..3 {
+                let nu = (h + 1) as f64 * w;
+                e[0] += a[h] * libm::cos(nu * tt) + b[h] * libm::sin(nu * tt);
+                e[1] += nu * (-a[h] * libm::sin(nu * tt) + b[h] * libm::cos(nu * tt));
+            }
+            assert!((f[i] - e[0]).abs() <= 1e-13 && (fd[i] - e[1]).abs() <= 1e-12 * w);
+        }
+    }
+
+    #[test]
+    fn the_nyquist_bin_is_dropped_for_odd_orders_only() {
+        // x_i = (−1)^i is the Nyquist cosine cos(πnt/T): its 1st derivative at the samples is
+        // 0, its 2nd is −ν² x.
+        let (n, t) = (8usize, 2.0);
+        let x: Vec<f64> = (0..n)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let nu = core::f64::consts::TAU * (n / 2) as f64 / t;
+        let mut tw = vec![C::new(0.0, 0.0); n];
+        let mut ws = vec![C::new(0.0, 0.0); 3 * n];
+        let mut d = SpectralDifferentiator::new(&mut tw, &mut ws).expect("ok");
+        let mut out = vec![0.0; n];
+        d.differentiate(t, 1, None, &x, &mut out).expect("ok");
+        assert!(out.iter().all(|o| o.abs() < 1e-12), "{out:?}");
+        d.differentiate(t, 2, None, &x, &mut out).expect("ok");
+        for (o, xi) in out.iter().zip(&x) {
+            assert!((o + nu * nu * xi).abs() < 1e-10, "{o}");
+        }
+    }
+
+    #[test]
+    fn closed_cycles_must_meet_their_start() {
+        let closed: Vec<f64> = (0..=8)
+            .map(|i| libm::sin(i as f64 * 0.25 * core::f64::consts::PI))
+            .collect();
+        assert_eq!(open_cycle("f", &closed, 1e-12).map(<[f64]>::len), Ok(8));
+        let mut bad = closed.clone();
+        bad[8] = 0.1;
+        assert_eq!(
+            open_cycle("f_a", &bad, 0.05),
+            Err(EnergyError::NotPeriodic {
+                signal: "f_a",
+                start: closed[0],
+                end: 0.1,
+                tolerance: 0.05
+            })
+        );
+        assert_eq!(
+            open_cycle("f", &closed[..8], 1.0),
+            Err(EnergyError::TooFewSamples { samples: 7, min: 8 })
+        );
+    }
+}
