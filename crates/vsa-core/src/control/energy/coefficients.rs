@@ -150,6 +150,116 @@ impl CoefficientAccumulator {
         Ok(())
     }
 
+    /// Adds a whole uniformly sampled stretch (`dt_secs` per sample, six buffers of one
+    /// length): the same sums as [`Self::push`] sample by sample, in one tight loop. Errors as
+    /// [`Self::push`] (a non-finite input is found after the loop, which then rescans for its
+    /// first sample); on error nothing is added.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_uniform(
+        &mut self,
+        dt_secs: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        f: &[f64],
+        fd: &[f64],
+        fdd: &[f64],
+    ) -> Result<(), EnergyError> {
+        let n = q.len();
+        positive("dt_secs", dt_secs)?;
+        for (name, len) in [
+            ("qd", qd.len()),
+            ("qdd", qdd.len()),
+            ("f", f.len()),
+            ("fd", fd.len()),
+            ("fdd", fdd.len()),
+        ] {
+            check_len(name, len, n)?;
+        }
+        let jm = self.motor_inertia_kg_m2;
+        let limit = self.torque_limit_nm.unwrap_or(f64::INFINITY);
+        let mut sum = [0.0f64; 20];
+        // Any NaN or ±∞ among the inputs makes this NaN (∞·0 = NaN).
+        let mut poison = 0.0f64;
+        for i in 0..n {
+            let (x, v, acc, fi, fdi, fddi) = (q[i], qd[i], qdd[i], f[i], fd[i], fdd[i]);
+            if fi.abs() > limit {
+                return Err(EnergyError::TorqueLimit {
+                    joint: self.joint,
+                    sample: self.samples + i,
+                    torque_nm: fi,
+                    limit_nm: limit,
+                });
+            }
+            poison += (x + v + acc + fi + fdi + fddi) * 0.0;
+            let a = jm * fddi * fdi;
+            let b = jm * (fddi * v + fdi * acc) + fi * fdi;
+            let c = jm * acc * v + fi * v;
+            let g = jm * acc + fi;
+            let jf = jm * fddi;
+            let v2 = v * v;
+            sum[0] += a * a;
+            sum[1] += a * b;
+            sum[2] += 2.0 * a * c + b * b;
+            sum[3] += b * c;
+            sum[4] += c * c;
+            sum[5] += jf * jf;
+            sum[6] += jf * g;
+            sum[7] += g * g;
+            sum[8] += fi * fi * v2;
+            sum[9] += fi * v2;
+            sum[10] += fi * v2 * x;
+            sum[11] += v2;
+            sum[12] += v2 * x;
+            sum[13] += v2 * x * x;
+            sum[14] += fi;
+            sum[15] += fi * x;
+            sum[16] += x * x;
+            sum[17] += x;
+            sum[18] += fi * fi;
+        }
+        if !poison.is_finite() {
+            for i in 0..n {
+                let s = CycleSample {
+                    q: q[i],
+                    qd: qd[i],
+                    qdd: qdd[i],
+                    f: f[i],
+                    fd: fd[i],
+                    fdd: fdd[i],
+                };
+                let mut probe = *self;
+                probe.samples += i;
+                probe.push(&s, dt_secs)?;
+            }
+        }
+        let dt = dt_secs;
+        let sea = &mut self.sea;
+        sea.a_s += sum[0] * dt;
+        sea.b_s += 2.0 * sum[1] * dt;
+        sea.c_s += sum[2] * dt;
+        sea.d_s += 2.0 * sum[3] * dt;
+        sea.e_s += sum[4] * dt;
+        sea.f_s += sum[5] * dt;
+        sea.g_s += 2.0 * sum[6] * dt;
+        sea.h_s += sum[7] * dt;
+        let p = &mut self.pea;
+        p.period_secs += n as f64 * dt;
+        p.a_p += sum[8] * dt;
+        p.b_p += 2.0 * sum[9] * dt;
+        p.c_p += 2.0 * sum[10] * dt;
+        p.d_p += sum[11] * dt;
+        p.e_p += 2.0 * sum[12] * dt;
+        p.f_p += sum[13] * dt;
+        p.h_p += 2.0 * sum[14] * dt;
+        p.i_p += 2.0 * sum[15] * dt;
+        p.l_p += sum[16] * dt;
+        p.m_p += 2.0 * sum[17] * dt;
+        p.n_p += sum[18] * dt;
+        self.samples += n;
+        Ok(())
+    }
+
     /// The coefficients (the PEA's `period_secs` is `Σ dt`); [`EnergyError::TooFewSamples`]
     /// below 8 samples.
     pub fn finish(&self) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
@@ -186,20 +296,7 @@ pub fn cycle_coefficients(
         check_len(name, len, n)?;
     }
     let mut acc = CoefficientAccumulator::new(joint, motor_inertia_kg_m2, torque_limit_nm)?;
-    let dt = period_secs / n as f64;
-    for i in 0..n {
-        acc.push(
-            &CycleSample {
-                q: q[i],
-                qd: qd[i],
-                qdd: qdd[i],
-                f: f[i],
-                fd: fd[i],
-                fdd: fdd[i],
-            },
-            dt,
-        )?;
-    }
+    acc.push_uniform(period_secs / n as f64, q, qd, qdd, f, fd, fdd)?;
     acc.finish()
 }
 

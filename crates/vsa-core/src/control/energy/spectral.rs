@@ -21,7 +21,8 @@
 //!
 //! # The FFT
 //! A mixed-radix Stockham autosort FFT (no bit reversal; it ping-pongs between the data and a
-//! scratch buffer) with radix-4, 2, 3, 5 and 7 stages. Accepted lengths are `n ≥ 8` with no
+//! scratch buffer) with radix-4, 2, 3, 5 and 7 stages (hand-written butterflies for 2, 3, 4, 5;
+//! the 7-point DFT directly). Accepted lengths are `n ≥ 8` with no
 //! prime factor above 7 (`2^a 3^b 5^c 7^d`: 1024, 4096, 10 000, 6000, …); any other length is
 //! [`EnergyError::UnsupportedLength`]. The `n` twiddles `e^{−2πij/n}` live in a caller-owned
 //! table filled once by [`Fft::new`].
@@ -167,8 +168,55 @@ impl<'a> Fft<'a> {
                     }
                 }
             }
+            3 => {
+                // X₀ = z₀ + t₁, X₁,₂ = z₀ − t₁/2 ∓ i (√3/2)(z₁ − z₂), t₁ = z₁ + z₂.
+                let s3 = 0.866_025_403_784_438_6;
+                for s in 0..r {
+                    for k in 0..l {
+                        let z0 = x[k + l * s];
+                        let z1 = w[k * tw_step] * x[k + l * (s + r)];
+                        let z2 = w[2 * k * tw_step] * x[k + l * (s + 2 * r)];
+                        let t1 = z1 + z2;
+                        let t2 = z0 - t1 * 0.5;
+                        let t3 = (z1 - z2) * s3;
+                        let mit3 = C::new(t3.im, -t3.re);
+                        let o = k + lp * s;
+                        y[o] = z0 + t1;
+                        y[o + l] = t2 + mit3;
+                        y[o + 2 * l] = t2 - mit3;
+                    }
+                }
+            }
+            5 => {
+                // With t₁ = z₁ + z₄, t₂ = z₂ + z₃, t₃ = z₁ − z₄, t₄ = z₂ − z₃ and
+                // cⱼ = cos(2πj/5), sⱼ = sin(2πj/5): X₀ = z₀ + t₁ + t₂,
+                // X₁,₄ = z₀ + c₁t₁ + c₂t₂ ∓ i(s₁t₃ + s₂t₄), X₂,₃ = z₀ + c₂t₁ + c₁t₂ ∓ i(s₂t₃ − s₁t₄).
+                let (c1, c2) = (0.309_016_994_374_947_45, -0.809_016_994_374_947_5);
+                let (s1, s2) = (0.951_056_516_295_153_5, 0.587_785_252_292_473_1);
+                for s in 0..r {
+                    for k in 0..l {
+                        let z0 = x[k + l * s];
+                        let z1 = w[k * tw_step] * x[k + l * (s + r)];
+                        let z2 = w[2 * k * tw_step] * x[k + l * (s + 2 * r)];
+                        let z3 = w[3 * k * tw_step] * x[k + l * (s + 3 * r)];
+                        let z4 = w[4 * k * tw_step] * x[k + l * (s + 4 * r)];
+                        let (t1, t2, t3, t4) = (z1 + z4, z2 + z3, z1 - z4, z2 - z3);
+                        let a1 = z0 + t1 * c1 + t2 * c2;
+                        let a2 = z0 + t1 * c2 + t2 * c1;
+                        let b1 = t3 * s1 + t4 * s2;
+                        let b2 = t3 * s2 - t4 * s1;
+                        let (mib1, mib2) = (C::new(b1.im, -b1.re), C::new(b2.im, -b2.re));
+                        let o = k + lp * s;
+                        y[o] = z0 + t1 + t2;
+                        y[o + l] = a1 + mib1;
+                        y[o + 2 * l] = a2 + mib2;
+                        y[o + 3 * l] = a2 - mib2;
+                        y[o + 4 * l] = a1 - mib1;
+                    }
+                }
+            }
             _ => {
-                // Radix 3, 5, 7: the p-point DFT directly, ω_p^j = w[j n/p].
+                // Radix 7: the p-point DFT directly, ω_p^j = w[j n/p].
                 let wp = n / p;
                 let mut z = [C::new(0.0, 0.0); 7];
                 for s in 0..r {

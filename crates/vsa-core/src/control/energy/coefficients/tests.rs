@@ -54,7 +54,8 @@ fn the_costs_of_the_accumulated_coefficients_are_the_direct_integrals() {
         assert!(rel(pea.j1(k, e), j1) < 1e-10, "{k} {e}");
         assert!(rel(pea.j2(k, e), j2) < 1e-10, "{k} {e}");
     }
-    // The buffer path gives the same bits as the analytic path.
+    // The buffer path (one tight loop, sums scaled by dt at the end) agrees with the analytic
+    // path (push per sample).
     let mut b: [Vec<f64>; 6] = core::array::from_fn(|_| vec![0.0; n]);
     for i in 0..n {
         let d = tr.at(i as f64 * dt);
@@ -63,9 +64,54 @@ fn the_costs_of_the_accumulated_coefficients_are_the_direct_integrals() {
             buf[i] = x;
         }
     }
-    let got =
+    let (gs, gp) =
         cycle_coefficients(0, jm, None, t, &b[0], &b[1], &b[2], &b[3], &b[4], &b[5]).expect("ok");
-    assert_eq!(got, (sea, pea));
+    let sv = |c: &SeaCoefficients| [c.a_s, c.b_s, c.c_s, c.d_s, c.e_s, c.f_s, c.g_s, c.h_s];
+    let pv = |c: &PeaCoefficients| {
+        [
+            c.period_secs,
+            c.a_p,
+            c.b_p,
+            c.c_p,
+            c.d_p,
+            c.e_p,
+            c.f_p,
+            c.h_p,
+            c.i_p,
+            c.l_p,
+            c.m_p,
+            c.n_p,
+        ]
+    };
+    for (g, e) in sv(&gs)
+        .into_iter()
+        .zip(sv(&sea))
+        .chain(pv(&gp).into_iter().zip(pv(&pea)))
+    {
+        assert!((g - e).abs() <= 1e-12 * e.abs().max(1e-9), "{g} vs {e}");
+    }
+    // A NaN or a torque beyond the limit in the buffers is found at its sample.
+    let mut bad = b[4].clone();
+    bad[37] = f64::NAN;
+    assert_eq!(
+        cycle_coefficients(1, jm, None, t, &b[0], &b[1], &b[2], &b[3], &bad, &b[5]),
+        Err(EnergyError::NonFinite {
+            quantity: "fd",
+            joint: 1,
+            sample: 37
+        })
+    );
+    let mut big = b[3].clone();
+    big[100] = 7.0;
+    assert_eq!(
+        cycle_coefficients(1, jm, Some(5.0), t, &b[0], &b[1], &b[2], &big, &b[4], &b[5]),
+        Err(EnergyError::TorqueLimit {
+            joint: 1,
+            sample: 100,
+            torque_nm: 7.0,
+            limit_nm: 5.0
+        })
+    );
 }
 
 /// The closed forms for `q = A sin ωt`, `f = M q̈` (no gravity, no damping, `B = 0`): with
