@@ -27,6 +27,11 @@
 //! [`EnergyError::UnsupportedLength`]. The `n` twiddles `e^{−2πij/n}` live in a caller-owned
 //! table filled once by [`Fft::new`].
 //!
+//! A real signal's transform and a real result's inverse use one `n/2`-point complex FFT each
+//! (even `n ≥ 16`; the even and odd samples packed as real and imaginary parts), so
+//! [`SpectralDifferentiator::derivatives`] costs one half-length forward, one full-length inverse
+//! (`ẋ + iẍ`) and, with a low-pass, one half-length inverse (`x`).
+//!
 //! Stage with radix `p` after `L` points have been combined (`L' = pL`, `r' = n/L'`): with the
 //! partial transforms stored at `y[k + L s]`,
 //! `y'[k + Lq + L's'] = Σ_{m<p} ω_p^{mq} ω_{L'}^{mk} y[k + L(s' + r'm)]`, `ω_N = e^{−2πi/N}`.
@@ -44,11 +49,28 @@ type C = Complex<f64>;
 const MAX_STAGES: usize = 64;
 
 /// A planned FFT of one length, over a caller-owned twiddle table.
-#[derive(Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Fft<'a> {
+    /// `e^{−2πij/N}` for the table's length `N`, a multiple of `n`.
     twiddles: &'a [C],
+    n: usize,
     radices: [u8; MAX_STAGES],
     stages: usize,
+}
+
+/// The stages of an `n`-point FFT, or `None` if `n` has a prime factor above 7.
+fn factor(n: usize) -> Option<([u8; MAX_STAGES], usize)> {
+    let mut radices = [0u8; MAX_STAGES];
+    let mut stages = 0;
+    let mut rest = n;
+    for p in [4usize, 2, 3, 5, 7] {
+        while rest.is_multiple_of(p) {
+            radices[stages] = p as u8;
+            stages += 1;
+            rest /= p;
+        }
+    }
+    (rest == 1).then_some((radices, stages))
 }
 
 impl<'a> Fft<'a> {
@@ -59,19 +81,9 @@ impl<'a> Fft<'a> {
         if n < 8 {
             return Err(EnergyError::UnsupportedLength { len: n });
         }
-        let mut radices = [0u8; MAX_STAGES];
-        let mut stages = 0;
-        let mut rest = n;
-        for p in [4usize, 2, 3, 5, 7] {
-            while rest.is_multiple_of(p) {
-                radices[stages] = p as u8;
-                stages += 1;
-                rest /= p;
-            }
-        }
-        if rest != 1 {
+        let Some((radices, stages)) = factor(n) else {
             return Err(EnergyError::UnsupportedLength { len: n });
-        }
+        };
         let step = -core::f64::consts::TAU / n as f64;
         for (j, w) in twiddles.iter_mut().enumerate() {
             let (s, c) = sin_cos(step * j as f64);
@@ -79,6 +91,23 @@ impl<'a> Fft<'a> {
         }
         Ok(Self {
             twiddles,
+            n,
+            radices,
+            stages,
+        })
+    }
+
+    /// The `n/2`-point FFT on the same table (its twiddles are every other one), for even `n`
+    /// with `n/2 ≥ 8`; the real-signal transforms use it.
+    pub fn half(&self) -> Option<Fft<'a>> {
+        let h = self.n / 2;
+        if !self.n.is_multiple_of(2) || h < 8 {
+            return None;
+        }
+        let (radices, stages) = factor(h)?;
+        Some(Fft {
+            twiddles: self.twiddles,
+            n: h,
             radices,
             stages,
         })
@@ -86,12 +115,12 @@ impl<'a> Fft<'a> {
 
     /// The length `n`.
     pub fn len(&self) -> usize {
-        self.twiddles.len()
+        self.n
     }
 
     /// Never true (`n ≥ 8`); for clippy's `len_without_is_empty`.
     pub fn is_empty(&self) -> bool {
-        self.twiddles.is_empty()
+        self.n == 0
     }
 
     /// `X_b = Σ_i x_i e^{−2πi b i/n}` in place; `data` and `scratch` of length `n`.
@@ -136,7 +165,9 @@ impl<'a> Fft<'a> {
         let n = self.len();
         let lp = l * p;
         let r = n / lp;
-        let tw_step = n / lp;
+        // ω_{L'}^{j} of this length is entry j N/L' of the N-entry table.
+        let big = self.twiddles.len();
+        let tw_step = big / lp;
         let w = self.twiddles;
         match p {
             2 => {
@@ -217,7 +248,7 @@ impl<'a> Fft<'a> {
             }
             _ => {
                 // Radix 7: the p-point DFT directly, ω_p^j = w[j n/p].
-                let wp = n / p;
+                let wp = big / p;
                 let mut z = [C::new(0.0, 0.0); 7];
                 for s in 0..r {
                     for k in 0..l {
@@ -290,18 +321,16 @@ impl<'a> SpectralDifferentiator<'a> {
         positive("period_secs", period_secs)?;
         check_samples(signal.len())?;
         check_len("signal", signal.len(), n)?;
-        let (spectrum, rest) = self.workspace.split_at_mut(n);
-        for (i, (s, &x)) in spectrum.iter_mut().zip(signal).enumerate() {
-            if !x.is_finite() {
-                return Err(EnergyError::NonFinite {
-                    quantity: "signal",
-                    joint: 0,
-                    sample: i,
-                });
-            }
-            *s = C::new(x, 0.0);
+        if let Some(i) = signal.iter().position(|x| !x.is_finite()) {
+            return Err(EnergyError::NonFinite {
+                quantity: "signal",
+                joint: 0,
+                sample: i,
+            });
         }
-        self.fft.forward(spectrum, &mut rest[n..])
+        let (spectrum, rest) = self.workspace.split_at_mut(n);
+        let (work, scratch) = rest.split_at_mut(n);
+        forward_real(&self.fft, signal, spectrum, work, scratch)
     }
 
     /// `out ← d^k x/dt^k` of the cycle `signal` (period `period_secs`), low-passed to
@@ -336,11 +365,8 @@ impl<'a> SpectralDifferentiator<'a> {
             };
             *x *= ik * mag;
         }
-        self.fft.inverse(spectrum, &mut rest[n..])?;
-        for (o, x) in out.iter_mut().zip(spectrum.iter()) {
-            *o = x.re;
-        }
-        Ok(())
+        let (work, scratch) = rest.split_at_mut(n);
+        inverse_real(&self.fft, spectrum, out, work, scratch)
     }
 
     /// The cycle and its first two derivatives at once: `f ← x` (low-passed if
@@ -386,15 +412,93 @@ impl<'a> SpectralDifferentiator<'a> {
             *b = z.im;
         }
         if filtering {
-            self.fft.inverse(spectrum, scratch)?;
-            for (o, x) in f.iter_mut().zip(spectrum.iter()) {
-                *o = x.re;
-            }
+            inverse_real(&self.fft, spectrum, f, work, scratch)?;
         } else {
             f.copy_from_slice(signal);
         }
         Ok(())
     }
+}
+
+/// `spectrum ← FFT(signal)` of a real signal (length `n`; `work`, `scratch` of length `n`).
+///
+/// For even `n` with an `n/2`-point plan, by one half-length complex FFT: with
+/// `z_k = x_{2k} + i x_{2k+1}` and `Z = FFT_{n/2}(z)`, the even and odd samples' transforms are
+/// `E_b = (Z_b + conj Z_{n/2−b})/2` and `O_b = (Z_b − conj Z_{n/2−b})/(2i)`, and
+/// `X_b = E_b + ω_n^b O_b`, `X_{n−b} = conj X_b`.
+fn forward_real(
+    fft: &Fft<'_>,
+    signal: &[f64],
+    spectrum: &mut [C],
+    work: &mut [C],
+    scratch: &mut [C],
+) -> Result<(), EnergyError> {
+    let n = fft.len();
+    let Some(half) = fft.half() else {
+        for (s, &x) in spectrum.iter_mut().zip(signal) {
+            *s = C::new(x, 0.0);
+        }
+        return fft.forward(spectrum, scratch);
+    };
+    let h = n / 2;
+    for (k, z) in work[..h].iter_mut().enumerate() {
+        *z = C::new(signal[2 * k], signal[2 * k + 1]);
+    }
+    half.forward(&mut work[..h], &mut scratch[..h])?;
+    let step = fft.twiddles.len() / n;
+    for b in 0..=h {
+        let zb = work[b % h];
+        let zc = work[(h - b) % h].conj();
+        let e = (zb + zc) * 0.5;
+        let d = (zb - zc) * 0.5;
+        // O = d / i = −i d.
+        let o = C::new(d.im, -d.re);
+        let x = e + fft.twiddles[b * step] * o;
+        spectrum[b] = x;
+        if b > 0 && b < h {
+            spectrum[n - b] = x.conj();
+        }
+    }
+    Ok(())
+}
+
+/// `out ← Re IFFT(spectrum)`, for a Hermitian `spectrum` (a real signal's); `work`,
+/// `scratch` of length `n`; `spectrum` is left unchanged.
+///
+/// For even `n` with an `n/2`-point plan, by one half-length inverse: with
+/// `E_k = (X_k + X_{k+n/2})/2` and `O_k = (X_k − X_{k+n/2}) ω_n^{−k}/2` (the even and odd
+/// samples' transforms), `IFFT_{n/2}(E + iO)_k = x_{2k} + i x_{2k+1}`.
+fn inverse_real(
+    fft: &Fft<'_>,
+    spectrum: &[C],
+    out: &mut [f64],
+    work: &mut [C],
+    scratch: &mut [C],
+) -> Result<(), EnergyError> {
+    let n = fft.len();
+    let Some(half) = fft.half() else {
+        work.copy_from_slice(spectrum);
+        fft.inverse(work, scratch)?;
+        for (o, x) in out.iter_mut().zip(work.iter()) {
+            *o = x.re;
+        }
+        return Ok(());
+    };
+    let h = n / 2;
+    let step = fft.twiddles.len() / n;
+    for (k, z) in work[..h].iter_mut().enumerate() {
+        let (a, b) = (spectrum[k], spectrum[k + h]);
+        let e = (a + b) * 0.5;
+        let o = (a - b) * fft.twiddles[k * step].conj() * 0.5;
+        // z = e + i o.
+        *z = C::new(e.re - o.im, e.im + o.re);
+    }
+    half.inverse(&mut work[..h], &mut scratch[..h])?;
+    for (k, z) in work[..h].iter().enumerate() {
+        out[2 * k] = z.re;
+        out[2 * k + 1] = z.im;
+    }
+    Ok(())
 }
 
 /// The open cycle of a closed one: `closed` holds `n + 1` samples at `t_i = iT/n`,
@@ -471,6 +575,40 @@ mod tests {
                 .iter()
                 .zip(&x)
                 .map(|(a, b)| (a - b).norm_sqr().sqrt())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-13 * n as f64, "{n}: round trip {err}");
+        }
+    }
+
+    #[test]
+    fn the_real_transforms_are_the_complex_ones() {
+        // Odd n and n/2 < 8 take the full complex path, the others the half-length one.
+        for n in [8usize, 15, 16, 30, 45, 64, 250, 1000] {
+            let x: Vec<f64> = (0..n)
+                .map(|i| libm::sin(0.7 * i as f64 * i as f64 + 0.3))
+                .collect();
+            let mut tw = vec![C::new(0.0, 0.0); n];
+            let fft = Fft::new(&mut tw).expect("supported");
+            assert_eq!(fft.half().is_some(), n % 2 == 0 && n >= 16, "{n}");
+            let (mut spec, mut work, mut scratch) = (
+                vec![C::new(0.0, 0.0); n],
+                vec![C::new(0.0, 0.0); n],
+                vec![C::new(0.0, 0.0); n],
+            );
+            forward_real(&fft, &x, &mut spec, &mut work, &mut scratch).expect("ok");
+            let d = naive_dft(&x.iter().map(|&v| C::new(v, 0.0)).collect::<Vec<_>>());
+            let err = spec
+                .iter()
+                .zip(&d)
+                .map(|(a, b)| (a - b).norm_sqr().sqrt())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-12 * n as f64, "{n}: {err}");
+            let mut back = vec![0.0; n];
+            inverse_real(&fft, &spec, &mut back, &mut work, &mut scratch).expect("ok");
+            let err = back
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
             assert!(err <= 1e-13 * n as f64, "{n}: round trip {err}");
         }
