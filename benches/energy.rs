@@ -5,7 +5,10 @@
 //! of a torque signal ≤ 100 µs. Measured here: the coefficients part, i.e. the spectral
 //! derivatives `f, ḟ, f̈` of the torque (one forward and two inverse 10 000-point FFTs,
 //! low-passed) plus the accumulation of the SEA and PEA coefficients, with the desired
-//! trajectory either given as buffers or evaluated per sample. The optimizer (eq. (46), (48),
+//! trajectory either given as buffers or evaluated per sample; and the same integrals summed on
+//! a 128-sample grid where the rectangle rule is still exact for the low-passed signals
+//! (`model_free_coefficients_resampled`: one 10 000-sample transform, the rest on 128). The
+//! optimizer (eq. (46), (48),
 //! Table 1) is not in this bench. Also measured, no target: a two-link arm's cycle of 10 000
 //! samples including its inverse dynamics (`f`, analytic `ḟ`), the spectral `f̈` and both
 //! joints' coefficients.
@@ -14,7 +17,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Complex;
-use vsa::base::control::energy::coefficients::{cycle_coefficients, model_free_coefficients};
+use vsa::base::control::energy::coefficients::{
+    cycle_coefficients, model_free_coefficients, model_free_coefficients_resampled,
+};
 use vsa::base::control::energy::dynamics::{SingleJoint, arm_cycle_fdd, sample_arm_cycle};
 use vsa::base::control::energy::spectral::SpectralDifferentiator;
 use vsa::base::control::energy::trajectory::{FourierSeries, PeriodicTrajectory};
@@ -91,6 +96,28 @@ fn from_torque(c: &mut Criterion) {
                 &mut f,
                 &mut fd,
                 &mut fdd,
+            )
+            .expect("ok")
+        })
+    });
+    // The same integrals on a 128-sample grid (exact: 128 > 4 max(H = 20, Q = 3)).
+    let mut tw_c = vec![Complex::new(0.0, 0.0); 128];
+    let mut ws_c = vec![Complex::new(0.0, 0.0); 3 * 128];
+    let mut coarse = SpectralDifferentiator::new(&mut tw_c, &mut ws_c).expect("ok");
+    let (mut fc, mut fdc, mut fddc) = (vec![0.0; 128], vec![0.0; 128], vec![0.0; 128]);
+    g.bench_function("model_free_resampled_128", |b| {
+        b.iter(|| {
+            model_free_coefficients_resampled(
+                &mut sd,
+                &mut coarse,
+                black_box(&tr),
+                20,
+                black_box(&torque),
+                JM,
+                Some(10.0),
+                &mut fc,
+                &mut fdc,
+                &mut fddc,
             )
             .expect("ok")
         })

@@ -16,7 +16,10 @@
 //! - [`cycle_coefficients`]: one joint from sampled buffers of one cycle.
 //! - [`single_joint_coefficients`]: the §3.4.1 joint on an analytic trajectory, no buffers.
 //! - [`model_free_coefficients`] (§3.6.1): from a measured torque cycle `f_a`, its derivatives
-//!   by low-passed spectral differentiation (see [`super::spectral`]).
+//!   by low-passed spectral differentiation (see [`super::spectral`]);
+//!   [`model_free_coefficients_resampled`] the same integrals on a coarse grid where the
+//!   rectangle rule is still exact (band-limited integrands), so the trajectory and the sums
+//!   cost `m ≪ n` samples.
 
 use crate::error::{ConfigError, non_negative, positive};
 
@@ -356,6 +359,52 @@ pub fn model_free_coefficients<T: PeriodicTrajectory + ?Sized>(
     let mut acc = CoefficientAccumulator::new(0, motor_inertia_kg_m2, torque_limit_nm)?;
     let dt = period / n as f64;
     for i in 0..n {
+        let d = trajectory.at(i as f64 * dt);
+        acc.push(
+            &CycleSample {
+                q: d.q,
+                qd: d.qd,
+                qdd: d.qdd,
+                f: f[i],
+                fd: fd[i],
+                fdd: fdd[i],
+            },
+            dt,
+        )?;
+    }
+    acc.finish()
+}
+
+/// [`model_free_coefficients`] on a coarse grid: the measured cycle (`n` samples) is
+/// transformed once, low-passed to `H = cutoff_harmonic` harmonics and synthesized on
+/// `m = coarse.len()` samples ([`SpectralDifferentiator::resampled_derivatives`]; `f, fd, fdd`
+/// of length `m`), where the trajectory is evaluated and the coefficients summed.
+///
+/// **Exactness:** the low-passed `f, ḟ, f̈` have `H` harmonics; if `q_d` has `Q` (a
+/// [`super::trajectory::Sinusoid`] 1, a [`super::trajectory::FourierSeries`] its count),
+/// every integrand has degree `≤ 4 max(H, Q)`, and with `m > 4 max(H, Q)` the rectangle rule
+/// on `m` points gives the `n`-point sums of [`model_free_coefficients`] up to rounding (both
+/// are exact). For a trajectory that is not band-limited it is an approximation. The torque
+/// limit is checked at the `m` coarse samples only.
+#[allow(clippy::too_many_arguments)]
+pub fn model_free_coefficients_resampled<T: PeriodicTrajectory + ?Sized>(
+    spectral: &mut SpectralDifferentiator<'_>,
+    coarse: &mut SpectralDifferentiator<'_>,
+    trajectory: &T,
+    cutoff_harmonic: usize,
+    measured: &[f64],
+    motor_inertia_kg_m2: f64,
+    torque_limit_nm: Option<f64>,
+    f: &mut [f64],
+    fd: &mut [f64],
+    fdd: &mut [f64],
+) -> Result<(SeaCoefficients, PeaCoefficients), EnergyError> {
+    let period = positive("period_secs", trajectory.period_secs())?;
+    spectral.resampled_derivatives(coarse, period, cutoff_harmonic, measured, f, fd, fdd)?;
+    let m = coarse.len();
+    let mut acc = CoefficientAccumulator::new(0, motor_inertia_kg_m2, torque_limit_nm)?;
+    let dt = period / m as f64;
+    for i in 0..m {
         let d = trajectory.at(i as f64 * dt);
         acc.push(
             &CycleSample {

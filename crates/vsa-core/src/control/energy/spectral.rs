@@ -387,6 +387,72 @@ impl<'a> SpectralDifferentiator<'a> {
         check_len("fd", fd.len(), n)?;
         check_len("fdd", fdd.len(), n)?;
         self.transform(period_secs, signal)?;
+        self.synthesize(period_secs, cutoff_harmonic, Some(signal), f, fd, fdd)
+    }
+
+    /// The low-passed cycle and its first two derivatives on a coarser grid of `m` samples
+    /// (`coarse`'s length, `t_j = jT/m`): the `n`-sample `signal` is transformed here, its
+    /// harmonics `|h| ≤ cutoff_harmonic` are moved to `coarse`'s spectrum (scaled by `m/n`)
+    /// and synthesized there into `f, fd, fdd` (length `m`). The values are those of the same
+    /// band-limited interpolant as [`Self::derivatives`], at the coarse instants. Needs
+    /// `2 · cutoff_harmonic < m ≤ n`.
+    ///
+    /// Why: every coefficient integrand is a product of at most four such signals and of `q_d`
+    /// factors, so with `q_d` of `Q` harmonics its degree is at most `4 max(H, Q)`, and the
+    /// periodic rectangle rule on `m > 4 max(H, Q)` samples is exact for it
+    /// (see [`super::coefficients::model_free_coefficients_resampled`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn resampled_derivatives(
+        &mut self,
+        coarse: &mut SpectralDifferentiator<'_>,
+        period_secs: f64,
+        cutoff_harmonic: usize,
+        signal: &[f64],
+        f: &mut [f64],
+        fd: &mut [f64],
+        fdd: &mut [f64],
+    ) -> Result<(), EnergyError> {
+        let (n, m) = (self.len(), coarse.len());
+        if m > n || 2 * cutoff_harmonic >= m {
+            return Err(crate::error::ConfigError::new(
+                "cutoff_harmonic",
+                cutoff_harmonic as f64,
+                crate::error::Allowed::AtMost {
+                    max: ((m.min(n + 1) - 1) / 2) as f64,
+                    reason: "the coarse grid (no longer than the cycle) must hold harmonics ±H \
+                             below its Nyquist bin",
+                },
+            )
+            .into());
+        }
+        check_len("f", f.len(), m)?;
+        check_len("fd", fd.len(), m)?;
+        check_len("fdd", fdd.len(), m)?;
+        self.transform(period_secs, signal)?;
+        let x = &self.workspace[..n];
+        let scale = m as f64 / n as f64;
+        let y = &mut coarse.workspace[..m];
+        y.fill(C::new(0.0, 0.0));
+        y[0] = x[0] * scale;
+        for h in 1..=cutoff_harmonic {
+            y[h] = x[h] * scale;
+            y[m - h] = x[n - h] * scale;
+        }
+        coarse.synthesize(period_secs, Some(cutoff_harmonic), None, f, fd, fdd)
+    }
+
+    /// From the spectrum in `workspace[..n]`: `fd + i fdd ← IFFT(D₁ + iD₂)` and `f` low-passed
+    /// (or `unfiltered` copied when nothing is cut).
+    fn synthesize(
+        &mut self,
+        period_secs: f64,
+        cutoff_harmonic: Option<usize>,
+        unfiltered: Option<&[f64]>,
+        f: &mut [f64],
+        fd: &mut [f64],
+        fdd: &mut [f64],
+    ) -> Result<(), EnergyError> {
+        let n = self.len();
         let filtering = cutoff_harmonic.is_some_and(|c| 2 * c < n);
         let (spectrum, rest) = self.workspace.split_at_mut(n);
         let (work, scratch) = rest.split_at_mut(n);
@@ -411,10 +477,9 @@ impl<'a> SpectralDifferentiator<'a> {
             *a = z.re;
             *b = z.im;
         }
-        if filtering {
-            inverse_real(&self.fft, spectrum, f, work, scratch)?;
-        } else {
-            f.copy_from_slice(signal);
+        match unfiltered {
+            Some(signal) if !filtering => f.copy_from_slice(signal),
+            _ => inverse_real(&self.fft, spectrum, f, work, scratch)?,
         }
         Ok(())
     }

@@ -432,6 +432,55 @@ fn model_free_coefficients_from_a_noisy_torque_are_close_to_the_noise_free_ones(
             100.0 * rel(g, e)
         );
     }
+    // On a coarse grid of m = 32 > 4 max(H = 6, Q = 2) samples the same integrals, exactly.
+    let mut tw_c = vec![Complex::new(0.0, 0.0); 32];
+    let mut ws_c = vec![Complex::new(0.0, 0.0); 96];
+    let mut coarse = SpectralDifferentiator::new(&mut tw_c, &mut ws_c).expect("ok");
+    let (mut fc, mut fdc, mut fddc) = (vec![0.0; 32], vec![0.0; 32], vec![0.0; 32]);
+    let (sea_c, pea_c) = model_free_coefficients_resampled(
+        &mut sd,
+        &mut coarse,
+        &tr,
+        cutoff,
+        open,
+        jm,
+        None,
+        &mut fc,
+        &mut fdc,
+        &mut fddc,
+    )
+    .expect("ok");
+    for (g, e) in [
+        (sea_c.a_s, sea.a_s),
+        (sea_c.b_s, sea.b_s),
+        (sea_c.c_s, sea.c_s),
+        (sea_c.d_s, sea.d_s),
+        (sea_c.e_s, sea.e_s),
+        (sea_c.f_s, sea.f_s),
+        (sea_c.g_s, sea.g_s),
+        (sea_c.h_s, sea.h_s),
+        (pea_c.a_p, pea.a_p),
+        (pea_c.c_p, pea.c_p),
+        (pea_c.f_p, pea.f_p),
+        (pea_c.i_p, pea.i_p),
+        (pea_c.n_p, pea.n_p),
+        (pea_c.period_secs, pea.period_secs),
+    ] {
+        assert!(rel(g, e) < 1e-10, "coarse {g} vs fine {e}");
+    }
+    // Too coarse a grid for the cut-off is refused.
+    let mut tw_s = vec![Complex::new(0.0, 0.0); 12];
+    let mut ws_s = vec![Complex::new(0.0, 0.0); 36];
+    let mut small = SpectralDifferentiator::new(&mut tw_s, &mut ws_s).expect("ok");
+    let (mut a, mut b, mut c) = ([0.0; 12], [0.0; 12], [0.0; 12]);
+    assert!(matches!(
+        sd.resampled_derivatives(&mut small, t, 6, open, &mut a, &mut b, &mut c),
+        Err(EnergyError::Config(ConfigError {
+            field: "cutoff_harmonic",
+            value: 6.0,
+            ..
+        }))
+    ));
     // Without the low-pass the noise, amplified by ν² in f̈, swamps F_S.
     let (raw, _) = model_free_coefficients(
         &mut sd,
