@@ -45,6 +45,12 @@
 
 pub mod optimal;
 
+pub mod coefficients;
+pub mod dynamics;
+pub mod error;
+pub mod spectral;
+pub mod trajectory;
+
 /// The SEA cost coefficients of one joint over one cycle (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SeaCoefficients {
