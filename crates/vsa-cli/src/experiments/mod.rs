@@ -5,5 +5,6 @@
 //! and prints.
 
 pub mod damp;
+pub mod energy;
 pub mod ilc;
 pub mod kick;
