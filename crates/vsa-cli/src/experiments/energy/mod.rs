@@ -9,12 +9,16 @@
 //! - [`simulate`]: the same cycle run on the torque-driven plants of `vsa_sim::energy` with a
 //!   chosen spring, measuring `J₁`, `J₂` and the RMS motor current (eq. (64)).
 //!
+//! - [`map`]: the energy-saving maps of Fig. 11 (data and CSV).
+//!
 //! # The model (a deviation the paper forces)
 //! The paper gives `m₁ = 0.34 kg`, `m₂ = 0.135 kg`, `L₁ = L₂ = 0.1 m`, `J_m = 1e-5 kg m²` and
 //! `q₁ = 0.45 cos 4.5t + 1.5`, `q₂ = 1.5 cos 4.5t + 0.1`, but not where the masses sit, the
 //! links' own inertia, the plane or the damping; its `K̂ = (0.2, 0.09) N m/rad` does not follow
 //! from the parameters it states. Here, by default: **point masses at the link ends, a
 //! horizontal plane (no gravity), no damping** (issue 13 item 4).
+
+pub mod map;
 
 use serde::Serialize;
 use vsa_core::ConfigError;
