@@ -738,29 +738,8 @@ fn bessel_asymptotic(n: u32, x: f64) -> f64 {
     sqrt(2.0 / (core::f64::consts::PI * x)) * (p * c - q * s)
 }
 
-/// The single joint of eq. (62)-(63): `M q̈ + c q̇ + mgL cos q + …`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SingleJoint {
-    /// `M = mL² + I` (kg m²).
-    pub inertia_kg_m2: f64,
-    /// `c` (N m s/rad).
-    pub damping_nm_s_per_rad: f64,
-    /// `mgL` (N m).
-    pub gravity_torque_nm: f64,
-    /// `J_m` (kg m², SEA only).
-    pub motor_inertia_kg_m2: f64,
-}
-
-/// The task of §3.4.1: `q_d = B + A sin ωt`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SineTask {
-    /// `B` (rad).
-    pub offset_rad: f64,
-    /// `A` (rad), `> 0`.
-    pub amplitude_rad: f64,
-    /// `ω` (rad/s), `> 0`.
-    pub omega_rad_per_sec: f64,
-}
+pub use super::dynamics::SingleJoint;
+pub use super::trajectory::Sinusoid;
 
 /// A PEA stiffness and pre-load from a closed form.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -771,25 +750,24 @@ pub struct StiffnessPreload {
     pub preload_rad: f64,
 }
 
-fn check_joint(j: &SingleJoint, t: &SineTask) -> Result<(), ConfigError> {
+fn check_joint(j: &SingleJoint, t: &Sinusoid) -> Result<(), ConfigError> {
     positive("inertia_kg_m2", j.inertia_kg_m2)?;
     non_negative("damping_nm_s_per_rad", j.damping_nm_s_per_rad)?;
-    finite("gravity_torque_nm", j.gravity_torque_nm)?;
-    non_negative("motor_inertia_kg_m2", j.motor_inertia_kg_m2)?;
+    finite("mgl_nm", j.mgl_nm)?;
     finite("offset_rad", t.offset_rad)?;
     positive("amplitude_rad", t.amplitude_rad)?;
-    positive("omega_rad_per_sec", t.omega_rad_per_sec)?;
+    positive("omega_rad_per_s", t.omega_rad_per_s)?;
     Ok(())
 }
 
 /// §3.4.1's PEA `J₁` optimum: `K̂ = ω²M + 8mgL J₂(A) sin B / A²`,
 /// `q̂_e = B + 2mgL A J₁(A) cos B / (A²ω²M + 8mgL J₂(A) sin B)` (as printed; the damping `c`
 /// does not enter).
-pub fn pea_j1_single_joint(j: &SingleJoint, t: &SineTask) -> Result<StiffnessPreload, ConfigError> {
+pub fn pea_j1_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPreload, ConfigError> {
     check_joint(j, t)?;
-    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
+    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_s);
     let (sb, cb) = sin_cos(b);
-    let mgl = j.gravity_torque_nm;
+    let mgl = j.mgl_nm;
     let k = w * w * j.inertia_kg_m2 + 8.0 * mgl * bessel_j(2, a) * sb / (a * a);
     Ok(StiffnessPreload {
         stiffness_nm_per_rad: k,
@@ -800,11 +778,11 @@ pub fn pea_j1_single_joint(j: &SingleJoint, t: &SineTask) -> Result<StiffnessPre
 /// §3.4.1's PEA `J₂` optimum, **corrected**: `K̂ = ω²M + 2mgL J₁(A) sin B / A`,
 /// `q̂_e = B + mgL J₀(A) cos B / K̂ = B + A mgL J₀(A) cos B / (A ω² M + 2mgL J₁(A) sin B)`
 /// (the paper prints `A²ω²M` in the last denominator; see the [module docs](self)).
-pub fn pea_j2_single_joint(j: &SingleJoint, t: &SineTask) -> Result<StiffnessPreload, ConfigError> {
+pub fn pea_j2_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPreload, ConfigError> {
     check_joint(j, t)?;
-    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
+    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_s);
     let (sb, cb) = sin_cos(b);
-    let mgl = j.gravity_torque_nm;
+    let mgl = j.mgl_nm;
     let k = w * w * j.inertia_kg_m2 + 2.0 * mgl * bessel_j(1, a) * sb / a;
     Ok(StiffnessPreload {
         stiffness_nm_per_rad: k,
@@ -814,22 +792,23 @@ pub fn pea_j2_single_joint(j: &SingleJoint, t: &SineTask) -> Result<StiffnessPre
 
 /// §3.4.1's small-amplitude PEA stiffness (both costs): `K = ω²M + mgL sin B`, the resonance
 /// of the joint linearized at `q = B`.
-pub fn pea_small_amplitude_stiffness(j: &SingleJoint, t: &SineTask) -> Result<f64, ConfigError> {
+pub fn pea_small_amplitude_stiffness(j: &SingleJoint, t: &Sinusoid) -> Result<f64, ConfigError> {
     check_joint(j, t)?;
-    let w = t.omega_rad_per_sec;
-    Ok(w * w * j.inertia_kg_m2 + j.gravity_torque_nm * sin_cos(t.offset_rad).0)
+    let w = t.omega_rad_per_s;
+    Ok(w * w * j.inertia_kg_m2 + j.mgl_nm * sin_cos(t.offset_rad).0)
 }
 
 /// §3.4.1's small-amplitude SEA `J₂` stiffness for `B = 0`, `c = 0`:
 /// `K = M J_m ω²/(M + J_m)`.
 pub fn sea_j2_small_amplitude_stiffness(
     j: &SingleJoint,
+    motor_inertia_kg_m2: f64,
     omega_rad_per_sec: f64,
 ) -> Result<f64, ConfigError> {
     positive("inertia_kg_m2", j.inertia_kg_m2)?;
-    positive("motor_inertia_kg_m2", j.motor_inertia_kg_m2)?;
+    positive("motor_inertia_kg_m2", motor_inertia_kg_m2)?;
     positive("omega_rad_per_sec", omega_rad_per_sec)?;
-    let (m, jm) = (j.inertia_kg_m2, j.motor_inertia_kg_m2);
+    let (m, jm) = (j.inertia_kg_m2, motor_inertia_kg_m2);
     Ok(m * jm * omega_rad_per_sec * omega_rad_per_sec / (m + jm))
 }
 

@@ -5,6 +5,46 @@ use std::vec::Vec;
 
 const TAU: f64 = core::f64::consts::TAU;
 
+/// The test joint: eq. (62)-(63)'s constants and the motor inertia.
+#[derive(Clone, Copy, Debug)]
+struct TestJoint {
+    inertia_kg_m2: f64,
+    damping_nm_s_per_rad: f64,
+    gravity_torque_nm: f64,
+    motor_inertia_kg_m2: f64,
+}
+
+impl TestJoint {
+    /// As the closed forms take it.
+    fn joint(&self) -> SingleJoint {
+        SingleJoint {
+            inertia_kg_m2: self.inertia_kg_m2,
+            mgl_nm: self.gravity_torque_nm,
+            damping_nm_s_per_rad: self.damping_nm_s_per_rad,
+        }
+    }
+}
+
+/// The test task `q_d = B + A sin ωt`.
+#[derive(Clone, Copy, Debug)]
+struct Task {
+    offset_rad: f64,
+    amplitude_rad: f64,
+    omega_rad_per_sec: f64,
+}
+
+impl Task {
+    /// As the closed forms take it.
+    fn sinusoid(&self) -> Sinusoid {
+        Sinusoid {
+            offset_rad: self.offset_rad,
+            amplitude_rad: self.amplitude_rad,
+            omega_rad_per_s: self.omega_rad_per_sec,
+            phase_rad: 0.0,
+        }
+    }
+}
+
 /// One cycle of `q_d = B + A sin ωt` for the joint of eq. (62)-(63): `f = M q̈ + c q̇ + mgL cos q`
 /// and its derivatives, sampled at the midpoints of `n` cells.
 struct Sampled {
@@ -18,7 +58,7 @@ struct Sampled {
 }
 
 impl Sampled {
-    fn new(j: &SingleJoint, t: &SineTask, n: usize) -> Self {
+    fn new(j: &TestJoint, t: &Task, n: usize) -> Self {
         let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
         let (m, c, mgl) = (j.inertia_kg_m2, j.damping_nm_s_per_rad, j.gravity_torque_nm);
         let dt = TAU / w / n as f64;
@@ -115,14 +155,14 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
 
-const JOINT: SingleJoint = SingleJoint {
+const JOINT: TestJoint = TestJoint {
     inertia_kg_m2: 0.01,
     damping_nm_s_per_rad: 0.002,
     gravity_torque_nm: 0.05,
     motor_inertia_kg_m2: 0.005,
 };
 
-const TASK: SineTask = SineTask {
+const TASK: Task = Task {
     offset_rad: 0.3,
     amplitude_rad: 0.7,
     omega_rad_per_sec: 4.0,
@@ -380,7 +420,7 @@ fn sea_j1_compares_all_roots_of_eq_46_and_the_bounds() {
 #[test]
 fn pea_table_1_meets_the_bessel_closed_forms() {
     for (b, a) in [(0.3, 0.7), (-0.8, 1.3), (0.0, 0.4), (1.2, 2.6)] {
-        let task = SineTask {
+        let task = Task {
             offset_rad: b,
             amplitude_rad: a,
             ..TASK
@@ -389,8 +429,8 @@ fn pea_table_1_meets_the_bessel_closed_forms() {
         let o1 = pea_optimum(&c, Cost::SquaredPower, wide(), wide_e()).expect("valid");
         let o2 = pea_optimum(&c, Cost::SquaredTorque, wide(), wide_e()).expect("valid");
         assert_eq!((o1.case, o2.case), (PeaCase::Interior, PeaCase::Interior));
-        let cf1 = pea_j1_single_joint(&JOINT, &task).expect("valid");
-        let cf2 = pea_j2_single_joint(&JOINT, &task).expect("valid");
+        let cf1 = pea_j1_single_joint(&JOINT.joint(), &task.sinusoid()).expect("valid");
+        let cf2 = pea_j2_single_joint(&JOINT.joint(), &task.sinusoid()).expect("valid");
         println!(
             "B = {b}, A = {a}: J1 K̂ {} vs {}, q̂_e {} vs {}; J2 K̂ {} vs {}, q̂_e {} vs {}",
             o1.stiffness_nm_per_rad,
@@ -429,7 +469,7 @@ fn the_printed_pea_j2_preload_is_wrong_and_the_corrected_one_is_optimal() {
     let k = w * w * m + 2.0 * mgl * bessel_j(1, a) * b.sin() / a;
     let printed = b + a * mgl * bessel_j(0, a) * b.cos()
         / (a * a * w * w * m + 2.0 * mgl * bessel_j(1, a) * b.sin());
-    let corrected = pea_j2_single_joint(&JOINT, &TASK)
+    let corrected = pea_j2_single_joint(&JOINT.joint(), &TASK.sinusoid())
         .expect("valid")
         .preload_rad;
     let numeric = pea_optimum(&c, Cost::SquaredTorque, wide(), wide_e()).expect("valid");
@@ -448,7 +488,7 @@ fn the_printed_pea_j2_preload_is_wrong_and_the_corrected_one_is_optimal() {
     assert!(grad(corrected).abs() <= 1e-6 * grad(printed).abs());
     assert!(c.j2(k, printed) > 1.01 * c.j2(k, corrected));
     // For A = 1 the two agree: the error is invisible in a unit-amplitude check.
-    let unit = SineTask {
+    let unit = Task {
         amplitude_rad: 1.0,
         ..TASK
     };
@@ -456,7 +496,7 @@ fn the_printed_pea_j2_preload_is_wrong_and_the_corrected_one_is_optimal() {
     let printed1 =
         b + mgl * bessel_j(0, 1.0) * b.cos() / (w * w * m + 2.0 * mgl * bessel_j(1, 1.0) * b.sin());
     let _ = k1;
-    let corrected1 = pea_j2_single_joint(&JOINT, &unit)
+    let corrected1 = pea_j2_single_joint(&JOINT.joint(), &unit.sinusoid())
         .expect("valid")
         .preload_rad;
     assert!((printed1 - corrected1).abs() <= 1e-15);
@@ -465,18 +505,18 @@ fn the_printed_pea_j2_preload_is_wrong_and_the_corrected_one_is_optimal() {
 #[test]
 fn small_amplitude_limits() {
     // PEA: both optima tend to ω²M + mgL sin B as O(A²).
-    let lim = pea_small_amplitude_stiffness(&JOINT, &TASK).expect("valid");
+    let lim = pea_small_amplitude_stiffness(&JOINT.joint(), &TASK.sinusoid()).expect("valid");
     let err = |a: f64, j1: bool| {
-        let t = SineTask {
+        let t = Task {
             amplitude_rad: a,
             ..TASK
         };
         let k = if j1 {
-            pea_j1_single_joint(&JOINT, &t)
+            pea_j1_single_joint(&JOINT.joint(), &t.sinusoid())
                 .expect("valid")
                 .stiffness_nm_per_rad
         } else {
-            pea_j2_single_joint(&JOINT, &t)
+            pea_j2_single_joint(&JOINT.joint(), &t.sinusoid())
                 .expect("valid")
                 .stiffness_nm_per_rad
         };
@@ -488,14 +528,19 @@ fn small_amplitude_limits() {
         assert!((e1 / e2 - 4.0).abs() <= 0.01, "O(A²): {}", e1 / e2);
     }
     // SEA, B = 0, c = 0: the J₂ optimum of the coefficients tends to M J_m ω²/(M + J_m).
-    let joint = SingleJoint {
+    let joint = TestJoint {
         damping_nm_s_per_rad: 0.0,
         ..JOINT
     };
-    let lim = sea_j2_small_amplitude_stiffness(&joint, TASK.omega_rad_per_sec).expect("valid");
+    let lim = sea_j2_small_amplitude_stiffness(
+        &joint.joint(),
+        joint.motor_inertia_kg_m2,
+        TASK.omega_rad_per_sec,
+    )
+    .expect("valid");
     let mut errs = [0.0; 2];
     for (i, a) in [0.02, 0.01].into_iter().enumerate() {
-        let t = SineTask {
+        let t = Task {
             offset_rad: 0.0,
             amplitude_rad: a,
             ..TASK
@@ -516,7 +561,7 @@ fn small_amplitude_limits() {
 /// one period, driven by the feed-forward of the motor trajectory `θ_d = q_d + f/K` (eq. (41);
 /// `θ̇_d`, `θ̈_d` by 5-point finite differences) plus a motor PD, and integrate the applied
 /// torque: `(J₁, J₂, max |q − q_d|)`.
-fn simulate_sea(j: &SingleJoint, t: &SineTask, k: f64, steps: usize) -> (f64, f64, f64) {
+fn simulate_sea(j: &TestJoint, t: &Task, k: f64, steps: usize) -> (f64, f64, f64) {
     let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
     let (m, c, mgl, jm) = (
         j.inertia_kg_m2,
@@ -596,7 +641,7 @@ fn simulate_sea(j: &SingleJoint, t: &SineTask, k: f64, steps: usize) -> (f64, f6
 
 /// Brute force for the PEA joint of eq. (63): RK4 of the link with the parallel spring, the
 /// motor torque from the simulated state (inverse dynamics of eq. (63) plus a PD), integrated.
-fn simulate_pea(j: &SingleJoint, t: &SineTask, k: f64, e: f64, steps: usize) -> (f64, f64) {
+fn simulate_pea(j: &TestJoint, t: &Task, k: f64, e: f64, steps: usize) -> (f64, f64) {
     let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
     let (m, c, mgl) = (j.inertia_kg_m2, j.damping_nm_s_per_rad, j.gravity_torque_nm);
     let des = |tt: f64| {
@@ -717,7 +762,7 @@ fn pea_optima_match_a_brute_force_simulation() {
         };
         // A grid about the linearized resonance and q_e = B (not the answer), refined twice.
         let (mut k0, mut e0) = (
-            pea_small_amplitude_stiffness(&JOINT, &TASK).expect("valid"),
+            pea_small_amplitude_stiffness(&JOINT.joint(), &TASK.sinusoid()).expect("valid"),
             TASK.offset_rad,
         );
         let (mut dk, mut de) = (0.5 * k0, 1.0);
@@ -904,13 +949,13 @@ fn nonlinear_pea_with_preload_search_is_table_1_for_a_linear_spring() {
 
 #[test]
 fn nonlinear_qbmove_spring_search_and_motor_derivatives() {
-    let joint = SingleJoint {
+    let joint = TestJoint {
         inertia_kg_m2: 0.1,
         damping_nm_s_per_rad: 0.01,
         gravity_torque_nm: 0.3,
         motor_inertia_kg_m2: 0.1,
     };
-    let task = SineTask {
+    let task = Task {
         offset_rad: 0.2,
         amplitude_rad: 0.3,
         omega_rad_per_sec: 8.0,
@@ -1091,20 +1136,20 @@ fn bad_input_names_the_field() {
         Err("q_e_min_rad")
     );
     // Closed forms and the nonlinear search.
-    let t = SineTask {
+    let t = Task {
         amplitude_rad: 0.0,
         ..TASK
     };
     assert_eq!(
-        pea_j2_single_joint(&JOINT, &t).map_err(|e| e.field),
+        pea_j2_single_joint(&JOINT.joint(), &t.sinusoid()).map_err(|e| e.field),
         Err("amplitude_rad")
     );
-    let j = SingleJoint {
+    let j = TestJoint {
         inertia_kg_m2: -1.0,
         ..JOINT
     };
     assert_eq!(
-        pea_j1_single_joint(&j, &TASK).map_err(|e| e.field),
+        pea_j1_single_joint(&j.joint(), &TASK.sinusoid()).map_err(|e| e.field),
         Err("inertia_kg_m2")
     );
     let s = Sampled::new(&JOINT, &TASK, 50);
