@@ -11,7 +11,7 @@ use std::collections::BTreeSet;
 
 use serde_json::{Value, json};
 use vsa_log::{
-    DampSummary, IlcIteration, IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput,
+    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput,
     KickPlanSample, KickSummary, KickSwitch, Log, LogLevel, Message, Recorder, Stiffness,
     StiffnessSwitch, Timestamp, for_each_message,
 };
@@ -563,6 +563,78 @@ fn vsa_ilc_messages_conform() {
     assert_invalid::<IlcIteration>(bad);
 }
 
+fn full_energy_sample() -> EnergySample {
+    EnergySample {
+        timestamp: TS,
+        joint: "joint_2".into(),
+        desired_rad: 1.2,
+        position_rad: 1.2001,
+        velocity_rad_per_sec: -3.1,
+        motor_position_rad: 1.25,
+        motor_velocity_rad_per_sec: -3.4,
+        motor_torque_nm: 0.02,
+        motor_power_w: -0.068,
+        motor_current_a: 1.09,
+    }
+}
+
+fn full_energy_summary() -> EnergySummary {
+    EnergySummary {
+        timestamp: TS,
+        actuation: "pea".into(),
+        index: "j1".into(),
+        spring: "linear".into(),
+        period_secs: 1.396,
+        saving_vs_rigid: 0.58,
+        max_relative_deviation: 0.004,
+        max_tracking_error_rad: 1e-6,
+        joints: vec![EnergyJoint {
+            joint: "joint_1".into(),
+            stiffness_nm_per_rad: 0.67,
+            preload_rad: Some(1.5),
+            preset_rad: Some(0.2),
+            computed_j1: 1e-4,
+            computed_j2: 2e-3,
+            measured_j1: 1.001e-4,
+            measured_j2: 2.002e-3,
+            rms_current_a: 0.9,
+        }],
+    }
+}
+
+#[test]
+fn vsa_energy_messages_conform() {
+    assert_versioned::<EnergySample>();
+    assert_valid(&full_energy_sample());
+    assert_no_drift(&full_energy_sample(), &[]);
+    let mut bad = serde_json::to_value(full_energy_sample()).unwrap();
+    bad["joint"] = json!("shoulder");
+    assert_invalid::<EnergySample>(bad);
+    assert_versioned::<EnergySummary>();
+    assert_valid(&full_energy_summary());
+    assert_no_drift(&full_energy_summary(), &[]);
+    let sea = EnergySummary {
+        actuation: "sea".into(),
+        joints: vec![EnergyJoint {
+            preload_rad: None,
+            preset_rad: None,
+            ..full_energy_summary().joints[0].clone()
+        }],
+        ..full_energy_summary()
+    };
+    let v = assert_valid(&sea);
+    assert!(v["joints"][0].get("preload_rad").is_none());
+    let mut bad = serde_json::to_value(full_energy_summary()).unwrap();
+    bad["joints"] = json!([]);
+    assert_invalid::<EnergySummary>(bad);
+    let mut bad = serde_json::to_value(full_energy_summary()).unwrap();
+    bad["joints"][0]["measured_j1"] = json!(-1.0);
+    assert_invalid::<EnergySummary>(bad);
+    let mut bad = serde_json::to_value(full_energy_summary()).unwrap();
+    bad["actuation"] = json!("rigid");
+    assert_invalid::<EnergySummary>(bad);
+}
+
 /// Writes one message of every type, then validates every message in the file against the
 /// schema the file carries for its channel, which must be the type's `JSON_SCHEMA` byte for byte.
 #[test]
@@ -587,6 +659,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     put!("/ky", full_kick_summary());
     put!("/is", full_ilc_sample());
     put!("/ii", full_ilc_iteration());
+    put!("/es", full_energy_sample());
+    put!("/ey", full_energy_summary());
     rec.finish().unwrap();
     let mut n = 0;
     let known = [
@@ -601,6 +675,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         (KickSummary::SCHEMA_NAME, KickSummary::JSON_SCHEMA),
         (IlcSample::SCHEMA_NAME, IlcSample::JSON_SCHEMA),
         (IlcIteration::SCHEMA_NAME, IlcIteration::JSON_SCHEMA),
+        (EnergySample::SCHEMA_NAME, EnergySample::JSON_SCHEMA),
+        (EnergySummary::SCHEMA_NAME, EnergySummary::JSON_SCHEMA),
     ];
     let summary = for_each_message(&path, |m| {
         let (_, schema) = known.iter().find(|(s, _)| *s == m.schema_name).unwrap();
@@ -619,7 +695,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         n += 1;
     })
     .unwrap();
-    assert_eq!(n, 11);
-    assert_eq!(summary.topics.len(), 11);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 11);
+    assert_eq!(n, 13);
+    assert_eq!(summary.topics.len(), 13);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 13);
 }

@@ -14,6 +14,8 @@
 //! | [`KickSummary`] | `vsa.KickSummary` | `schemas/vsa/KickSummary.json` |
 //! | [`IlcSample`] | `vsa.IlcSample` | `schemas/vsa/IlcSample.json` |
 //! | [`IlcIteration`] | `vsa.IlcIteration` | `schemas/vsa/IlcIteration.json` |
+//! | [`EnergySample`] | `vsa.EnergySample` | `schemas/vsa/EnergySample.json` |
+//! | [`EnergySummary`] | `vsa.EnergySummary` | `schemas/vsa/EnergySummary.json` (with [`EnergyJoint`]) |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
@@ -23,13 +25,13 @@ pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use vsa::{
-    DampSummary, IlcIteration, IlcSample, Impact, ImpactKind, KickInput, KickPlanSample,
+    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact, ImpactKind, KickInput, KickPlanSample,
     KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 11] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 13] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -46,5 +48,7 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 11] = {
         (KickSummary::SCHEMA_NAME, KickSummary::SCHEMA_VERSION),
         (IlcSample::SCHEMA_NAME, IlcSample::SCHEMA_VERSION),
         (IlcIteration::SCHEMA_NAME, IlcIteration::SCHEMA_VERSION),
+        (EnergySample::SCHEMA_NAME, EnergySample::SCHEMA_VERSION),
+        (EnergySummary::SCHEMA_NAME, EnergySummary::SCHEMA_VERSION),
     ]
 };

@@ -368,3 +368,91 @@ impl Message for IlcIteration {
     const SCHEMA_VERSION: u32 = 1;
     const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/IlcIteration.json");
 }
+
+/// `vsa.EnergySample`: one joint at one step of the measured cycle of `vsa energy` (the
+/// torque-driven SEA or PEA tracking the desired cycle with the chosen spring, D3.2.2 §3).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergySample {
+    /// The step, from the measured cycle's start.
+    pub timestamp: Timestamp,
+    /// The joint (`joint_1`, …).
+    pub joint: Cow<'static, str>,
+    /// The desired link position `q_d` (rad).
+    pub desired_rad: f64,
+    /// The link position `q` (rad).
+    pub position_rad: f64,
+    /// The link speed `q̇` (rad/s).
+    pub velocity_rad_per_sec: f64,
+    /// The motor position `θ` (rad); for the PEA the link's.
+    pub motor_position_rad: f64,
+    /// The motor speed `θ̇` (rad/s); for the PEA the link's.
+    pub motor_velocity_rad_per_sec: f64,
+    /// The motor torque `τ` (N m).
+    pub motor_torque_nm: f64,
+    /// The motor power `τ θ̇` (W).
+    pub motor_power_w: f64,
+    /// The motor current `τ / K_I` (A), eq. (64)'s integrand.
+    pub motor_current_a: f64,
+}
+
+impl Message for EnergySample {
+    const SCHEMA_NAME: &'static str = "vsa.EnergySample";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/EnergySample.json");
+}
+
+/// One joint of a [`EnergySummary`].
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergyJoint {
+    /// The joint (`joint_1`, …).
+    pub joint: Cow<'static, str>,
+    /// The spring's stiffness as run (N m/rad): `K̂`, or the qbmove's stiffness at zero
+    /// deflection at the chosen preset.
+    pub stiffness_nm_per_rad: f64,
+    /// The PEA's pre-load `q_e` as run (rad); absent for the SEA.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preload_rad: Option<f64>,
+    /// The qbmove's preset `d` as run (rad); absent for a linear spring.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preset_rad: Option<f64>,
+    /// `J₁` computed from the cycle's coefficients at this spring (W² s).
+    pub computed_j1: f64,
+    /// `J₂` computed from the cycle's coefficients at this spring (N² m² s).
+    pub computed_j2: f64,
+    /// `J₁` measured over the simulated cycle (W² s).
+    pub measured_j1: f64,
+    /// `J₂` measured over the simulated cycle (N² m² s).
+    pub measured_j2: f64,
+    /// The RMS motor current over the simulated cycle, eq. (64) (A).
+    pub rms_current_a: f64,
+}
+
+/// `vsa.EnergySummary`: what `vsa energy` computed and what its simulated cycle measured
+/// (written when the run ends).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergySummary {
+    /// The end of the measured cycle.
+    pub timestamp: Timestamp,
+    /// `sea` or `pea`.
+    pub actuation: String,
+    /// The index minimized: `j1` or `j2`.
+    pub index: String,
+    /// `linear` or `qbmove`.
+    pub spring: String,
+    /// The cycle's period `T` (s).
+    pub period_secs: f64,
+    /// `1 − Σ J(optimum) / Σ J(rigid)` of the index minimized, computed.
+    pub saving_vs_rigid: f64,
+    /// The largest `|measured/computed − 1|` over the joints and both indices.
+    pub max_relative_deviation: f64,
+    /// The largest `|q_d − q|` over the measured cycle (rad).
+    pub max_tracking_error_rad: f64,
+    /// Per joint.
+    pub joints: Vec<EnergyJoint>,
+}
+
+impl Message for EnergySummary {
+    const SCHEMA_NAME: &'static str = "vsa.EnergySummary";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/EnergySummary.json");
+}
