@@ -225,6 +225,38 @@ pub fn track<const N: usize>(
     run: &Run,
     desired: impl Fn(f64) -> [Desired; N],
 ) -> Result<Effort<N>, ConfigError> {
+    track_observed(arm, actuation, run, desired, |_| {})
+}
+
+/// The state and the motor's effort at one step of the measured (last) cycle, as
+/// [`track_observed`] hands it out: the values the step starts from, with the torque held
+/// over it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackSample<const N: usize> {
+    /// The step's start from the measured cycle's start (s).
+    pub t_secs: f64,
+    /// `q_d` (rad).
+    pub desired_rad: [f64; N],
+    /// `q` (rad).
+    pub position_rad: [f64; N],
+    /// `q̇` (rad/s).
+    pub velocity_rad_per_sec: [f64; N],
+    /// `θ` (rad); for the PEA the link's `q`.
+    pub motor_position_rad: [f64; N],
+    /// `θ̇` (rad/s); for the PEA the link's `q̇`.
+    pub motor_velocity_rad_per_sec: [f64; N],
+    /// `τ` (N m).
+    pub motor_torque_nm: [f64; N],
+}
+
+/// [`track`], handing every step of the measured cycle to `observe` (for a log or a plot).
+pub fn track_observed<const N: usize>(
+    arm: &PlanarArm<N, LinearSpring>,
+    actuation: &Actuation<N>,
+    run: &Run,
+    desired: impl Fn(f64) -> [Desired; N],
+    mut observe: impl FnMut(&TrackSample<N>),
+) -> Result<Effort<N>, ConfigError> {
     run.validate()?;
     match actuation {
         Actuation::Sea {
@@ -302,6 +334,18 @@ pub fn track<const N: usize>(
                 + run.gains.kd_nm_s_per_rad * (thd_ref[j] - x.thd[j]);
         }
         if step >= measure_from {
+            observe(&TrackSample {
+                t_secs: f64::from(step - measure_from) * h,
+                desired_rad: q_ref,
+                position_rad: core::array::from_fn(|j| x.q[j]),
+                velocity_rad_per_sec: core::array::from_fn(|j| x.qd[j]),
+                motor_position_rad: core::array::from_fn(|j| match actuation {
+                    Actuation::Sea { .. } => x.th[j],
+                    Actuation::Pea { .. } => x.q[j],
+                }),
+                motor_velocity_rad_per_sec: core::array::from_fn(|j| x.thd[j]),
+                motor_torque_nm: tau,
+            });
             for j in 0..N {
                 // θ̇ of the motor: for the PEA, the link's.
                 let w = x.thd[j];
