@@ -50,6 +50,7 @@ pub mod dynamics;
 pub mod error;
 pub mod spectral;
 pub mod trajectory;
+pub mod trajopt;
 
 /// The SEA cost coefficients of one joint over one cycle (see the [module docs](self)).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
