@@ -1,6 +1,7 @@
 extern crate std;
 
 use super::*;
+use crate::control::energy::dynamics::arm_inverse_dynamics;
 use crate::control::energy::optimal::sea_j2_small_amplitude_stiffness;
 use crate::control::energy::trajectory::PeriodicTrajectory;
 use crate::model::arm::Link;
@@ -188,6 +189,24 @@ fn table3(h: usize, k_min: f64, n: usize) -> (ArmCost<2>, ArmCost<2>, Report, Ve
     );
     // Every constraint of Table 3 at the optimum.
     let tr = problem.trajectories(&x).expect("ok");
+    // What it is: the joints' costs before and after, the largest spring deflection |f|/K̂.
+    let mut deflection = [0.0f64; 2];
+    for i in 0..n {
+        let t = TAU * i as f64 / n as f64;
+        let (f, _) = arm_inverse_dynamics(&arm, &[tr[0].at(t), tr[1].at(t)]);
+        for j in 0..2 {
+            deflection[j] = deflection[j].max(f[j].abs() / best.joints[j].stiffness_nm_per_rad);
+        }
+    }
+    println!(
+        "   J₂,ⱼ {:.3e}, {:.3e} → {:.3e}, {:.3e}; max |f|/K̂ = {:.3e}, {:.3e} rad; x = {x:.5?}",
+        base.joints[0].cost,
+        base.joints[1].cost,
+        best.joints[0].cost,
+        best.joints[1].cost,
+        deflection[0],
+        deflection[1]
+    );
     for (task, series) in problem.tasks.iter().zip(&tr) {
         assert_task(task, series, 1e-9);
     }
