@@ -96,8 +96,9 @@ mod writer;
 pub use config::ConfigRecord;
 pub use message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY, Timestamp};
 pub use messages::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput,
-    KickPlanSample, KickSummary, KickSwitch, Log, LogLevel, Stiffness, StiffnessSwitch,
+    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
+    ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
+    LogLevel, Stiffness, StiffnessSwitch,
 };
 pub use reader::{
     ChunkSummary, Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind,

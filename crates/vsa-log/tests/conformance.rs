@@ -11,9 +11,9 @@ use std::collections::BTreeSet;
 
 use serde_json::{Value, json};
 use vsa_log::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput,
-    KickPlanSample, KickSummary, KickSwitch, Log, LogLevel, Message, Recorder, Stiffness,
-    StiffnessSwitch, Timestamp, for_each_message,
+    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
+    ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
+    LogLevel, Message, Recorder, Stiffness, StiffnessSwitch, Timestamp, for_each_message,
 };
 
 /// A type's schema, checked against its meta-schema and compiled.

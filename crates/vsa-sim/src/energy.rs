@@ -326,7 +326,10 @@ pub fn track_observed<const N: usize>(
     let measure_from = run.steps_per_cycle * (run.cycles - 1);
     for step in 0..total {
         let t = f64::from(step) * h;
-        let (th_ref, thd_ref, ff, q_ref, _) = reference(t);
+        let (th_ref, thd_ref, _, q_ref, _) = reference(t);
+        // The feed-forward held over the step is the one at its midpoint: a zero-order hold
+        // sampled at the step's start lags by h/2, which the PD would then have to correct.
+        let (_, _, ff, _, _) = reference(t + 0.5 * h);
         let mut tau = [0.0; N];
         for j in 0..N {
             tau[j] = ff[j]

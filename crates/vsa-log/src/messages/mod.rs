@@ -25,8 +25,8 @@ pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use vsa::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact, ImpactKind, KickInput, KickPlanSample,
-    KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
+    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
+    ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what

@@ -8,11 +8,13 @@ use std::process::ExitCode;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use vsa_cli::damp::DampConfig;
+use vsa_cli::experiments::energy::EnergyConfig;
 use vsa_cli::experiments::ilc::IlcConfig;
 use vsa_cli::kick::KickConfig;
 
 mod args;
 mod damp;
+mod energy;
 mod ilc;
 mod interrupt;
 mod kick;
@@ -178,6 +180,14 @@ enum Command {
         after_help = "Examples:\n  vsa ilc                                   # Experiment 1, one cube, 150 iterations\n  vsa ilc --chain 3 --iterations 30\n  vsa ilc --experiment 2 --preset 0.44 --json\n  vsa ilc --experiment 2 --q-filter 0       # the paper's literal law: diverges with a servo motor\n\nThe chain has what the controller does not model: servo motors of 40 rad/s, Coulomb friction,\nencoders of 4096 counts per turn, the arm's coupling and gravity (docs/ilc.md)."
     )]
     Ilc(Box<ilc::IlcArgs>),
+    /// Energy-optimal springs for cyclic tasks (D3.2.2 §3): the SEA stiffness, or the PEA
+    /// stiffness and pre-load, minimizing J1 or J2 for a trajectory, with the saving, and the
+    /// cycle run on the simulator with that spring.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa energy                                # Table 2's two-link pick and place, SEA, J1\n  vsa energy --actuation pea --index j2 --json\n  vsa energy --model single-joint --amplitude 0.8 --omega 6\n  vsa energy --trajectory-csv cycle.csv     # one sampled cycle: time_secs,q_joint_1,q_joint_2\n  vsa energy --spring qbmove                # the constant qbmove preset instead of a spring\n\nThe defaults are D3.2.2 §3.4.2: point masses 0.34 and 0.135 kg at the ends of 0.1 m links,\nhorizontal, J_m = 1e-5 kg m², q1 = 0.45 cos 4.5t + 1.5, q2 = 1.5 cos 4.5t + 0.1 (docs/energy.md)."
+    )]
+    Energy(Box<energy::EnergyArgs>),
 }
 
 /// How to reach a qbmove bus.
@@ -510,6 +520,12 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 .ok_or_else(|| failure(anyhow::anyhow!("no ilc arguments")))?;
             return ilc::run(args, sub);
         }
+        Command::Energy(args) => {
+            let sub = matches
+                .subcommand_matches("energy")
+                .ok_or_else(|| failure(anyhow::anyhow!("no energy arguments")))?;
+            return energy::run(args, sub);
+        }
         Command::Kick(args) => {
             let sub = matches
                 .subcommand_matches("kick")
@@ -630,6 +646,9 @@ fn command() -> clap::Command {
     Cli::command()
         .mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
         .mut_subcommand("ilc", |s| args::with_defaults(s, &IlcConfig::default()))
+        .mut_subcommand("energy", |s| {
+            args::with_defaults(s, &EnergyConfig::default())
+        })
         .mut_subcommand("kick", |s| {
             args::with_defaults(s, &KickConfig::default()).mut_subcommand("sweep", |s| {
                 args::with_defaults(s, &kick::SweepFile::default())

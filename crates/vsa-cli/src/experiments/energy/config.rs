@@ -120,19 +120,34 @@ pub struct EnergyConfig {
     /// Amplitudes A_j (rad) of q_j = B_j + A_j sin(ωt + φ_j); default the model's.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "amplitude", id = "amplitude_rad", value_name = "RAD,…", value_delimiter = ',')
+        arg(
+            long = "amplitude",
+            id = "amplitude_rad",
+            value_name = "RAD,…",
+            value_delimiter = ','
+        )
     )]
     pub amplitude_rad: Option<Vec<f64>>,
     /// Offsets B_j (rad); default the model's.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "offset", id = "offset_rad", value_name = "RAD,…", value_delimiter = ',')
+        arg(
+            long = "offset",
+            id = "offset_rad",
+            value_name = "RAD,…",
+            value_delimiter = ','
+        )
     )]
     pub offset_rad: Option<Vec<f64>>,
     /// Phases φ_j (rad); default the model's (π/2 for Table 2's cosines).
     #[cfg_attr(
         feature = "cli",
-        arg(long = "phase", id = "phase_rad", value_name = "RAD,…", value_delimiter = ',')
+        arg(
+            long = "phase",
+            id = "phase_rad",
+            value_name = "RAD,…",
+            value_delimiter = ','
+        )
     )]
     pub phase_rad: Option<Vec<f64>>,
     /// ω (rad/s), common to the joints; default the model's.
@@ -157,25 +172,45 @@ pub struct EnergyConfig {
     /// Masses at the link ends (kg); default the model's.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "mass", id = "mass_kg", value_name = "KG,…", value_delimiter = ',')
+        arg(
+            long = "mass",
+            id = "mass_kg",
+            value_name = "KG,…",
+            value_delimiter = ','
+        )
     )]
     pub mass_kg: Option<Vec<f64>>,
     /// Link lengths (m); default the model's.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "length", id = "length_m", value_name = "M,…", value_delimiter = ',')
+        arg(
+            long = "length",
+            id = "length_m",
+            value_name = "M,…",
+            value_delimiter = ','
+        )
     )]
     pub length_m: Option<Vec<f64>>,
     /// Motor rotor inertias J_m (kg m²); default 1e-5 each.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "motor-inertia", id = "motor_inertia_kg_m2", value_name = "KG_M2,…", value_delimiter = ',')
+        arg(
+            long = "motor-inertia",
+            id = "motor_inertia_kg_m2",
+            value_name = "KG_M2,…",
+            value_delimiter = ','
+        )
     )]
     pub motor_inertia_kg_m2: Option<Vec<f64>>,
     /// Viscous joint damping (N m s/rad); default 0 each.
     #[cfg_attr(
         feature = "cli",
-        arg(long = "damping", id = "damping_nm_s_per_rad", value_name = "NMS_PER_RAD,…", value_delimiter = ',')
+        arg(
+            long = "damping",
+            id = "damping_nm_s_per_rad",
+            value_name = "NMS_PER_RAD,…",
+            value_delimiter = ','
+        )
     )]
     pub damping_nm_s_per_rad: Option<Vec<f64>>,
     /// Gravity in the arm's plane (m/s²); default the model's (0 two-link, 9.81 single joint).
@@ -428,7 +463,13 @@ impl EnergyConfig {
                 )
             }
             None => {
-                let a = per_joint("amplitude_rad", &self.amplitude_rad, amp, joints, finite_value)?;
+                let a = per_joint(
+                    "amplitude_rad",
+                    &self.amplitude_rad,
+                    amp,
+                    joints,
+                    finite_value,
+                )?;
                 let b = per_joint("offset_rad", &self.offset_rad, off, joints, finite_value)?;
                 let p = per_joint("phase_rad", &self.phase_rad, phase, joints, finite_value)?;
                 let w = positive("omega_rad_per_sec", self.omega_rad_per_sec.unwrap_or(omega))?;
@@ -447,13 +488,8 @@ impl EnergyConfig {
                 // B + A sin(ωt + φ) = B + A sin φ cos ωt + A cos φ sin ωt.
                 let t = (0..joints)
                     .map(|j| {
-                        FourierSeries::new(
-                            period,
-                            b[j],
-                            &[a[j] * p[j].sin()],
-                            &[a[j] * p[j].cos()],
-                        )
-                        .map_err(|e| Invalid::new("trajectory", "", e.to_string()))
+                        FourierSeries::new(period, b[j], &[a[j] * p[j].sin()], &[a[j] * p[j].cos()])
+                            .map_err(|e| Invalid::new("trajectory", "", e.to_string()))
                     })
                     .collect::<Result<Vec<_>, _>>()?;
                 (t, TrajectorySource::Sinusoid)
@@ -531,7 +567,11 @@ pub fn csv_trajectories(
         let mut row = Vec::with_capacity(joints + 1);
         for c in &cells {
             let v: f64 = c.parse().map_err(|_| {
-                Invalid::new(key, &shown, format!("line {}: `{c}` is not a number", line_no + 1))
+                Invalid::new(
+                    key,
+                    &shown,
+                    format!("line {}: `{c}` is not a number", line_no + 1),
+                )
             })?;
             if !v.is_finite() {
                 return Err(Invalid::new(
@@ -600,7 +640,10 @@ pub fn csv_trajectories(
         return Err(Invalid::new(
             "csv_harmonics",
             harmonics,
-            format!("is out of range: {n} samples determine fewer than {} harmonics", n / 2),
+            format!(
+                "is out of range: {n} samples determine fewer than {} harmonics",
+                n / 2
+            ),
         ));
     }
     let period = n as f64 * dt;
@@ -632,13 +675,18 @@ pub fn csv_trajectories(
         let rms = (sq / n as f64).sqrt();
         let (lo, hi) = col
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
         let range = hi - lo;
         if range == 0.0 {
             return Err(Invalid::new(
                 key,
                 &shown,
-                format!("joint_{} does not move: there is no cycle to optimize for", j + 1),
+                format!(
+                    "joint_{} does not move: there is no cycle to optimize for",
+                    j + 1
+                ),
             ));
         }
         if rms > MAX_FIT_RESIDUAL_FRACTION * range {

@@ -188,4 +188,3 @@ pub fn simulate(
     );
     run::simulate_cycle(&arm, &traj, &c, &act, 3, 4 * SAMPLES as u32, |_| {})
 }
-

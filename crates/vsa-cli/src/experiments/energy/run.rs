@@ -48,10 +48,8 @@ use vsa_sim::energy::{
     Actuation, Desired, Effort, Gains, Run, TORQUE_CONSTANT_NM_PER_A, TrackSample, track_observed,
 };
 
-use super::config::{
-    ActuationKind, IndexKind, ModelKind, Resolved, SpringKind, TrajectorySource,
-};
 use super::JointAnswer;
+use super::config::{ActuationKind, IndexKind, ModelKind, Resolved, SpringKind, TrajectorySource};
 use crate::config::Invalid;
 use crate::progress::Progress;
 
@@ -327,7 +325,9 @@ impl Cycle {
         let q = self.joint(j).q_rad;
         let (lo, hi) = q
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
         PreloadBounds::new(lo - 3.0, hi + 3.0)
     }
 }
@@ -679,7 +679,16 @@ fn run_n<const N: usize>(
         source,
     })?;
     let outcome = simulate_and_log(
-        res, &arm, &traj, &cycle, &answers, &coeffs, stop, progress, &mut rec, &mut report,
+        res,
+        &arm,
+        &traj,
+        &cycle,
+        &answers,
+        &coeffs,
+        stop,
+        progress,
+        &mut rec,
+        &mut report,
     );
     progress.finish();
     let finished = rec.finish();
@@ -704,7 +713,11 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
     let cfg = &res.config;
     rec.config(
         &ConfigRecord::new()
-            .with("toml", res.to_toml().map_err(|e| Invalid::new("config", "", e.to_string()))?)
+            .with(
+                "toml",
+                res.to_toml()
+                    .map_err(|e| Invalid::new("config", "", e.to_string()))?,
+            )
             .with("experiment", "energy")
             .with("device", "sim")
             .with("vsa_version", crate::VERSION),
@@ -810,7 +823,11 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
             ActuationKind::Pea => (pea.j1(k[j], qe[j]), pea.j2(k[j], qe[j])),
         };
         for (m, c) in [(effort.j1[j], cj1), (effort.j2[j], cj2)] {
-            let dev = if c > 0.0 { (m / c - 1.0).abs() } else { m.abs() };
+            let dev = if c > 0.0 {
+                (m / c - 1.0).abs()
+            } else {
+                m.abs()
+            };
             max_dev = max_dev.max(dev);
         }
         let name = format!("joint_{}", j + 1);
@@ -915,8 +932,15 @@ pub fn table(r: &EnergyReport) -> String {
     let _ = writeln!(
         s,
         "{:<8} {:>12} {:>10} {:>10} {:>12} {:>12} {:>12} {:>12} {:>8}",
-        "joint", "K̂ (N m/rad)", "q̂_e (rad)", "d̂ (rad)", "J at K̂", "J at K_min", "J at K_max",
-        "J rigid", "saving"
+        "joint",
+        "K̂ (N m/rad)",
+        "q̂_e (rad)",
+        "d̂ (rad)",
+        "J at K̂",
+        "J at K_min",
+        "J at K_max",
+        "J rigid",
+        "saving"
     );
     let opt = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v:.4}"));
     for (name, j) in &r.joints {
@@ -935,9 +959,17 @@ pub fn table(r: &EnergyReport) -> String {
             100.0 * a.saving_vs_rigid
         );
     }
-    let _ = writeln!(s, "saving against the rigid actuator: {:.1} %", 100.0 * r.saving_vs_rigid);
+    let _ = writeln!(
+        s,
+        "saving against the rigid actuator: {:.1} %",
+        100.0 * r.saving_vs_rigid
+    );
     if let Some(p) = r.saving_vs_stiffest_preset {
-        let _ = writeln!(s, "saving against the qbmove's stiffest preset: {:.1} %", 100.0 * p);
+        let _ = writeln!(
+            s,
+            "saving against the qbmove's stiffest preset: {:.1} %",
+            100.0 * p
+        );
     }
     if let Some(sim) = &r.simulation {
         let _ = writeln!(
@@ -955,7 +987,11 @@ pub fn table(r: &EnergyReport) -> String {
                 let _ = writeln!(
                     s,
                     "{:<8} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4e} {:>10.4}",
-                    name, m.measured_j1, m.computed_j1, m.measured_j2, m.computed_j2,
+                    name,
+                    m.measured_j1,
+                    m.computed_j1,
+                    m.measured_j2,
+                    m.computed_j2,
                     m.rms_current_a
                 );
             }
@@ -964,7 +1000,11 @@ pub fn table(r: &EnergyReport) -> String {
             s,
             "measured within {:.2} % of computed ({}); max tracking error {:.2e} rad",
             100.0 * sim.max_relative_deviation,
-            if sim.within_5_percent { "within 5 %" } else { "NOT within 5 %" },
+            if sim.within_5_percent {
+                "within 5 %"
+            } else {
+                "NOT within 5 %"
+            },
             sim.max_tracking_error_rad
         );
     }
@@ -973,4 +1013,3 @@ pub fn table(r: &EnergyReport) -> String {
     }
     s
 }
-
