@@ -1,13 +1,15 @@
 //! The energy-saving maps of D3.2.2 Fig. 11: the saving of the optimal spring against the stiff
 //! actuator (SEA: `K → ∞`; PEA: the joint without a spring) over the amplitude `A` and the
 //! frequency `ω` of `q_d = B + A sin ωt`, for SEA and PEA, `J₁` and `J₂`, on a single joint
-//! (issue 13 item 5; the command `vsa energy sweep` and its PNG are not built yet).
+//! (issue 13 item 5; `vsa energy sweep`'s library side, with the CSV of both gravity settings
+//! and the PNG, is [`super::sweep`] and [`super::plot`]).
 //!
 //! Default joint: 0.135 kg at 0.1 m (a point mass, `M = mL²`), `J_m = 1e-5 kg m²`, no damping,
 //! `B = 0`, gravity as eq. (62)-(63) write it (`mgL cos q`); [`MapConfig::gravity`] `= false` is
 //! the horizontal joint (the paper does not say which it used).
 
 use std::fmt::Write as _;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 use vsa_core::control::energy::coefficients::single_joint_coefficients;
@@ -64,7 +66,7 @@ pub struct Cell {
     pub amplitude_rad: f64,
     /// `ω` (rad/s).
     pub omega_rad_per_sec: f64,
-    /// `1 − J(optimum)/J(stiff)`.
+    /// `1 − J(optimum)/J(stiff)`, in `[0, 1]` (round-off within [`SAVING_ROUNDOFF`] clamped).
     pub saving_fraction: f64,
     /// `K̂` (N m/rad).
     pub stiffness_nm_per_rad: f64,
@@ -75,6 +77,8 @@ pub struct Cell {
 /// One of the four maps.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SavingMap {
+    /// [`MapConfig::gravity`] of the map: with gravity (`mgL cos q`) or horizontal.
+    pub gravity: bool,
     /// `sea` or `pea`.
     pub actuation: &'static str,
     /// `j1` or `j2`.
@@ -91,8 +95,54 @@ fn grid((lo, hi, n): (f64, f64, usize), i: usize) -> f64 {
     }
 }
 
+impl MapConfig {
+    /// The `A` grid (rad): [`MapConfig::amplitude_rad`]'s samples, evenly spaced, both ends
+    /// included (one sample: the lower end).
+    pub fn amplitudes_rad(&self) -> Vec<f64> {
+        (0..self.amplitude_rad.2)
+            .map(|i| grid(self.amplitude_rad, i))
+            .collect()
+    }
+
+    /// The `ω` grid (rad/s), as [`MapConfig::amplitudes_rad`].
+    pub fn omegas_rad_per_sec(&self) -> Vec<f64> {
+        (0..self.omega_rad_per_sec.2)
+            .map(|i| grid(self.omega_rad_per_sec, i))
+            .collect()
+    }
+}
+
+/// How far past `[0, 1]` a saving may stray by round-off and be clamped back (see
+/// [`Cell::saving_fraction`]).
+pub const SAVING_ROUNDOFF: f64 = 1e-9;
+
+/// The core's saving with round-off past `[0, 1]` clamped. Both costs are integrals of squares
+/// (`≥ 0`) and the stiff actuator is admissible in the limit (the optimum never costs more),
+/// but the closed forms evaluate the optimal cost as a difference of cycle integrals, which
+/// round-off can take a little below zero: a saving of `1 + 2.2e-15` was seen for the
+/// horizontal SEA J₁ at `K = ω²M`, where the motor stands still. A value further than
+/// [`SAVING_ROUNDOFF`] outside `[0, 1]` is kept as it is, for the tests to see.
+fn saving(x: f64) -> f64 {
+    if (1.0..=1.0 + SAVING_ROUNDOFF).contains(&x) {
+        1.0
+    } else if (-SAVING_ROUNDOFF..0.0).contains(&x) {
+        0.0
+    } else {
+        x
+    }
+}
+
 /// The four maps (SEA J₁, SEA J₂, PEA J₁, PEA J₂) of `c`.
 pub fn saving_maps(c: &MapConfig) -> Result<Vec<SavingMap>, EnergyError> {
+    saving_maps_until(c, &AtomicBool::new(false)).map(Option::unwrap_or_default)
+}
+
+/// [`saving_maps`], reading `stop` before every amplitude row: `Ok(None)` once it is set
+/// (nothing partial is returned).
+pub fn saving_maps_until(
+    c: &MapConfig,
+    stop: &AtomicBool,
+) -> Result<Option<Vec<SavingMap>>, EnergyError> {
     let g = if c.gravity { 9.81 } else { 0.0 };
     let joint = SingleJoint::new(
         c.mass_kg * c.length_m * c.length_m,
@@ -106,12 +156,16 @@ pub fn saving_maps(c: &MapConfig) -> Result<Vec<SavingMap>, EnergyError> {
     let mut maps: Vec<SavingMap> = [("sea", "j1"), ("sea", "j2"), ("pea", "j1"), ("pea", "j2")]
         .into_iter()
         .map(|(actuation, index)| SavingMap {
+            gravity: c.gravity,
             actuation,
             index,
             cells: Vec::new(),
         })
         .collect();
     for ia in 0..c.amplitude_rad.2 {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
         let a = grid(c.amplitude_rad, ia);
         for iw in 0..c.omega_rad_per_sec.2 {
             let w = grid(c.omega_rad_per_sec, iw);
@@ -124,7 +178,7 @@ pub fn saving_maps(c: &MapConfig) -> Result<Vec<SavingMap>, EnergyError> {
                 maps[m].cells.push(Cell {
                     amplitude_rad: a,
                     omega_rad_per_sec: w,
-                    saving_fraction: o.saving_fraction,
+                    saving_fraction: saving(o.saving_fraction),
                     stiffness_nm_per_rad: o.stiffness_nm_per_rad,
                     preload_rad: None,
                 });
@@ -132,27 +186,32 @@ pub fn saving_maps(c: &MapConfig) -> Result<Vec<SavingMap>, EnergyError> {
                 maps[2 + m].cells.push(Cell {
                     amplitude_rad: a,
                     omega_rad_per_sec: w,
-                    saving_fraction: p.saving_fraction,
+                    saving_fraction: saving(p.saving_fraction),
                     stiffness_nm_per_rad: p.stiffness_nm_per_rad,
                     preload_rad: Some(p.preload_rad),
                 });
             }
         }
     }
-    Ok(maps)
+    Ok(Some(maps))
 }
 
-/// The maps as one tidy CSV: `actuation,index,amplitude_rad,omega_rad_per_sec,saving_fraction,
-/// stiffness_nm_per_rad,preload_rad` (the pre-load empty for the SEA).
+/// The header of [`csv`].
+pub const CSV_HEADER: &str = "gravity,actuation,index,amplitude_rad,omega_rad_per_sec,saving_fraction,stiffness_nm_per_rad,preload_rad";
+
+/// The maps as one tidy CSV, header [`CSV_HEADER`] (`gravity` is `true` or `false`; the
+/// pre-load empty for the SEA; numbers in shortest round-trip form).
 pub fn csv(maps: &[SavingMap]) -> String {
-    let mut s = String::from(
-        "actuation,index,amplitude_rad,omega_rad_per_sec,saving_fraction,stiffness_nm_per_rad,preload_rad\n",
-    );
+    let mut s =
+        String::with_capacity(100 * (1 + maps.iter().map(|m| m.cells.len()).sum::<usize>()));
+    s.push_str(CSV_HEADER);
+    s.push('\n');
     for m in maps {
         for c in &m.cells {
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
+                m.gravity,
                 m.actuation,
                 m.index,
                 c.amplitude_rad,
@@ -172,6 +231,15 @@ mod tests {
     use super::*;
 
     #[test]
+    fn only_round_off_is_clamped() {
+        assert_eq!(saving(1.0 + 2.2e-15), 1.0);
+        assert_eq!(saving(-1e-12), 0.0);
+        assert_eq!(saving(0.25), 0.25);
+        assert_eq!(saving(1.1), 1.1);
+        assert_eq!(saving(-0.01), -0.01);
+    }
+
+    #[test]
     fn the_maps_save_where_the_paper_says_and_never_lose() {
         let c = MapConfig {
             amplitude_rad: (0.05, 1.5, 6),
@@ -185,7 +253,7 @@ mod tests {
             for cell in &m.cells {
                 // The stiff actuator is admissible in the limit: the optimum never costs more.
                 assert!(
-                    cell.saving_fraction >= -1e-9 && cell.saving_fraction <= 1.0,
+                    (0.0..=1.0).contains(&cell.saving_fraction),
                     "{} {}: {cell:?}",
                     m.actuation,
                     m.index

@@ -19,6 +19,8 @@
 //! horizontal plane (no gravity), no damping** (issue 13 item 4).
 
 pub mod map;
+pub mod plot;
+pub mod sweep;
 
 use serde::Serialize;
 use vsa_core::ConfigError;

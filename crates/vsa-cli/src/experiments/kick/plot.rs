@@ -11,61 +11,17 @@
 //! `θ` and `k` free, the SEA at `k_max`; `T_t` dotted).
 
 use std::path::Path;
-use std::sync::OnceLock;
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 use vsa_core::control::kick::sea::SeaModel;
 
 use super::sweep::{SeaGrid, SweepData, SweepError};
+use crate::plot::{Area, DrawResult, SANS, colour_bar, draw_png, err, half_step, viridis};
 
 /// Image width (px).
 pub const WIDTH_PX: u32 = 1800;
 /// Image height (px).
 pub const HEIGHT_PX: u32 = 1100;
-
-/// The vendored font (DejaVu Sans, Bitstream Vera licence: `assets/fonts/LICENSE`).
-static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
-static FONT_REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
-
-/// The font family every text uses.
-const SANS: &str = "sans-serif";
-
-/// Registers the vendored font as `sans-serif` (once per process).
-fn register_font() -> Result<(), String> {
-    FONT_REGISTERED
-        .get_or_init(|| {
-            plotters::style::register_font(SANS, FontStyle::Normal, FONT)
-                .map_err(|_| "the vendored DejaVuSans.ttf is not a usable font".to_owned())
-        })
-        .clone()
-}
-
-/// Viridis, five anchors, linearly interpolated; `x` in `[0, 1]`.
-fn viridis(x: f64) -> RGBColor {
-    const A: [(f64, f64, f64); 5] = [
-        (68.0, 1.0, 84.0),
-        (59.0, 82.0, 139.0),
-        (33.0, 145.0, 140.0),
-        (94.0, 201.0, 98.0),
-        (253.0, 231.0, 37.0),
-    ];
-    let x = if x.is_finite() {
-        x.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let f = x * (A.len() - 1) as f64;
-    let i = (f.floor() as usize).min(A.len() - 2);
-    let u = f - i as f64;
-    let mix = |a: f64, b: f64| (a + (b - a) * u).round() as u8;
-    RGBColor(
-        mix(A[i].0, A[i + 1].0),
-        mix(A[i].1, A[i + 1].1),
-        mix(A[i].2, A[i + 1].2),
-    )
-}
 
 /// Consecutive runs of present points (a `None` or a point outside `[y_lo, y_hi]` breaks a
 /// line).
@@ -92,28 +48,12 @@ fn runs(
     out
 }
 
-/// Half the spacing of a grid (for cell edges), 0 for fewer than two points.
-fn half_step(v: &[f64]) -> f64 {
-    if v.len() < 2 {
-        0.0
-    } else {
-        0.5 * (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
-    }
-}
-
 fn figure_title(model: SeaModel) -> &'static str {
     match model {
         SeaModel::Position => "Fig. 2: SEA, position input (P)",
         SeaModel::Speed => "Fig. 3: SEA, speed input (S)",
         SeaModel::Acceleration => "Fig. 4: SEA, acceleration input (A)",
     }
-}
-
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type DrawResult = Result<(), String>;
-
-fn err<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 /// Figs. 2-4: one heatmap with its colour bar.
@@ -220,29 +160,7 @@ fn heatmap(area: &Area<'_>, data: &SweepData, grid: &SeaGrid) -> DrawResult {
     }
 
     // The colour bar.
-    let mut bar = ChartBuilder::on(&bar_area)
-        .margin_top(36)
-        .margin_bottom(50)
-        .margin_right(8)
-        .y_label_area_size(62)
-        .build_cartesian_2d(0.0..1.0, lo..hi)
-        .map_err(err)?;
-    bar.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc("final speed dq/dt(T) (rad/s)")
-        .label_style((SANS, 13))
-        .axis_desc_style((SANS, 14))
-        .draw()
-        .map_err(err)?;
-    let steps = 120;
-    bar.draw_series((0..steps).map(|i| {
-        let a = lo + (hi - lo) * i as f64 / steps as f64;
-        let b = lo + (hi - lo) * (i + 1) as f64 / steps as f64;
-        Rectangle::new([(0.0, a), (1.0, b)], viridis(scale(0.5 * (a + b))).filled())
-    }))
-    .map_err(err)?;
-    Ok(())
+    colour_bar(&bar_area, lo, hi, "final speed dq/dt(T) (rad/s)")
 }
 
 /// Line colours of the Fig. 5 curves and Fig. 6 series.
@@ -484,7 +402,6 @@ fn fig6(area: &Area<'_>, data: &SweepData) -> DrawResult {
 }
 
 fn draw(root: &Area<'_>, data: &SweepData) -> DrawResult {
-    root.fill(&WHITE).map_err(err)?;
     let root = root
         .titled(
             "The VSA kick (Garabini et al., ICRA 2012): final link speed dq/dt at the terminal time T, with q(T) = 0",
@@ -497,8 +414,7 @@ fn draw(root: &Area<'_>, data: &SweepData) -> DrawResult {
     }
     let halves = bottom.split_evenly((1, 2));
     fig5(&halves[0], data)?;
-    fig6(&halves[1], data)?;
-    root.present().map_err(err)
+    fig6(&halves[1], data)
 }
 
 /// Draws Figs. 2-6 of `data` into one PNG of [`WIDTH_PX`] × [`HEIGHT_PX`] at `path` (see the
@@ -512,13 +428,11 @@ pub fn plot_png(data: &SweepData, path: &Path) -> Result<(), SweepError> {
         path: path.to_owned(),
         message,
     };
-    register_font().map_err(fail)?;
     if data.terminal_times_secs.is_empty()
         || data.omegas_rad_per_sec.is_empty()
         || data.constrained_omegas_rad_per_sec.is_empty()
     {
         return Err(fail("empty grid: nothing to plot".into()));
     }
-    let root = BitMapBackend::new(path, (WIDTH_PX, HEIGHT_PX)).into_drawing_area();
-    draw(&root, data).map_err(fail)
+    draw_png(path, (WIDTH_PX, HEIGHT_PX), |root| draw(root, data)).map_err(fail)
 }
