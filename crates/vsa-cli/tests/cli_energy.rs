@@ -287,22 +287,72 @@ fn the_qbmove_preset_is_an_answer_for_qbmove_users() {
     );
     let j = &v["joints"]["joint_1"];
     let preset = f(&j["optimal_preset_rad"]);
-    assert!(preset > 0.05 && preset < 0.55, "an interior preset: {preset}");
+    assert!(
+        preset > 0.05 && preset < 0.55,
+        "an interior preset: {preset}"
+    );
     let k = f(&j["optimal_stiffness_nm_per_rad"]);
-    assert!(k > 0.8 && k < 7.7, "between the softest and the stiffest qbmove: {k}");
+    assert!(
+        k > 0.8 && k < 7.7,
+        "between the softest and the stiffest qbmove: {k}"
+    );
     // The optimum is no worse than the stiffest preset, and the report's saving says by how
     // much.
     let (opt, stiff) = (f(&j["cost_at_optimum"]), f(&j["cost_at_k_max"]));
     assert!(opt <= stiff);
     assert!((f(&j["saving_vs_stiffest_preset"]) - (1.0 - opt / stiff)).abs() < 1e-12);
     assert!(f(&v["saving_vs_stiffest_preset"]) > 0.3, "{v}");
-    assert!(
-        v["not_simulated"]
-            .as_str()
-            .unwrap()
-            .contains("linear springs")
+    // The qbmove at d̂ runs on the simulator and measures what the nonlinear cost says.
+    assert_agreement(&v);
+    let s = read_summary(d.join("q.mcap")).unwrap();
+    assert_eq!(s.topics["/energy/joint_1"].message_count, 2000);
+    let sum = read_topic::<EnergySummary>(d.join("q.mcap"), "/energy/summary").unwrap();
+    assert_eq!(sum.messages[0].message.spring, "qbmove");
+    assert_eq!(sum.messages[0].message.joints[0].preset_rad, Some(preset));
+    // In parallel: the same joint agrees too; on Table 2's arm the qbmove's stiffening spring
+    // would need hundreds of N m, which the torque limit refuses before anything runs.
+    let v = json_run(
+        &[
+            "--model",
+            "single-joint",
+            "--spring",
+            "qbmove",
+            "--actuation",
+            "pea",
+            "--mass",
+            "1.0",
+            "--length",
+            "0.3",
+            "--amplitude",
+            "0.3",
+            "--omega",
+            "8",
+            "--gravity",
+            "0",
+            "--out",
+            "qp.mcap",
+        ],
+        d,
     );
-    assert!(v.get("simulation").is_none());
+    assert_agreement(&v);
+    assert!(v["joints"]["joint_1"]["optimal_preload_rad"].is_number());
+    let (code, _, err) = vsa(
+        &[
+            "--spring",
+            "qbmove",
+            "--actuation",
+            "pea",
+            "--out",
+            "no.mcap",
+        ],
+        d,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("torque_limit_nm") && err.contains("with the optimal spring"),
+        "{err}"
+    );
+    assert!(!d.join("no.mcap").exists());
 }
 
 #[test]
@@ -361,4 +411,36 @@ fn print_config_round_trips_through_a_file() {
     let (code, _, err) = vsa(&["--config", "bad.toml"], d);
     assert_eq!(code, 2);
     assert!(err.contains("stiffness"), "{err}");
+}
+
+#[test]
+fn vsa_energy_sweep_writes_the_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (code, out, err) = vsa(
+        &[
+            "sweep",
+            "--amplitude-samples",
+            "4",
+            "--omega-samples",
+            "5",
+            "--csv",
+            "m.csv",
+            "--png",
+            "m.png",
+            "--json",
+        ],
+        d,
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let maps = v["maps"].as_array().unwrap();
+    assert_eq!(maps.len(), 8, "SEA/PEA × J1/J2 × gravity/horizontal");
+    assert_eq!(v["csv_rows"], 8 * 4 * 5);
+    let csv = std::fs::read_to_string(d.join("m.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 8 * 4 * 5);
+    assert!(std::fs::metadata(d.join("m.png")).unwrap().len() > 10_000);
+    let (code, _, err) = vsa(&["sweep", "--k-min", "0"], d);
+    assert_eq!(code, 2);
+    assert!(err.contains("k_min_nm_per_rad"), "{err}");
 }

@@ -30,9 +30,10 @@
 //! at the integration rate), the integrals by the rectangle rule over the periodic grid.
 
 use vsa_core::ConfigError;
+use vsa_core::control::energy::optimal::sea_nonlinear_motor;
 use vsa_core::error::{finite, non_negative, positive};
 use vsa_core::model::arm::PlanarArm;
-use vsa_core::model::spring::LinearSpring;
+use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 
 use nalgebra::SVector;
 
@@ -55,6 +56,33 @@ pub enum Actuation<const N: usize> {
         /// `q_e,j` (rad).
         preload_rad: [f64; N],
     },
+    /// A qbmove (D3.2.2 eq. (87)) in series at the constant preset `preset_rad`: the link
+    /// feels `−τ_e(q − θ, d)`, the motor `τ + τ_e(q − θ, d)`.
+    SeaQbmove {
+        /// The spring.
+        spring: QbmoveSpring,
+        /// `d_j` (rad), within `[0, spring.preset_max_rad]`.
+        preset_rad: [f64; N],
+        /// `J_m,j` (kg m²).
+        motor_inertia_kg_m2: [f64; N],
+    },
+    /// A qbmove in parallel at the constant preset `preset_rad`, relaxed at `preload_rad`:
+    /// the link feels `τ − τ_e(q − q_e, d)` (eq. (54)).
+    PeaQbmove {
+        /// The spring.
+        spring: QbmoveSpring,
+        /// `d_j` (rad), within `[0, spring.preset_max_rad]`.
+        preset_rad: [f64; N],
+        /// `q_e,j` (rad).
+        preload_rad: [f64; N],
+    },
+}
+
+impl<const N: usize> Actuation<N> {
+    /// The motor is a separate body (a series spring).
+    fn series(&self) -> bool {
+        matches!(self, Self::Sea { .. } | Self::SeaQbmove { .. })
+    }
 }
 
 /// The tracking PD of the [module docs](self) (on the motor for the SEA, on the link for the
@@ -200,11 +228,32 @@ fn derivative<const N: usize>(
                 rhs[j] += tau[j] - k[j] * (x.q[j] - qe[j]);
             }
         }
+        Actuation::SeaQbmove {
+            spring,
+            preset_rad: d,
+            motor_inertia_kg_m2: jm,
+        } => {
+            for j in 0..N {
+                let tau_e = spring.torque(x.q[j] - x.th[j], d[j]);
+                rhs[j] -= tau_e;
+                thdd[j] = (tau[j] + tau_e) / jm[j];
+            }
+        }
+        Actuation::PeaQbmove {
+            spring,
+            preset_rad: d,
+            preload_rad: qe,
+        } => {
+            for j in 0..N {
+                rhs[j] += tau[j] - spring.torque(x.q[j] - qe[j], d[j]);
+            }
+        }
     }
     let qdd = m.cholesky().map_or(SVector::zeros(), |c| c.solve(&rhs));
-    let (th, thd) = match act {
-        Actuation::Sea { .. } => (x.thd, thdd),
-        Actuation::Pea { .. } => (x.qd, qdd),
+    let (th, thd) = if act.series() {
+        (x.thd, thdd)
+    } else {
+        (x.qd, qdd)
     };
     State {
         q: x.qd,
@@ -212,6 +261,21 @@ fn derivative<const N: usize>(
         th,
         thd,
     }
+}
+
+/// A qbmove preset within `[0, preset_max_rad]`.
+fn check_preset(spring: &QbmoveSpring, preset_rad: f64) -> Result<(), ConfigError> {
+    if !(0.0..=spring.preset_max_rad).contains(&preset_rad) {
+        return Err(ConfigError::new(
+            "preset_rad",
+            preset_rad,
+            vsa_core::error::Allowed::Range {
+                min: 0.0,
+                max: spring.preset_max_rad,
+            },
+        ));
+    }
+    Ok(())
 }
 
 /// Simulate `arm` (its links, damping and gravity; its springs are not used) actuated as
@@ -277,11 +341,31 @@ pub fn track_observed<const N: usize>(
                 finite("preload_rad", qe[j])?;
             }
         }
+        Actuation::SeaQbmove {
+            spring,
+            preset_rad: d,
+            motor_inertia_kg_m2: jm,
+        } => {
+            for j in 0..N {
+                check_preset(spring, d[j])?;
+                positive("motor_inertia_kg_m2", jm[j])?;
+            }
+        }
+        Actuation::PeaQbmove {
+            spring,
+            preset_rad: d,
+            preload_rad: qe,
+        } => {
+            for j in 0..N {
+                check_preset(spring, d[j])?;
+                finite("preload_rad", qe[j])?;
+            }
+        }
     }
     let h = run.period_secs / f64::from(run.steps_per_cycle);
     // The motor's desired state (θ_d, θ̇_d) and the feed-forward torque at t.
     // Returns (θ_d, θ̇_d, τ_ff, q_d, q̇_d).
-    let reference = |t: f64| -> Reference<N> {
+    let reference = |t: f64| -> Result<Reference<N>, ConfigError> {
         let d = desired(t);
         let (mut thd, mut thdd, mut ff, mut q_d, mut qdot_d) =
             ([0.0; N], [0.0; N], [0.0; N], [0.0; N], [0.0; N]);
@@ -305,11 +389,36 @@ pub fn track_observed<const N: usize>(
                     thdd[j] = d[j].qd_rad_per_sec;
                     ff[j] = d[j].f_nm + k[j] * (d[j].q_rad - qe[j]);
                 }
+                Actuation::SeaQbmove {
+                    spring,
+                    preset_rad: p,
+                    motor_inertia_kg_m2: jm,
+                } => {
+                    // θ from τ_e(q − θ) = −f, and its derivatives (Remark 4, eq. (52)).
+                    let th = sea_nonlinear_motor(
+                        spring,
+                        p[j],
+                        [d[j].q_rad, d[j].qd_rad_per_sec, d[j].qdd_rad_per_s2],
+                        [d[j].f_nm, d[j].fd_nm_per_sec, d[j].fdd_nm_per_s2],
+                    )?;
+                    thd[j] = th[0];
+                    thdd[j] = th[1];
+                    ff[j] = jm[j] * th[2] + d[j].f_nm;
+                }
+                Actuation::PeaQbmove {
+                    spring,
+                    preset_rad: p,
+                    preload_rad: qe,
+                } => {
+                    thd[j] = d[j].q_rad;
+                    thdd[j] = d[j].qd_rad_per_sec;
+                    ff[j] = d[j].f_nm + spring.torque(d[j].q_rad - qe[j], p[j]);
+                }
             }
         }
-        (thd, thdd, ff, q_d, qdot_d)
+        Ok((thd, thdd, ff, q_d, qdot_d))
     };
-    let (th0, thd0, _, q0, qd0) = reference(0.0);
+    let (th0, thd0, _, q0, qd0) = reference(0.0)?;
     let mut x = State {
         q: SVector::from(q0),
         qd: SVector::from(qd0),
@@ -326,10 +435,10 @@ pub fn track_observed<const N: usize>(
     let measure_from = run.steps_per_cycle * (run.cycles - 1);
     for step in 0..total {
         let t = f64::from(step) * h;
-        let (th_ref, thd_ref, _, q_ref, _) = reference(t);
+        let (th_ref, thd_ref, _, q_ref, _) = reference(t)?;
         // The feed-forward held over the step is the one at its midpoint: a zero-order hold
         // sampled at the step's start lags by h/2, which the PD would then have to correct.
-        let (_, _, ff, _, _) = reference(t + 0.5 * h);
+        let (_, _, ff, _, _) = reference(t + 0.5 * h)?;
         let mut tau = [0.0; N];
         for j in 0..N {
             tau[j] = ff[j]
@@ -342,9 +451,8 @@ pub fn track_observed<const N: usize>(
                 desired_rad: q_ref,
                 position_rad: core::array::from_fn(|j| x.q[j]),
                 velocity_rad_per_sec: core::array::from_fn(|j| x.qd[j]),
-                motor_position_rad: core::array::from_fn(|j| match actuation {
-                    Actuation::Sea { .. } => x.th[j],
-                    Actuation::Pea { .. } => x.q[j],
+                motor_position_rad: core::array::from_fn(|j| {
+                    if actuation.series() { x.th[j] } else { x.q[j] }
                 }),
                 motor_velocity_rad_per_sec: core::array::from_fn(|j| x.thd[j]),
                 motor_torque_nm: tau,
@@ -448,6 +556,85 @@ mod tests {
             gains: Gains::default(),
             torque_constant_nm_per_a: TORQUE_CONSTANT_NM_PER_A,
         }
+    }
+
+    #[test]
+    fn a_qbmove_in_series_or_in_parallel_measures_the_cores_nonlinear_cost() {
+        use vsa_core::control::energy::optimal::{
+            Cost, CycleSamples, pea_nonlinear_cost, sea_nonlinear_cost,
+        };
+        let (a, b, w) = (0.3, 0.0, 8.0);
+        let (arm, desired) = one_joint(1.0, 0.3, 0.0, 0.0, 0.0, (a, b, w));
+        let r = run(w);
+        let jm = 1e-5;
+        let spring = QbmoveSpring::PAPER_EQ_87;
+        let n = 4000;
+        let dt = r.period_secs / n as f64;
+        let d: std::vec::Vec<Desired> = (0..n).map(|i| desired(i as f64 * dt)[0]).collect();
+        let col = |g: fn(&Desired) -> f64| d.iter().map(g).collect::<std::vec::Vec<_>>();
+        let (q, qd, qdd) = (
+            col(|d| d.q_rad),
+            col(|d| d.qd_rad_per_sec),
+            col(|d| d.qdd_rad_per_s2),
+        );
+        let (f, fd, fdd) = (
+            col(|d| d.f_nm),
+            col(|d| d.fd_nm_per_sec),
+            col(|d| d.fdd_nm_per_s2),
+        );
+        let cycle = CycleSamples {
+            q_rad: &q,
+            q_dot_rad_per_sec: &qd,
+            q_ddot_rad_per_sec2: &qdd,
+            f_nm: &f,
+            f_dot_nm_per_sec: &fd,
+            f_ddot_nm_per_sec2: &fdd,
+            dt_secs: dt,
+        };
+        for p in [0.0, 0.3, spring.preset_max_rad] {
+            let sea = Actuation::SeaQbmove {
+                spring,
+                preset_rad: [p],
+                motor_inertia_kg_m2: [jm],
+            };
+            let e = track(&arm, &sea, &r, &desired).unwrap();
+            for (cost, measured) in [
+                (Cost::SquaredPower, e.j1[0]),
+                (Cost::SquaredTorque, e.j2[0]),
+            ] {
+                let c = sea_nonlinear_cost(&spring, p, &cycle, jm, cost).unwrap();
+                assert!(
+                    (measured - c).abs() <= 1e-2 * c,
+                    "SEA d = {p}: {measured} vs {c}"
+                );
+            }
+            let pea = Actuation::PeaQbmove {
+                spring,
+                preset_rad: [p],
+                preload_rad: [0.05],
+            };
+            let e = track(&arm, &pea, &r, &desired).unwrap();
+            for (cost, measured) in [
+                (Cost::SquaredPower, e.j1[0]),
+                (Cost::SquaredTorque, e.j2[0]),
+            ] {
+                let c = pea_nonlinear_cost(&spring, p, 0.05, &cycle, cost).unwrap();
+                assert!(
+                    (measured - c).abs() <= 1e-2 * c,
+                    "PEA d = {p}: {measured} vs {c}"
+                );
+            }
+        }
+        // A preset outside the device's range is refused, naming it.
+        let bad = Actuation::SeaQbmove {
+            spring,
+            preset_rad: [0.7],
+            motor_inertia_kg_m2: [jm],
+        };
+        assert_eq!(
+            track(&arm, &bad, &r, &desired).unwrap_err().field,
+            "preset_rad"
+        );
     }
 
     #[test]

@@ -185,7 +185,8 @@ enum Command {
     /// cycle run on the simulator with that spring.
     #[command(
         allow_negative_numbers = true,
-        after_help = "Examples:\n  vsa energy                                # Table 2's two-link pick and place, SEA, J1\n  vsa energy --actuation pea --index j2 --json\n  vsa energy --model single-joint --amplitude 0.8 --omega 6\n  vsa energy --trajectory-csv cycle.csv     # one sampled cycle: time_secs,q_joint_1,q_joint_2\n  vsa energy --spring qbmove                # the constant qbmove preset instead of a spring\n\nThe defaults are D3.2.2 §3.4.2: point masses 0.34 and 0.135 kg at the ends of 0.1 m links,\nhorizontal, J_m = 1e-5 kg m², q1 = 0.45 cos 4.5t + 1.5, q2 = 1.5 cos 4.5t + 0.1 (docs/energy.md)."
+        args_conflicts_with_subcommands = true,
+        after_help = "Examples:\n  vsa energy                                # Table 2's two-link pick and place, SEA, J1\n  vsa energy --actuation pea --index j2 --json\n  vsa energy --model single-joint --amplitude 0.8 --omega 6\n  vsa energy --trajectory-csv cycle.csv     # one sampled cycle: time_secs,q_joint_1,q_joint_2\n  vsa energy --spring qbmove                # the constant qbmove preset instead of a spring\n  vsa energy sweep                          # the saving maps of Fig. 11: CSV and PNG\n\nThe defaults are D3.2.2 §3.4.2: point masses 0.34 and 0.135 kg at the ends of 0.1 m links,\nhorizontal, J_m = 1e-5 kg m², q1 = 0.45 cos 4.5t + 1.5, q2 = 1.5 cos 4.5t + 0.1 (docs/energy.md)."
     )]
     Energy(Box<energy::EnergyArgs>),
 }
@@ -647,7 +648,9 @@ fn command() -> clap::Command {
         .mut_subcommand("damp", |s| args::with_defaults(s, &DampConfig::default()))
         .mut_subcommand("ilc", |s| args::with_defaults(s, &IlcConfig::default()))
         .mut_subcommand("energy", |s| {
-            args::with_defaults(s, &EnergyConfig::default())
+            args::with_defaults(s, &EnergyConfig::default()).mut_subcommand("sweep", |s| {
+                args::with_defaults(s, &energy::SweepFile::default())
+            })
         })
         .mut_subcommand("kick", |s| {
             args::with_defaults(s, &KickConfig::default()).mut_subcommand("sweep", |s| {

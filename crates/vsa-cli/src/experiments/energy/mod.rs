@@ -9,7 +9,8 @@
 //! - [`simulate`]: the same cycle run on the torque-driven plants of `vsa_sim::energy` with a
 //!   chosen spring, measuring `J₁`, `J₂` and the RMS motor current (eq. (64)).
 //!
-//! - [`map`]: the energy-saving maps of Fig. 11 (data and CSV);
+//! - [`map`]: the energy-saving maps of Fig. 11 (data and CSV), [`sweep`] and [`plot`]:
+//!   `vsa energy sweep` (the maps over a grid, CSV and a PNG heat map);
 //! - [`config`] and [`run`]: `vsa energy` (any trajectory, SEA or PEA, `J₁` or `J₂`, a linear
 //!   spring or a qbmove), with the simulated cycle logged to MCAP.
 //!
@@ -22,7 +23,9 @@
 
 pub mod config;
 pub mod map;
+pub mod plot;
 pub mod run;
+pub mod sweep;
 
 pub use config::{ActuationKind, EnergyConfig, IndexKind, ModelKind, SpringKind};
 pub use run::{EnergyReport, EnergyRunError, run};

@@ -11,11 +11,12 @@
 //! 3. The torque the cycle needs, rigid and with the optimum, is checked against
 //!    `torque_limit_nm` before anything runs.
 //! 4. The cycle runs on the torque-driven SEA or PEA of `vsa_sim::energy` with the chosen
-//!    linear spring (feed-forward eq. (44) or (26) plus the PD of [`Gains::default`]) for
-//!    `cycles` cycles; the last is measured: `J₁`, `J₂` and the RMS current of eq. (64) with
-//!    `K_I = 18.4 mN m/A` (§3.6.3), compared with the values the coefficients give (they agree
-//!    within [`AGREEMENT`] on the defaults; the report says whether they did). A qbmove optimum
-//!    is not simulated: the simulated plants carry linear springs, and the report says so.
+//!    spring (the linear `K̂`, or the qbmove at `d̂`; feed-forward eq. (44), (26) or their
+//!    nonlinear forms, plus the PD of [`Gains::default`]) for `cycles` cycles; the last is
+//!    measured: `J₁`, `J₂` and the RMS current of eq. (64) with `K_I = 18.4 mN m/A` (§3.6.3),
+//!    compared with the values the cycle gives for that spring (the coefficients for a linear
+//!    one, the nonlinear cost of Remark 4 for a qbmove); they agree within [`AGREEMENT`] on the
+//!    defaults, and the report says whether they did.
 //!
 //! # Log
 //! `/energy/joint_<n>` (`vsa.EnergySample`, the measured cycle, at most
@@ -32,14 +33,15 @@ use vsa_core::control::energy::coefficients::cycle_coefficients;
 use vsa_core::control::energy::dynamics::{arm_cycle_fdd, arm_inverse_dynamics, sample_arm_cycle};
 use vsa_core::control::energy::error::EnergyError;
 use vsa_core::control::energy::optimal::{
-    Cost, CycleSamples, PreloadBounds, StiffnessBounds, pea_nonlinear_optimum_with_preload,
-    pea_optimum, sea_nonlinear_optimum, sea_optimum,
+    Cost, CycleSamples, PreloadBounds, StiffnessBounds, pea_nonlinear_cost,
+    pea_nonlinear_optimum_with_preload, pea_optimum, sea_nonlinear_cost, sea_nonlinear_motor,
+    sea_nonlinear_optimum, sea_optimum,
 };
 use vsa_core::control::energy::spectral::SpectralDifferentiator;
 use vsa_core::control::energy::trajectory::PeriodicTrajectory;
 use vsa_core::control::energy::{PeaCoefficients, SeaCoefficients};
 use vsa_core::model::arm::{Link, PlanarArm};
-use vsa_core::model::spring::{LinearSpring, QbmoveSpring};
+use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 use vsa_log::{
     ConfigRecord, EnergyJoint, EnergySample, EnergySummary, Log, LogLevel, Recorder, Timestamp,
     WriteError,
@@ -499,38 +501,53 @@ pub(crate) fn simulate_cycle<const N: usize, T: PeriodicTrajectory>(
 }
 
 /// The largest `|τ|` of joint `j`'s motor over the cycle and when: with the spring `answer`
-/// (linear: `K̂`; a qbmove's preset is checked through its stiffness at zero deflection, a
-/// linearization), and rigid.
+/// (a linear `K̂`, or the qbmove at `d̂` through its nonlinear torque), and rigid.
 fn peak_torques(
     c: &Cycle,
     j: usize,
     motor_inertia_kg_m2: f64,
     actuation: ActuationKind,
+    spring: SpringKind,
     answer: &JointAnswer,
-) -> ((f64, f64), (f64, f64)) {
+) -> Result<((f64, f64), (f64, f64)), EnergyError> {
     let s = c.joint(j);
     let k = answer.optimal_stiffness_nm_per_rad;
     let qe = answer.optimal_preload_rad.unwrap_or(0.0);
-    let mut spring = (0.0_f64, 0.0);
+    let qb = QbmoveSpring::PAPER_EQ_87;
+    let d = answer.optimal_preset_rad.unwrap_or(0.0);
+    let mut with_spring = (0.0_f64, 0.0);
     let mut rigid = (0.0_f64, 0.0);
     for i in 0..SAMPLES {
         let t = i as f64 * s.dt_secs;
-        let (with, without) = match actuation {
-            ActuationKind::Sea => (
-                motor_inertia_kg_m2 * (s.f_ddot_nm_per_sec2[i] / k + s.q_ddot_rad_per_sec2[i])
-                    + s.f_nm[i],
-                motor_inertia_kg_m2 * s.q_ddot_rad_per_sec2[i] + s.f_nm[i],
-            ),
-            ActuationKind::Pea => (s.f_nm[i] + k * (s.q_rad[i] - qe), s.f_nm[i]),
+        let (q, qdd, f) = (s.q_rad[i], s.q_ddot_rad_per_sec2[i], s.f_nm[i]);
+        let with = match (spring, actuation) {
+            (SpringKind::Linear, ActuationKind::Sea) => {
+                motor_inertia_kg_m2 * (s.f_ddot_nm_per_sec2[i] / k + qdd) + f
+            }
+            (SpringKind::Linear, ActuationKind::Pea) => f + k * (q - qe),
+            (SpringKind::Qbmove, ActuationKind::Sea) => {
+                let th = sea_nonlinear_motor(
+                    &qb,
+                    d,
+                    [q, s.q_dot_rad_per_sec[i], qdd],
+                    [f, s.f_dot_nm_per_sec[i], s.f_ddot_nm_per_sec2[i]],
+                )?;
+                motor_inertia_kg_m2 * th[2] + f
+            }
+            (SpringKind::Qbmove, ActuationKind::Pea) => f + qb.torque(q - qe, d),
         };
-        if with.abs() > spring.0 {
-            spring = (with.abs(), t);
+        let without = match actuation {
+            ActuationKind::Sea => motor_inertia_kg_m2 * qdd + f,
+            ActuationKind::Pea => f,
+        };
+        if with.abs() > with_spring.0 || !with.is_finite() {
+            with_spring = (with.abs(), t);
         }
         if without.abs() > rigid.0 {
             rigid = (without.abs(), t);
         }
     }
-    (spring, rigid)
+    Ok((with_spring, rigid))
 }
 
 fn log_line(level: LogLevel, t_ns: u64, message: String) -> Log {
@@ -608,9 +625,9 @@ fn run_n<const N: usize>(
     }
     let mut joints = BTreeMap::new();
     for (j, a) in answers.iter().enumerate() {
-        let (with, rigid) = peak_torques(&cycle, j, jm[j], cfg.actuation, a);
+        let (with, rigid) = peak_torques(&cycle, j, jm[j], cfg.actuation, cfg.spring, a)?;
         for (which, (tau, t)) in [("rigid actuator", rigid), ("with the optimal spring", with)] {
-            if tau > cfg.torque_limit_nm {
+            if !(tau <= cfg.torque_limit_nm) {
                 return Err(EnergyRunError::TorqueLimit {
                     joint: j + 1,
                     t_secs: t,
@@ -744,15 +761,6 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
         }
         rec.write(log_ch, 0, &log_line(LogLevel::Info, 0, line))?;
     }
-    if cfg.spring == SpringKind::Qbmove {
-        let why = "the qbmove optimum is not simulated: the torque-driven SEA/PEA plants of \
-                   vsa_sim::energy carry linear springs";
-        rec.write(log_ch, 0, &log_line(LogLevel::Warning, 0, why.into()))?;
-        report.not_simulated = Some(why.into());
-        report.completed = true;
-        report.stop = "completed".into();
-        return Ok(());
-    }
     if stop.load(Ordering::Relaxed) {
         report.interrupted = true;
         report.stop = "interrupted".into();
@@ -761,7 +769,21 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
     let k: [f64; N] = core::array::from_fn(|j| answers[j].optimal_stiffness_nm_per_rad);
     let qe: [f64; N] = core::array::from_fn(|j| answers[j].optimal_preload_rad.unwrap_or(0.0));
     let jm: [f64; N] = array(&res.motor_inertia_kg_m2);
-    let act = actuation(cfg.actuation, k, qe, jm);
+    let preset: [f64; N] = core::array::from_fn(|j| answers[j].optimal_preset_rad.unwrap_or(0.0));
+    let spring = QbmoveSpring::PAPER_EQ_87;
+    let act = match (cfg.spring, cfg.actuation) {
+        (SpringKind::Linear, kind) => actuation(kind, k, qe, jm),
+        (SpringKind::Qbmove, ActuationKind::Sea) => Actuation::SeaQbmove {
+            spring,
+            preset_rad: preset,
+            motor_inertia_kg_m2: jm,
+        },
+        (SpringKind::Qbmove, ActuationKind::Pea) => Actuation::PeaQbmove {
+            spring,
+            preset_rad: preset,
+            preload_rad: qe,
+        },
+    };
     let stride = cfg.steps_per_cycle.div_ceil(MAX_LOGGED_PER_CYCLE).max(1);
     let mut step = 0_u32;
     let mut write_error = None;
@@ -817,10 +839,23 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
     let mut max_dev = 0.0_f64;
     let mut summary_joints = Vec::with_capacity(N);
     for j in 0..N {
-        let (sea, pea) = &coeffs[j];
-        let (cj1, cj2) = match cfg.actuation {
-            ActuationKind::Sea => (sea.j1(k[j]), sea.j2(k[j])),
-            ActuationKind::Pea => (pea.j1(k[j], qe[j]), pea.j2(k[j], qe[j])),
+        let (cj1, cj2) = match (cfg.spring, cfg.actuation) {
+            (SpringKind::Linear, ActuationKind::Sea) => {
+                let (sea, _) = &coeffs[j];
+                (sea.j1(k[j]), sea.j2(k[j]))
+            }
+            (SpringKind::Linear, ActuationKind::Pea) => {
+                let (_, pea) = &coeffs[j];
+                (pea.j1(k[j], qe[j]), pea.j2(k[j], qe[j]))
+            }
+            (SpringKind::Qbmove, ActuationKind::Sea) => {
+                let c = |cost| sea_nonlinear_cost(&spring, preset[j], &cycle.joint(j), jm[j], cost);
+                (c(Cost::SquaredPower)?, c(Cost::SquaredTorque)?)
+            }
+            (SpringKind::Qbmove, ActuationKind::Pea) => {
+                let c = |cost| pea_nonlinear_cost(&spring, preset[j], qe[j], &cycle.joint(j), cost);
+                (c(Cost::SquaredPower)?, c(Cost::SquaredTorque)?)
+            }
         };
         for (m, c) in [(effort.j1[j], cj1), (effort.j2[j], cj2)] {
             let dev = if c > 0.0 {
@@ -845,7 +880,7 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
             joint: name.into(),
             stiffness_nm_per_rad: k[j],
             preload_rad: answers[j].optimal_preload_rad,
-            preset_rad: None,
+            preset_rad: answers[j].optimal_preset_rad,
             computed_j1: cj1,
             computed_j2: cj2,
             measured_j1: effort.j1[j],
