@@ -375,6 +375,7 @@ fn bad_input_is_a_usage_error_naming_the_key() {
         ),
         (vec!["--torque-limit", "0.01"], "torque_limit_nm"),
         (vec!["--omega", "60"], "torque_limit_nm"),
+        (vec!["--steps-per-cycle", "2000"], "steps_per_cycle"),
     ] {
         let (code, out, err) = vsa(&args, d);
         assert_eq!(code, 2, "{args:?}: {out} {err}");
@@ -443,4 +444,28 @@ fn vsa_energy_sweep_writes_the_maps() {
     let (code, _, err) = vsa(&["sweep", "--k-min", "0"], d);
     assert_eq!(code, 2);
     assert!(err.contains("k_min_nm_per_rad"), "{err}");
+}
+
+#[test]
+fn an_interrupted_run_still_finalizes_its_log() {
+    use std::sync::atomic::AtomicBool;
+    use vsa_cli::experiments::energy::{EnergyConfig, run};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped.mcap");
+    let cfg = EnergyConfig {
+        out: Some(out.clone()),
+        ..EnergyConfig::default()
+    };
+    let res = cfg.resolve().unwrap();
+    let r = run(&res, &AtomicBool::new(true), &mut ()).unwrap();
+    assert!(r.interrupted && !r.completed, "{r:?}");
+    assert!(r.simulation.is_none());
+    // The optimum is in the report all the same, and the log is a finished file with the
+    // configuration and the optimum's lines.
+    assert!(r.joints["joint_1"].answer.optimal_stiffness_nm_per_rad > 0.0);
+    let s = read_summary(&out).unwrap();
+    assert!(s.topics["/log"].message_count >= 2);
+    assert!(
+        !s.topics.contains_key("/energy/summary") || s.topics["/energy/summary"].message_count == 0
+    );
 }

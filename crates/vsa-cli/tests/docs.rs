@@ -71,3 +71,17 @@ fn docs_kick_defaults_are_what_print_config_prints() {
         .expect("TOML");
     assert_eq!(documented, printed);
 }
+
+#[test]
+fn docs_energy_defaults_are_what_print_config_prints() {
+    let documented: toml::Table = toml_block_in("energy.md", "### Defaults")
+        .parse()
+        .expect("valid TOML");
+    let o = run(&["energy", "--print-config"]);
+    assert!(o.status.success());
+    let printed: toml::Table = String::from_utf8(o.stdout)
+        .expect("utf8")
+        .parse()
+        .expect("TOML");
+    assert_eq!(documented, printed);
+}

@@ -111,8 +111,8 @@ fn sweep_cmd(args: &SweepArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         return Ok(0);
     }
     println!(
-        "{:<11} {:<4} {:<3} {:>9} {:>9} {:>9}   {}",
-        "joint", "act", "J", "min", "mean", "max", "best cell (A rad, ω rad/s, K̂ N m/rad)"
+        "{:<11} {:<4} {:<3} {:>9} {:>9} {:>9}   best cell (A rad, ω rad/s, K̂ N m/rad)",
+        "joint", "act", "J", "min", "mean", "max"
     );
     for m in &report.maps {
         println!(

@@ -358,31 +358,50 @@ fn finite_value(field: &'static str, x: f64) -> Result<f64, vsa_core::ConfigErro
     vsa_core::error::finite(field, x)
 }
 
+/// A model's defaults (see [`ModelKind`]).
+struct ModelDefaults {
+    mass_kg: &'static [f64],
+    length_m: &'static [f64],
+    gravity_m_per_s2: f64,
+    amplitude_rad: &'static [f64],
+    offset_rad: &'static [f64],
+    phase_rad: &'static [f64],
+    omega: f64,
+}
+
+impl ModelDefaults {
+    fn of(model: ModelKind) -> Self {
+        match model {
+            ModelKind::TwoLink => Self {
+                mass_kg: &[0.34, 0.135],
+                length_m: &[0.1, 0.1],
+                gravity_m_per_s2: 0.0,
+                amplitude_rad: &[0.45, 1.5],
+                offset_rad: &[1.5, 0.1],
+                phase_rad: &[core::f64::consts::FRAC_PI_2; 2],
+                omega: 4.5,
+            },
+            ModelKind::SingleJoint => Self {
+                mass_kg: &[0.135],
+                length_m: &[0.1],
+                gravity_m_per_s2: 9.81,
+                amplitude_rad: &[0.5],
+                offset_rad: &[0.0],
+                phase_rad: &[0.0],
+                omega: 5.0,
+            },
+        }
+    }
+}
+
 impl EnergyConfig {
     /// Check everything, fill in the model's defaults and load the trajectory; errors name
     /// the key, the value and what is allowed.
     pub fn resolve(&self) -> Result<Resolved, Invalid> {
         let joints = self.model.joints();
-        let (mass, length, gravity, amp, off, phase, omega): (
-            &[f64],
-            &[f64],
-            f64,
-            &[f64],
-            &[f64],
-            &[f64],
-            f64,
-        ) = match self.model {
-            ModelKind::TwoLink => (
-                &[0.34, 0.135],
-                &[0.1, 0.1],
-                0.0,
-                &[0.45, 1.5],
-                &[1.5, 0.1],
-                &[core::f64::consts::FRAC_PI_2; 2],
-                4.5,
-            ),
-            ModelKind::SingleJoint => (&[0.135], &[0.1], 9.81, &[0.5], &[0.0], &[0.0], 5.0),
-        };
+        let d = ModelDefaults::of(self.model);
+        let (mass, length, gravity) = (d.mass_kg, d.length_m, d.gravity_m_per_s2);
+        let (amp, off, phase, omega) = (d.amplitude_rad, d.offset_rad, d.phase_rad, d.omega);
         let mut config = self.clone();
         let mass_kg = per_joint("mass_kg", &self.mass_kg, mass, joints, positive)?;
         let length_m = per_joint("length_m", &self.length_m, length, joints, positive)?;
@@ -596,7 +615,7 @@ pub fn csv_trajectories(
         ));
     }
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    if !(dt > 0.0) {
+    if dt.is_nan() || dt <= 0.0 {
         return Err(Invalid::new(
             key,
             &shown,

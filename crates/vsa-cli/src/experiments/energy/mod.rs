@@ -11,7 +11,7 @@
 //!
 //! - [`map`]: the energy-saving maps of Fig. 11 (data and CSV), [`sweep`] and [`plot`]:
 //!   `vsa energy sweep` (the maps over a grid, CSV and a PNG heat map);
-//! - [`config`] and [`run`]: `vsa energy` (any trajectory, SEA or PEA, `J₁` or `J₂`, a linear
+//! - [`config`] and [`mod@run`]: `vsa energy` (any trajectory, SEA or PEA, `J₁` or `J₂`, a linear
 //!   spring or a qbmove), with the simulated cycle logged to MCAP.
 //!
 //! # The model (a deviation the paper forces)

@@ -500,6 +500,9 @@ pub(crate) fn simulate_cycle<const N: usize, T: PeriodicTrajectory>(
     Ok(track_observed(arm, act, &run, desired, observe)?)
 }
 
+/// A torque's magnitude (N m) and when in the cycle (s).
+type Peak = (f64, f64);
+
 /// The largest `|τ|` of joint `j`'s motor over the cycle and when: with the spring `answer`
 /// (a linear `K̂`, or the qbmove at `d̂` through its nonlinear torque), and rigid.
 fn peak_torques(
@@ -509,7 +512,7 @@ fn peak_torques(
     actuation: ActuationKind,
     spring: SpringKind,
     answer: &JointAnswer,
-) -> Result<((f64, f64), (f64, f64)), EnergyError> {
+) -> Result<(Peak, Peak), EnergyError> {
     let s = c.joint(j);
     let k = answer.optimal_stiffness_nm_per_rad;
     let qe = answer.optimal_preload_rad.unwrap_or(0.0);
@@ -604,13 +607,13 @@ fn run_n<const N: usize>(
     // The optimum per joint, and the torque it needs.
     let mut answers = Vec::with_capacity(N);
     let mut coeffs = Vec::with_capacity(N);
-    for j in 0..N {
+    for (j, &jm_j) in jm.iter().enumerate() {
         match cfg.spring {
             SpringKind::Linear => {
                 let (a, c) = linear_optimum(
                     &cycle,
                     j,
-                    jm[j],
+                    jm_j,
                     cfg.actuation,
                     cost,
                     (cfg.k_min_nm_per_rad, cfg.k_max_nm_per_rad),
@@ -619,7 +622,7 @@ fn run_n<const N: usize>(
                 coeffs.push(c);
             }
             SpringKind::Qbmove => {
-                answers.push(qbmove_optimum(&cycle, j, jm[j], cfg.actuation, cost)?);
+                answers.push(qbmove_optimum(&cycle, j, jm_j, cfg.actuation, cost)?);
             }
         }
     }
@@ -627,7 +630,7 @@ fn run_n<const N: usize>(
     for (j, a) in answers.iter().enumerate() {
         let (with, rigid) = peak_torques(&cycle, j, jm[j], cfg.actuation, cfg.spring, a)?;
         for (which, (tau, t)) in [("rigid actuator", rigid), ("with the optimal spring", with)] {
-            if !(tau <= cfg.torque_limit_nm) {
+            if tau.is_nan() || tau > cfg.torque_limit_nm {
                 return Err(EnergyRunError::TorqueLimit {
                     joint: j + 1,
                     t_secs: t,
@@ -689,6 +692,16 @@ fn run_n<const N: usize>(
         completed: false,
         stop: String::new(),
     };
+
+    let k: Vec<f64> = answers
+        .iter()
+        .map(|a| a.optimal_stiffness_nm_per_rad)
+        .collect();
+    let presets: Vec<f64> = answers
+        .iter()
+        .map(|a| a.optimal_preset_rad.unwrap_or(0.0))
+        .collect();
+    check_step(res, cycle.period_secs, &k, &presets)?;
 
     // The log: from here on it is finalized whatever happens.
     let mut rec = Recorder::create(&res.out).map_err(|source| EnergyRunError::Output {
@@ -797,13 +810,13 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
         cfg.steps_per_cycle,
         |s| {
             progress.tick();
-            let logged = step % stride == 0;
+            let logged = step.is_multiple_of(stride);
             step += 1;
             if !logged || write_error.is_some() {
                 return;
             }
             let t_ns = secs_to_ns(s.t_secs);
-            for j in 0..N {
+            for (j, ch) in sample_ch.iter().enumerate() {
                 let tau = s.motor_torque_nm[j];
                 let msg = EnergySample {
                     timestamp: Timestamp::from_ns(t_ns),
@@ -817,7 +830,7 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
                     motor_power_w: tau * s.motor_velocity_rad_per_sec[j],
                     motor_current_a: tau / TORQUE_CONSTANT_NM_PER_A,
                 };
-                if let Err(e) = rec.write(sample_ch[j], t_ns, &msg) {
+                if let Err(e) = rec.write(*ch, t_ns, &msg) {
                     write_error = Some(e);
                     return;
                 }
@@ -935,6 +948,45 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
     )?;
     report.completed = true;
     report.stop = "completed".into();
+    Ok(())
+}
+
+/// The RK4 step must resolve the SEA's fastest motor mode: the PD's damping `k_d/J_m` and the
+/// motor on its spring `√((K + k_p)/J_m)` (for a qbmove, `K` is its stiffness at twice the
+/// zero-deflection value, a margin for its stiffening). RK4 is stable on the negative real axis
+/// to `h λ ≈ 2.78`; this asks `h λ ≤ 2`, and names the smallest `steps_per_cycle` that does.
+fn check_step(
+    res: &Resolved,
+    period_secs: f64,
+    stiffness_nm_per_rad: &[f64],
+    preset_rad: &[f64],
+) -> Result<(), EnergyRunError> {
+    let cfg = &res.config;
+    if cfg.actuation == ActuationKind::Pea {
+        return Ok(());
+    }
+    let g = Gains::default();
+    let mut rate = 0.0_f64;
+    for (j, jm) in res.motor_inertia_kg_m2.iter().enumerate() {
+        let k = match cfg.spring {
+            SpringKind::Linear => stiffness_nm_per_rad[j],
+            SpringKind::Qbmove => 2.0 * QbmoveSpring::PAPER_EQ_87.stiffness(0.0, preset_rad[j]),
+        };
+        rate = rate.max(g.kd_nm_s_per_rad / jm + ((k + g.kp_nm_per_rad) / jm).sqrt());
+    }
+    let h = period_secs / f64::from(cfg.steps_per_cycle);
+    if h * rate > 2.0 {
+        let needed = (period_secs * rate / 2.0).ceil();
+        return Err(Invalid::new(
+            "steps_per_cycle",
+            cfg.steps_per_cycle,
+            format!(
+                "is too few for this spring: the motor's fastest mode ({rate:.0} rad/s) needs at \
+                 least {needed} RK4 steps per cycle of {period_secs:.4} s"
+            ),
+        )
+        .into());
+    }
     Ok(())
 }
 
