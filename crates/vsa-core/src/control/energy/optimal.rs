@@ -756,7 +756,7 @@ fn check_joint(j: &SingleJoint, t: &Sinusoid) -> Result<(), ConfigError> {
     finite("mgl_nm", j.mgl_nm)?;
     finite("offset_rad", t.offset_rad)?;
     positive("amplitude_rad", t.amplitude_rad)?;
-    positive("omega_rad_per_s", t.omega_rad_per_s)?;
+    positive("omega_rad_per_sec", t.omega_rad_per_sec)?;
     Ok(())
 }
 
@@ -765,7 +765,7 @@ fn check_joint(j: &SingleJoint, t: &Sinusoid) -> Result<(), ConfigError> {
 /// does not enter).
 pub fn pea_j1_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPreload, ConfigError> {
     check_joint(j, t)?;
-    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_s);
+    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
     let (sb, cb) = sin_cos(b);
     let mgl = j.mgl_nm;
     let k = w * w * j.inertia_kg_m2 + 8.0 * mgl * bessel_j(2, a) * sb / (a * a);
@@ -780,7 +780,7 @@ pub fn pea_j1_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPre
 /// (the paper prints `A²ω²M` in the last denominator; see the [module docs](self)).
 pub fn pea_j2_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPreload, ConfigError> {
     check_joint(j, t)?;
-    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_s);
+    let (a, b, w) = (t.amplitude_rad, t.offset_rad, t.omega_rad_per_sec);
     let (sb, cb) = sin_cos(b);
     let mgl = j.mgl_nm;
     let k = w * w * j.inertia_kg_m2 + 2.0 * mgl * bessel_j(1, a) * sb / a;
@@ -794,7 +794,7 @@ pub fn pea_j2_single_joint(j: &SingleJoint, t: &Sinusoid) -> Result<StiffnessPre
 /// of the joint linearized at `q = B`.
 pub fn pea_small_amplitude_stiffness(j: &SingleJoint, t: &Sinusoid) -> Result<f64, ConfigError> {
     check_joint(j, t)?;
-    let w = t.omega_rad_per_s;
+    let w = t.omega_rad_per_sec;
     Ok(w * w * j.inertia_kg_m2 + j.mgl_nm * sin_cos(t.offset_rad).0)
 }
 

@@ -54,7 +54,7 @@ pub struct Sinusoid {
     /// `A` (rad).
     pub amplitude_rad: f64,
     /// `ω > 0` (rad/s); the period is `2π/ω`.
-    pub omega_rad_per_s: f64,
+    pub omega_rad_per_sec: f64,
     /// `φ` (rad).
     pub phase_rad: f64,
 }
@@ -64,17 +64,17 @@ impl Sinusoid {
     pub fn new(
         offset_rad: f64,
         amplitude_rad: f64,
-        omega_rad_per_s: f64,
+        omega_rad_per_sec: f64,
         phase_rad: f64,
     ) -> Result<Self, ConfigError> {
         finite("offset_rad", offset_rad)?;
         finite("amplitude_rad", amplitude_rad)?;
-        positive("omega_rad_per_s", omega_rad_per_s)?;
+        positive("omega_rad_per_sec", omega_rad_per_sec)?;
         finite("phase_rad", phase_rad)?;
         Ok(Self {
             offset_rad,
             amplitude_rad,
-            omega_rad_per_s,
+            omega_rad_per_sec,
             phase_rad,
         })
     }
@@ -82,12 +82,12 @@ impl Sinusoid {
 
 impl PeriodicTrajectory for Sinusoid {
     fn period_secs(&self) -> f64 {
-        core::f64::consts::TAU / self.omega_rad_per_s
+        core::f64::consts::TAU / self.omega_rad_per_sec
     }
 
     /// `q̇ = Aω cos`, `q̈ = −Aω² sin`, `q⃛ = −Aω³ cos`, `q⁗ = Aω⁴ sin` (of `ωt + φ`).
     fn at(&self, t_secs: f64) -> JointDerivatives {
-        let w = self.omega_rad_per_s;
+        let w = self.omega_rad_per_sec;
         let (s, c) = sin_cos(w * t_secs + self.phase_rad);
         let a = self.amplitude_rad;
         let (aw, aw2) = (a * w, a * w * w);
@@ -155,7 +155,7 @@ impl FourierSeries {
     }
 
     /// `ω = 2π/T` (rad/s).
-    pub fn omega_rad_per_s(&self) -> f64 {
+    pub fn omega_rad_per_sec(&self) -> f64 {
         core::f64::consts::TAU / self.period_secs
     }
 }
@@ -169,7 +169,7 @@ impl PeriodicTrajectory for FourierSeries {
     /// `ν(−a sin + b cos)`, `ν²(−a cos − b sin)`, `ν³(a sin − b cos)`, `ν⁴(a cos + b sin)`.
     /// `(sin hωt, cos hωt)` come from one `sin_cos` by the angle-addition recurrence.
     fn at(&self, t_secs: f64) -> JointDerivatives {
-        let w = self.omega_rad_per_s();
+        let w = self.omega_rad_per_sec();
         let (s1, c1) = sin_cos(w * t_secs);
         let (mut s, mut c) = (s1, c1);
         let mut d = JointDerivatives {
@@ -300,7 +300,7 @@ mod tests {
     fn bad_trajectories_are_refused() {
         assert_eq!(
             Sinusoid::new(0.0, 1.0, 0.0, 0.0).map_err(|e| e.field),
-            Err("omega_rad_per_s")
+            Err("omega_rad_per_sec")
         );
         assert!(matches!(
             FourierSeries::new(-1.0, 0.0, &[], &[]),

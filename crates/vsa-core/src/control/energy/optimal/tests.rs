@@ -39,7 +39,7 @@ impl Task {
         Sinusoid {
             offset_rad: self.offset_rad,
             amplitude_rad: self.amplitude_rad,
-            omega_rad_per_s: self.omega_rad_per_sec,
+            omega_rad_per_sec: self.omega_rad_per_sec,
             phase_rad: 0.0,
         }
     }
