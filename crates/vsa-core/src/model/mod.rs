@@ -16,6 +16,7 @@
 pub mod actuation;
 pub mod arm;
 pub mod discrete;
+pub mod embedding;
 pub mod joint;
 pub mod links;
 pub mod plant;
