@@ -32,8 +32,10 @@
 //! response has no overshoot and its impulse response `α² t e^{−αt}` is positive with unit
 //! integral, so any `v ∈ U` keeps `z ∈ [0, 1]` and the limit cannot be violated (footnote 14);
 //! the optimizer then only sees box constraints on `v`.
-//! - Motor range limits (`ψ = θ`): [`RangeEmbedding`], the explicit map eq. (39)
-//!   `θ = θ_m + (θ_M − θ_m) z` and its inverse eq. (28).
+//! - Motor range limits (`ψ = θ`): [`RangeEmbedding`] (and [`RangeEmbeddings`], a fixed-size
+//!   array of them), the explicit map eq. (39) `θ = θ_m + (θ_M − θ_m) z`, its inverse eq. (28),
+//!   eq. (29) with its exact Jacobians w.r.t. `(z, ż, v)` ([`RangeEmbedding::derivative`]) and
+//!   its exact step under a held `v` ([`RangeEmbedding::step`]).
 //! - Spring-deformation limits in the explicit case `ψ = θ − q` (eq. (42), elastic joints):
 //!   [`DeflectionEmbedding`], `θ = q + φ_m + (φ_M − φ_m) z`. In our convention the deflection
 //!   is `q − r`, so `ψ = −(q − r)`.
@@ -42,7 +44,11 @@
 //!   reports why not, and gives `∂θ/∂z`, `∂θ/∂q` by the implicit function theorem (eq. (32)-(33)).
 //!
 //! [`EmbeddedModel`] is the state-space form eq. (36)-(37) for range-embedded `(r, u)`:
-//! `x = (q, q̇, z, ż)`, `ẋ = (q̇, M⁻¹(T(q, z) − C q̇ − D q̇ − G), ż, −2α ż − α² z + α² v)`.
+//! `x = (q, q̇, z, ż)`, `ẋ = (q̇, M⁻¹(T(q, z) − C q̇ − D q̇ − G), ż, −2α ż − α² z + α² v)`, with
+//! `T` and its derivatives ([`EmbeddedModel::actuator_torque`]) and the exact Jacobians of `f`
+//! w.r.t. `(x, v)` ([`EmbeddedModel::jacobians`]), for a box-constrained planner over `v`.
+//! With range embedding and `κ = α` it *is* the minimalistic model with `θ_d = σ(v)`: the
+//! servo's `θ = σ(z)` (§VI-C1, tested).
 //! **Correction (eq. (36))**: the third row of `f` is printed `x₃`; it is `x₄` (`d z/dt = ż`).
 //! With `x₃` the canonical state would grow like `eᵗ` and leave `[0, 1]`.
 //!
@@ -686,6 +692,71 @@ impl RangeEmbedding {
     }
 }
 
+/// A fixed-size array of [`RangeEmbedding`]s, one per motor coordinate (eq. (39) for
+/// `θ ∈ ℝ^M`). The coordinates are decoupled, so every Jacobian is block diagonal and is given
+/// per coordinate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RangeEmbeddings<const M: usize> {
+    /// Coordinate `j`'s embedding.
+    pub coordinates: [RangeEmbedding; M],
+}
+
+impl<const M: usize> RangeEmbeddings<M> {
+    /// Each coordinate at its corrected bound eq. (40): ranges `[min_j, max_j]`, speed limits
+    /// and optional acceleration limits (errors name the field of the first bad coordinate).
+    pub fn at_bandwidth_bounds(
+        ranges: [(f64, f64); M],
+        speed_max: [f64; M],
+        acceleration_max: [Option<f64>; M],
+    ) -> Result<Self, ConfigError> {
+        let mut coordinates = [RangeEmbedding {
+            theta_min: 0.0,
+            theta_max: 1.0,
+            alpha_per_sec: 1.0,
+        }; M];
+        for (j, c) in coordinates.iter_mut().enumerate() {
+            *c = RangeEmbedding::at_bandwidth_bound(
+                ranges[j].0,
+                ranges[j].1,
+                speed_max[j],
+                acceleration_max[j],
+            )?;
+        }
+        Ok(Self { coordinates })
+    }
+
+    /// Eq. (39) per coordinate.
+    pub fn theta(&self, z: &[f64; M]) -> [f64; M] {
+        core::array::from_fn(|j| self.coordinates[j].theta(z[j]))
+    }
+
+    /// Eq. (28) per coordinate (errors name `theta` and the value out of range).
+    pub fn canonical(
+        &self,
+        theta: &[f64; M],
+        theta_rate: &[f64; M],
+    ) -> Result<[CanonicalState; M], ConfigError> {
+        let mut out = [CanonicalState {
+            z: 0.0,
+            z_rate: 0.0,
+        }; M];
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.coordinates[j].canonical(theta[j], theta_rate[j])?;
+        }
+        Ok(out)
+    }
+
+    /// Eq. (29) per coordinate, with its Jacobians.
+    pub fn derivative(&self, s: &[CanonicalState; M], v: &[f64; M]) -> [CanonicalDerivative; M] {
+        core::array::from_fn(|j| self.coordinates[j].derivative(&s[j], v[j]))
+    }
+
+    /// One exact step of eq. (29) per coordinate, with its Jacobians.
+    pub fn step(&self, s: &[CanonicalState; M], v: &[f64; M], h_secs: f64) -> [CanonicalStep; M] {
+        core::array::from_fn(|j| self.coordinates[j].step(&s[j], v[j], h_secs))
+    }
+}
+
 /// An explicit spring-deformation embedding, eq. (42) for `ψ = θ − q` (elastic joints):
 /// `θ = q + φ_min + (φ_max − φ_min) z`, bounds independent of `θ`. Our deflection is
 /// `q − r = −ψ`: a limit `|q − r| ≤ φ` is `[φ_min, φ_max] = [−φ, φ]`.
@@ -954,6 +1025,17 @@ pub fn solve_inverse<F: FnMut(f64) -> ConstraintValue>(
     }
 }
 
+/// One joint's actuator torque of eq. (37) and its derivatives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EmbeddedTorque {
+    /// `T_i` (N m), Braun's driving torque (ours: `−τ_e`).
+    pub torque_nm: f64,
+    /// `∂T_i/∂q_i = −K = −σ` (N m/rad).
+    pub d_torque_d_q: f64,
+    /// `(∂T_i/∂z_ri, ∂T_i/∂z_ui)` (N m).
+    pub d_torque_d_z: [f64; 2],
+}
+
 /// Braun et al.'s state-space form eq. (36)-(37) with range-embedded motors: each joint's
 /// equilibrium `r` and stiffness input `u` are [`RangeEmbedding`]s, `θ = σ(z)` by eq. (39), and
 /// `T(q, z) = τ(q, σ(z))`.
@@ -983,22 +1065,85 @@ impl<L: LinkDynamics<N>, const N: usize> EmbeddedModel<L, N> {
         })
     }
 
-    /// Eq. (37): `T_i(q, z) = −τ_e(q_i − r_i, u_i)` and `(∂T_i/∂z_ri, ∂T_i/∂z_ui)`.
-    pub fn actuator_torque<const NX: usize>(&self, x: &SVector<f64, NX>) -> [(f64, [f64; 2]); N] {
+    /// Eq. (37) per joint: `T_i(q, z) = −τ_e(q_i − r_i, u_i)` with its exact derivatives.
+    pub fn actuator_torque<const NX: usize>(&self, x: &SVector<f64, NX>) -> [EmbeddedTorque; N] {
         let m = self.motors(x);
         core::array::from_fn(|i| {
             let (r, u) = m[i];
             let s = self.links.spring(i);
             let phi = x[i] - r;
             let (tau_e, sigma) = s.torque_and_stiffness(phi, u);
-            (
-                -tau_e,
-                [
+            EmbeddedTorque {
+                torque_nm: -tau_e,
+                d_torque_d_q: -sigma,
+                d_torque_d_z: [
                     sigma * self.equilibrium[i].d_theta_d_z(),
                     -s.d_torque_d_input(phi, u) * self.stiffness[i].d_theta_d_z(),
                 ],
-            )
+            }
         })
+    }
+
+    /// The exact Jacobians `(∂f/∂x, ∂f/∂v)` of eq. (36) at `(x, v)`, for an optimizer:
+    /// `∂q̈/∂q = M⁻¹(∂T/∂q − ∂b/∂q)`, `∂q̈/∂q̇ = M⁻¹(−D − ∂b/∂q̇)` (with `b = M q̈ + C q̇ + G`
+    /// at the current `q̈`, [`LinkDynamics::inverse_dynamics_partials`]),
+    /// `∂q̈/∂z = M⁻¹ ∂T/∂z` ([`EmbeddedModel::actuator_torque`]), and per coordinate the
+    /// constant rows of eq. (29) ([`RangeEmbedding::derivative`]). `None` if `M(q)` is singular.
+    pub fn jacobians<const NX: usize, const NU: usize>(
+        &self,
+        x: &SVector<f64, NX>,
+        v: &SVector<f64, NU>,
+    ) -> Option<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)> {
+        let f = self.derivative_of(x, v);
+        let ls = link_state::<N, NX>(x);
+        let mut qdd = SVector::<f64, N>::zeros();
+        for i in 0..N {
+            qdd[i] = f[N + i];
+        }
+        let m_inv = self.links.mass_matrix(&ls.q).try_inverse()?;
+        let (db_dq, db_dqd) = self.links.inverse_dynamics_partials(&ls, &qdd);
+        let t = self.actuator_torque(x);
+        let mut dtau_dq = -db_dq;
+        let mut dtau_dqd = -db_dqd;
+        for i in 0..N {
+            dtau_dq[(i, i)] += t[i].d_torque_d_q;
+            dtau_dqd[(i, i)] -= self.links.damping_nm_s_per_rad(i);
+        }
+        let dqdd_dq = m_inv * dtau_dq;
+        let dqdd_dqd = m_inv * dtau_dqd;
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for i in 0..N {
+            a[(i, N + i)] = 1.0;
+            for j in 0..N {
+                a[(N + i, j)] = dqdd_dq[(i, j)];
+                a[(N + i, N + j)] = dqdd_dqd[(i, j)];
+            }
+        }
+        for j in 0..N {
+            let base = 2 * N + 4 * j;
+            for (k, e) in [(0, &self.equilibrium[j]), (1, &self.stiffness[j])] {
+                let row = base + 2 * k;
+                let d = e.derivative(
+                    &CanonicalState {
+                        z: x[row],
+                        z_rate: x[row + 1],
+                    },
+                    v[2 * j + k],
+                );
+                a[(row, row)] = d.d_state[0][0];
+                a[(row, row + 1)] = d.d_state[0][1];
+                a[(row + 1, row)] = d.d_state[1][0];
+                a[(row + 1, row + 1)] = d.d_state[1][1];
+                b[(row, 2 * j + k)] = d.d_input[0];
+                b[(row + 1, 2 * j + k)] = d.d_input[1];
+                // Joint j's torque depends on its own z only.
+                for i in 0..N {
+                    a[(N + i, row)] = m_inv[(i, j)] * t[j].d_torque_d_z[k];
+                }
+            }
+        }
+        Some((a, b))
     }
 
     /// `f(x, v)` of eq. (36).
@@ -1014,7 +1159,7 @@ impl<L: LinkDynamics<N>, const N: usize> EmbeddedModel<L, N> {
         let mut tau = [0.0; N];
         let mut out = SVector::<f64, NX>::zeros();
         for i in 0..N {
-            tau[i] = t[i].0 - self.links.damping_nm_s_per_rad(i) * x[N + i];
+            tau[i] = t[i].torque_nm - self.links.damping_nm_s_per_rad(i) * x[N + i];
             let b = 2 * N + 4 * i;
             for (k, e) in [(0, &self.equilibrium[i]), (2, &self.stiffness[i])] {
                 let s = CanonicalState {

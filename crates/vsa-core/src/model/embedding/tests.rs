@@ -805,25 +805,132 @@ fn eq_36_third_row_is_x4_and_the_printed_x3_leaves_the_range() {
 }
 
 #[test]
-fn embedded_actuator_torque_eq_37_has_exact_z_derivatives() {
+fn embedded_actuator_torque_eq_37_has_exact_derivatives() {
     let em = embedded();
     let x = SVector::<f64, 6>::from_column_slice(&[0.3, 0.0, 0.45, 0.0, 0.6, 0.0]);
     let t = em.actuator_torque(&x)[0];
     let s = QbmoveSpring::PAPER_EQ_87;
     let (r, u) = em.motors(&x)[0];
-    assert!(close(t.0, -s.torque(0.3 - r, u), 1e-15));
+    assert!(close(t.torque_nm, -s.torque(0.3 - r, u), 1e-15));
     let h = 1e-6;
-    for (k, idx) in [(0, 2), (1, 4)] {
+    for (k, idx) in [(None, 0), (Some(0), 2), (Some(1), 4)] {
         let (mut p, mut m) = (x, x);
         p[idx] += h;
         m[idx] -= h;
-        let d = (em.actuator_torque(&p)[0].0 - em.actuator_torque(&m)[0].0) / (2.0 * h);
+        let d =
+            (em.actuator_torque(&p)[0].torque_nm - em.actuator_torque(&m)[0].torque_nm) / (2.0 * h);
+        let exact = k.map_or(t.d_torque_d_q, |k| t.d_torque_d_z[k]);
         assert!(
-            close(t.1[k], d, 1e-6 * d.abs().max(1.0)),
-            "{k}: {} vs {d}",
-            t.1[k]
+            close(exact, d, 1e-6 * d.abs().max(1.0)),
+            "{idx}: {exact} vs {d}"
         );
     }
+}
+
+fn check_embedded_jacobians<
+    L: LinkDynamics<N>,
+    const N: usize,
+    const NX: usize,
+    const NU: usize,
+>(
+    em: &EmbeddedModel<L, N>,
+    x: SVector<f64, NX>,
+    v: SVector<f64, NU>,
+) {
+    let (a, b) = em.jacobians(&x, &v).expect("regular");
+    let h = 1e-6;
+    for c in 0..NX + NU {
+        let (mut xp, mut xm, mut vp, mut vm) = (x, x, v, v);
+        if c < NX {
+            xp[c] += h;
+            xm[c] -= h;
+        } else {
+            vp[c - NX] += h;
+            vm[c - NX] -= h;
+        }
+        let d = (em.derivative_of(&xp, &vp) - em.derivative_of(&xm, &vm)) / (2.0 * h);
+        for r in 0..NX {
+            let exact = if c < NX { a[(r, c)] } else { b[(r, c - NX)] };
+            assert!(
+                close(exact, d[r], 1e-6 * d[r].abs().max(1.0)),
+                "({r}, {c}): {exact} vs {}",
+                d[r]
+            );
+        }
+    }
+}
+
+#[test]
+fn embedded_model_jacobians_match_finite_differences() {
+    check_embedded_jacobians::<_, 1, 6, 2>(
+        &embedded(),
+        SVector::<f64, 6>::from_column_slice(&[0.3, -1.0, 0.45, 0.2, 0.6, -0.4]),
+        SVector::<f64, 2>::new(0.9, 0.1),
+    );
+    let d_max = QbmoveSpring::DEFAULT_PRESET_MAX_RAD;
+    let arm = crate::model::arm::PlanarArm::new(
+        [
+            crate::model::arm::Link::QBMOVE_CUBE,
+            crate::model::arm::Link::rod(0.3, 0.2),
+        ],
+        [0.01, 0.02],
+        [QbmoveSpring::PAPER_EQ_87; 2],
+        9.81,
+    )
+    .expect("valid");
+    let eq = RangeEmbedding::at_bandwidth_bound(-2.876, 2.876, 8.0, None).expect("ok");
+    let st = RangeEmbedding::at_bandwidth_bound(0.0, d_max, 8.0, None).expect("ok");
+    let em = EmbeddedModel {
+        links: arm,
+        equilibrium: [eq; 2],
+        stiffness: [st; 2],
+    };
+    check_embedded_jacobians::<_, 2, 12, 4>(
+        &em,
+        SVector::<f64, 12>::from_column_slice(&[
+            0.4, -0.7, 1.2, -0.5, 0.55, 0.3, 0.4, -0.2, 0.35, -0.1, 0.7, 0.5,
+        ]),
+        SVector::<f64, 4>::new(0.2, 1.0, 0.0, 0.6),
+    );
+}
+
+#[test]
+fn an_array_of_embeddings_acts_per_coordinate() {
+    let d_max = QbmoveSpring::DEFAULT_PRESET_MAX_RAD;
+    let e = RangeEmbeddings::<2>::at_bandwidth_bounds(
+        [(-2.876, 2.876), (0.0, d_max)],
+        [8.0, 8.0],
+        [None, None],
+    )
+    .expect("valid");
+    let th = [1.0, 0.2];
+    let s = e.canonical(&th, &[0.5, -1.0]).expect("in range");
+    let back = e.theta(&[s[0].z, s[1].z]);
+    assert!(close(back[0], 1.0, 1e-15) && close(back[1], 0.2, 1e-15));
+    let d = e.derivative(&s, &[1.0, 0.0]);
+    let st = e.step(&s, &[1.0, 0.0], 0.01);
+    for j in 0..2 {
+        assert_eq!(d[j], e.coordinates[j].derivative(&s[j], [1.0, 0.0][j]));
+        assert_eq!(st[j], e.coordinates[j].step(&s[j], [1.0, 0.0][j], 0.01));
+    }
+    assert!(close(
+        e.coordinates[0].alpha_per_sec(),
+        8.0 * E / 5.752,
+        1e-12
+    ));
+    let err = RangeEmbeddings::<2>::at_bandwidth_bounds(
+        [(-2.876, 2.876), (0.0, d_max)],
+        [8.0, -1.0],
+        [None, None],
+    )
+    .expect_err("bad speed");
+    assert_eq!((err.field, err.value), ("speed_max", -1.0));
+    assert_eq!(
+        e.canonical(&[3.0, 0.2], &[0.0, 0.0])
+            .expect_err("range")
+            .field,
+        "theta"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
