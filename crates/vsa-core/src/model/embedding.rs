@@ -971,7 +971,12 @@ pub fn solve_inverse<F: FnMut(f64) -> ConstraintValue>(
         });
     }
     let a_negative = ra < 0.0;
-    let mut x = if guess.is_finite() && guess >= a && guess <= b {
+    // An exact root at an end is returned by the first iteration.
+    let mut x = if ra == 0.0 {
+        a
+    } else if rb == 0.0 {
+        b
+    } else if guess.is_finite() && guess >= a && guess <= b {
         guess
     } else {
         0.5 * (a + b)

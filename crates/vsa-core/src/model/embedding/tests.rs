@@ -431,6 +431,14 @@ fn guarded_newton_reports_instead_of_failing_silently() {
     let e = solve_inverse(cubic, 0.5, 0.0, 1.3, 1.0, t).expect_err("singular");
     assert!(matches!(e, InverseError::Singular { .. }), "{e:?}");
     assert!(e.to_string().contains("eq. (33)"));
+    // An exact root at an end of the bracket (and Ψ of one sign inside) is found there.
+    let at_end = |th: f64| ConstraintValue {
+        psi: th * th - 1.0,
+        d_psi_d_theta: 2.0 * th,
+        ..cubic(0.0)
+    };
+    let inv = solve_inverse(at_end, 0.5, 1.0, 2.0, 1.5, t).expect("root at the lower end");
+    assert_eq!((inv.theta, inv.residual), (1.0, 0.0));
     let few = NewtonTolerance {
         max_iterations: 2,
         ..t
