@@ -13,6 +13,10 @@
 //!   [`arm::ArmPlant`]): actuators, impacts, RK4 with the fast paths, event location.
 //! - [`discrete`]: [`discrete::DiscreteModel`], the plant's step as a map `x⁺ = f(x, u)` with its
 //!   exact Jacobians, for LQR/TVLQR, ILC and iLQR.
+//! - [`embedding`]: Braun et al.'s minimalistic model (eq. (24)-(25)), the actuator's torque
+//!   and stiffness characteristics with the controllability conditions (eq. (16)-(19)), and the
+//!   embedding of actuation constraints into the dynamics (eq. (27)-(42), the corrected
+//!   bandwidth bound of eq. (40)).
 pub mod actuation;
 pub mod arm;
 pub mod discrete;
