@@ -43,6 +43,7 @@ pub mod damping;
 pub mod energy;
 pub mod estimate;
 pub mod ilc;
+pub mod ilqr;
 pub mod kick;
 pub mod lqr;
 pub mod pid;
