@@ -471,6 +471,30 @@ fn vsa_joint_with_active_bounds_reaches_a_constrained_optimum() {
         "a perturbation improved the cost by {:e}",
         -best
     );
+    // The same on the free controls only (the controls at a bound held): there the change is
+    // second order, so this checks the free part of the optimum without the active bounds'
+    // first-order increase masking it.
+    let mut best_free = f64::INFINITY;
+    for _ in 0..1000 {
+        for c in 0..v.len() {
+            let (lo, hi) = (VSA_LO[c % 2], VSA_HI[c % 2]);
+            let free = buf.u[c] > lo && buf.u[c] < hi;
+            let d = if free {
+                1e-3 * (hi - lo) * rng.next()
+            } else {
+                0.0
+            };
+            v[c] = (buf.u[c] + d).clamp(lo, hi);
+        }
+        let j = total_cost(&dynamics, &cost, &x0, &v, VSA_STEPS).expect("feasible");
+        best_free = best_free.min((j - j_star) / j_star.abs());
+    }
+    println!("VSA joint: smallest relative change over 1000 free-only perturbations {best_free:e}");
+    assert!(
+        best_free >= -1e-9,
+        "a perturbation of the free controls improved the cost by {:e}",
+        -best_free
+    );
 }
 
 // ---------------------------------------------------------------------------------------------

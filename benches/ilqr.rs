@@ -1,0 +1,157 @@
+//! The cost of the box-constrained iLQR (`vsa_core::control::ilqr`, issue 14 item 1).
+//!
+//! Measured without a target: a whole solve of the VSA joint driven to a target beyond its
+//! equilibrium bound (`JointModel<LinearSpring>`, 60 steps of 10 ms, the equilibrium and
+//! stiffness commands boxed; the problem of the module's constrained-optimum test), and one
+//! solve of a 4 × 2 linear-quadratic problem over 80 steps (one accepted iteration plus the
+//! converging backward pass). Every input goes through `black_box`.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{SMatrix, SVector};
+use vsa::base::control::ilqr::{
+    Dynamics, Ilqr, IlqrWorkspace, ModelDynamics, Problem, QuadraticCost,
+};
+use vsa::base::model::actuation::Actuation;
+use vsa::base::model::discrete::{DiscreteModel, JointModel};
+use vsa::base::model::joint::JointParams;
+use vsa::base::model::spring::LinearSpring;
+
+/// Owned buffers for `n` steps.
+fn buffers(n: usize, nx: usize, nu: usize) -> [Vec<f64>; 6] {
+    [
+        vec![0.0; (n + 1) * nx],
+        vec![0.0; n * nu],
+        vec![0.0; n * nu * nx],
+        vec![0.0; n * nu],
+        vec![0.0; (n + 1) * nx],
+        vec![0.0; n * nu],
+    ]
+}
+
+fn workspace(b: &mut [Vec<f64>; 6]) -> IlqrWorkspace<'_> {
+    let [x, u, gains, feedforward, x_trial, u_trial] = b;
+    IlqrWorkspace {
+        x,
+        u,
+        gains,
+        feedforward,
+        x_trial,
+        u_trial,
+    }
+}
+
+fn vsa_joint(c: &mut Criterion) {
+    const STEPS: usize = 60;
+    const H: f64 = 0.01;
+    let joint = JointParams::new(0.00326, 0.01, LinearSpring::PAPER_2_4_1).expect("valid");
+    let model: JointModel<LinearSpring> =
+        DiscreteModel::new(joint, Actuation::INSTANT, Actuation::INSTANT).expect("instant");
+    let dynamics = ModelDynamics::new(model, H).expect("valid");
+    let cost = QuadraticCost::new(
+        SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(0.1, 0.0)) * H,
+        SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(0.05, 0.2)) * H,
+        SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(10.0, 0.05)),
+    )
+    .with_reference(
+        SVector::<f64, 2>::new(1.0, 0.0),
+        SVector::<f64, 2>::new(0.0, 0.65),
+    );
+    let lo = [-0.5, 0.35];
+    let hi = [0.5, 0.95];
+    let problem = Problem {
+        dynamics: &dynamics,
+        cost: &cost,
+        x0: SVector::<f64, 2>::zeros(),
+        u_lo: &lo,
+        u_hi: &hi,
+        horizon: STEPS,
+    };
+    let mut b = buffers(STEPS, 2, 2);
+    let solver = Ilqr::default();
+    c.bench_function("ilqr_vsa_joint_60_steps_boxed", |bench| {
+        bench.iter(|| {
+            b[1].iter_mut()
+                .enumerate()
+                .for_each(|(i, u)| *u = if i % 2 == 1 { 0.65 } else { 0.0 });
+            b[3].iter_mut().for_each(|v| *v = 0.0);
+            let r = solver
+                .solve(black_box(&problem), &mut workspace(&mut b))
+                .expect("valid");
+            assert!(r.stop.converged());
+            r
+        })
+    });
+}
+
+/// `x⁺ = A x + B u`.
+struct Linear {
+    a: SMatrix<f64, 4, 4>,
+    b: SMatrix<f64, 4, 2>,
+}
+
+impl Dynamics<4, 2> for Linear {
+    type Error = core::convert::Infallible;
+    fn step(
+        &self,
+        _k: usize,
+        x: &SVector<f64, 4>,
+        u: &SVector<f64, 2>,
+    ) -> Result<SVector<f64, 4>, Self::Error> {
+        Ok(self.a * x + self.b * u)
+    }
+    fn jacobians(
+        &self,
+        _k: usize,
+        _x: &SVector<f64, 4>,
+        _u: &SVector<f64, 2>,
+    ) -> Result<(SMatrix<f64, 4, 4>, SMatrix<f64, 4, 2>), Self::Error> {
+        Ok((self.a, self.b))
+    }
+}
+
+fn linear_quadratic(c: &mut Criterion) {
+    const STEPS: usize = 80;
+    let dt = 0.01;
+    let mut seed = 42u64;
+    let mut lcg = || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let sys = Linear {
+        a: SMatrix::<f64, 4, 4>::identity() + SMatrix::<f64, 4, 4>::from_fn(|_, _| lcg()) * dt,
+        b: SMatrix::<f64, 4, 2>::from_fn(|_, _| lcg()) * dt,
+    };
+    let cost = QuadraticCost::new(
+        SMatrix::<f64, 4, 4>::identity() * dt,
+        SMatrix::<f64, 2, 2>::identity() * dt,
+        SMatrix::<f64, 4, 4>::identity(),
+    );
+    let lo = [-1e6; 2];
+    let hi = [1e6; 2];
+    let problem = Problem {
+        dynamics: &sys,
+        cost: &cost,
+        x0: SVector::<f64, 4>::new(1.0, -0.5, 0.3, 0.8),
+        u_lo: &lo,
+        u_hi: &hi,
+        horizon: STEPS,
+    };
+    let mut b = buffers(STEPS, 4, 2);
+    let solver = Ilqr::default();
+    c.bench_function("ilqr_lq_4x2_80_steps", |bench| {
+        bench.iter(|| {
+            b[1].iter_mut().for_each(|u| *u = 0.0);
+            b[3].iter_mut().for_each(|v| *v = 0.0);
+            solver
+                .solve(black_box(&problem), &mut workspace(&mut b))
+                .expect("valid")
+        })
+    });
+}
+
+criterion_group!(benches, vsa_joint, linear_quadratic);
+criterion_main!(benches);
