@@ -18,12 +18,16 @@
 //!   decentralized joint model and its linearization, the nominal feed-forward, the off-line
 //!   gains, the learning update with a zero-phase Q-filter, and a controller playing a trial.
 //! - [`energy`]: energy-optimal stiffness and pre-load for cyclic tasks (D3.2.2 §3): the SEA
-//!   and PEA cost coefficients and costs (eq. (36)-(48), Table 1).
+//!   and PEA cost coefficients and costs (eq. (36)-(48), Table 1), the optimal parameters, and
+//!   the trajectory optimized with the stiffness (§3.5).
 //! - [`estimate`]: the inertia and damping of a joint from a step response (D3.2.2 §4.7: "β_i
 //!   and I_i were estimated through step response in the first phase of each experiment").
 //! - [`lqr`]: the linear-quadratic regulators of D3.2.2 §4.5: the steady-state continuous
 //!   LQR (as python-control's `lqr`), the time-varying sweep of eq. (79)-(80) and its discrete
 //!   counterpart.
+//! - [`ilqr`]: a box-constrained iLQR (control-limited DDP, Braun et al. §VI eq. (43)-(45),
+//!   the box-QP of Tassa et al. 2014) over fixed-size states and controls with trajectories in
+//!   caller buffers; the discrete models' exact Jacobians or checked finite differences.
 //!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
