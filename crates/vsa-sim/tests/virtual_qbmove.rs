@@ -366,7 +366,14 @@ fn the_plant_moves_over_the_wire() {
     assert!((i32::from(m[1]) + 2000).abs() <= 24, "{m:?}");
     // The shaft follows the equilibrium (1000), still ringing.
     assert!(m[2] > 300, "{m:?}");
-    let snap = server.snapshot();
+    // The server's plant runs on its own thread in wall-clock time: under load it may be a
+    // tick or two behind the client's sleep, so wait (bounded) for it to pass 0.2 s.
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    let mut snap = server.snapshot();
+    while snap[0].t_secs <= 0.2 && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+        snap = server.snapshot();
+    }
     assert!(snap[0].motors_on && snap[0].t_secs > 0.2, "{snap:?}");
     server.stop().expect("clean stop");
 }
