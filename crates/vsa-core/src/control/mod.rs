@@ -28,6 +28,8 @@
 //! - [`ilqr`]: a box-constrained iLQR (control-limited DDP, Braun et al. §VI eq. (43)-(45),
 //!   the box-QP of Tassa et al. 2014) over fixed-size states and controls with trajectories in
 //!   caller buffers; the discrete models' exact Jacobians or checked finite differences.
+//! - [`throw`]: the ball-throwing cost of Braun et al. eq. (48): the distance of a ballistic
+//!   release from an arm's tip with its exact gradient and Hessian, as an iLQR cost.
 //!
 //! # Time
 //! Both traits take the time of the sample as `t_ns: u64`, nanoseconds since the run's start on
@@ -51,6 +53,7 @@ pub mod ilqr;
 pub mod kick;
 pub mod lqr;
 pub mod pid;
+pub mod throw;
 
 use core::convert::Infallible;
 
