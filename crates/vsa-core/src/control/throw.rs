@@ -5,7 +5,8 @@
 //!
 //! # The release
 //! The arm's kinematics is the core's planar convention (`PlanarArm`): link `k`'s absolute
-//! angle is `φ_k = q_1 + … + q_k` from the horizontal `+x` axis, so the tip is at
+//! angle is `φ_k = β + q_1 + … + q_k` from the horizontal `+x` axis (`β` the base angle, 0 by
+//! default), so the tip is at
 //! `x = Σ l_k cos φ_k`, `y = h + Σ l_k sin φ_k` with the shoulder at height `h` above the
 //! floor, and moves at `v = (−Σ l_k sin φ_k ω_k, Σ l_k cos φ_k ω_k)`, `ω_k = q̇_1 + … + q̇_k`.
 //! The ball leaves the tip at `T` and flies as a point mass without drag under gravity `g`:
@@ -24,6 +25,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
+pub mod arm;
+
 use super::ilqr::{Cost, RunningDerivatives};
 use crate::error::{ConfigError, finite, non_negative, positive};
 
@@ -36,6 +39,9 @@ pub struct BallisticRelease<const N: usize> {
     pub shoulder_height_m: f64,
     /// Gravity `g` (m/s²), > 0.
     pub gravity_m_per_s2: f64,
+    /// The direction `β` (rad, from `+x`) that `q_1 = 0` points along: `φ_k = β + q_1 + … + q_k`
+    /// (as [`crate::model::arm::PlanarArm::base_angle_rad`]); default 0.
+    pub base_angle_rad: f64,
 }
 
 impl<const N: usize> BallisticRelease<N> {
@@ -64,14 +70,25 @@ impl<const N: usize> BallisticRelease<N> {
             length_m,
             shoulder_height_m,
             gravity_m_per_s2,
+            base_angle_rad: 0.0,
+        })
+    }
+
+    /// The same release from an arm whose `q_1 = 0` points along `base_angle_rad` (finite; e.g.
+    /// `−π/2` for an arm that hangs at `q = 0`).
+    pub fn with_base_angle_rad(self, base_angle_rad: f64) -> Result<Self, ConfigError> {
+        finite("base_angle_rad", base_angle_rad)?;
+        Ok(Self {
+            base_angle_rad,
+            ..self
         })
     }
 
     /// `(φ_k, ω_k)`: absolute angles and rates.
-    fn absolute(q: &[f64; N], qd: &[f64; N]) -> ([f64; N], [f64; N]) {
+    fn absolute(&self, q: &[f64; N], qd: &[f64; N]) -> ([f64; N], [f64; N]) {
         let mut phi = [0.0; N];
         let mut om = [0.0; N];
-        let (mut a, mut w) = (0.0, 0.0);
+        let (mut a, mut w) = (self.base_angle_rad, 0.0);
         for k in 0..N {
             a += q[k];
             w += qd[k];
@@ -83,7 +100,7 @@ impl<const N: usize> BallisticRelease<N> {
 
     /// The tip's `(x, y, v_x, v_y)` at `(q, q̇)` (m, m/s).
     pub fn tip(&self, q: &[f64; N], qd: &[f64; N]) -> [f64; 4] {
-        let (phi, om) = Self::absolute(q, qd);
+        let (phi, om) = self.absolute(q, qd);
         let mut w = [0.0, self.shoulder_height_m, 0.0, 0.0];
         for k in 0..N {
             let (s, c) = libm::sincos(phi[k]);
@@ -139,7 +156,7 @@ impl<const N: usize> BallisticRelease<N> {
         hw[3][3] = vx * tf * (s - vy) / s3;
         (hw[2][1], hw[3][1], hw[3][2]) = (hw[1][2], hw[1][3], hw[2][3]);
         // The kinematics: J_w (4 × 2N) and the Hessians of w's components.
-        let (phi, om) = Self::absolute(q, qd);
+        let (phi, om) = self.absolute(q, qd);
         let (mut sn, mut cs) = ([0.0; N], [0.0; N]);
         for k in 0..N {
             let (a, b) = libm::sincos(phi[k]);
