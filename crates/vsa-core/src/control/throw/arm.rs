@@ -56,7 +56,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::super::ilqr::{
     Cost, Dynamics, Ilqr, IlqrError, IlqrReport, IlqrWorkspace, ModelDynamics, Problem,
-    RunningDerivatives, state_at,
+    RunningDerivatives, Stop, control_at, state_at,
 };
 use super::{BallisticRelease, ThrowCost};
 use crate::device::QBMOVE_MOTOR_LIMIT_RAD;
@@ -678,7 +678,19 @@ pub struct ThrowPlanReport {
     pub starts: usize,
     /// Iterations summed over every start.
     pub total_iterations: usize,
+    /// Starts whose plan failed the refinement check ([`FIDELITY_TOLERANCE`]).
+    pub rejected: usize,
+    /// The returned plan's distance with the link integrated at a quarter of the control
+    /// period ([`REFINEMENT`] substeps, the same held commands).
+    pub refined_distance_m: f64,
 }
+
+/// Substeps per control period of the refinement check.
+pub const REFINEMENT: usize = 4;
+
+/// A start's plan is kept only if its distance with the link integrated at `h/`[`REFINEMENT`]
+/// differs from the planned one by at most this, relative (to `max(|d|, 1 m)`).
+pub const FIDELITY_TOLERANCE: f64 = 0.01;
 
 /// Why planning failed before any plan existed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -689,6 +701,12 @@ pub enum ThrowError {
     Solver(IlqrError),
     /// No start gave a finite distance.
     NoFinitePlan,
+    /// Every start's plan failed the refinement check: the control period is too long for the
+    /// springs' stiffness along the plan (more steps are needed).
+    NoAccuratePlan {
+        /// How many were rejected.
+        rejected: usize,
+    },
 }
 
 impl From<ThrowSetupError> for ThrowError {
@@ -715,6 +733,12 @@ impl core::fmt::Display for ThrowError {
             Self::Setup(e) => write!(f, "{e}"),
             Self::Solver(e) => write!(f, "{e}"),
             Self::NoFinitePlan => write!(f, "no start gave a finite throwing distance"),
+            Self::NoAccuratePlan { rejected } => write!(
+                f,
+                "all {rejected} plans change by more than {}% when the link is integrated at a \
+                 quarter of the control period: increase `steps`",
+                FIDELITY_TOLERANCE * 100.0
+            ),
         }
     }
 }
@@ -737,6 +761,7 @@ fn multistart<D, C, const NX: usize, const NU: usize>(
     warm: Option<&[f64]>,
     fill: &dyn Fn(&Start, usize, &mut [f64]),
     distance: &dyn Fn(&SVector<f64, NX>) -> f64,
+    verify: &dyn Fn(&[f64]) -> f64,
     ws: &mut IlqrWorkspace<'_>,
     best_x: &mut [f64],
     best_u: &mut [f64],
@@ -768,6 +793,7 @@ where
     let mut progress = progress;
     let mut best: Option<ThrowPlanReport> = None;
     let mut total = 0;
+    let mut rejected = 0;
     let count = starts.len() + usize::from(warm.is_some());
     for i in 0..count {
         let start = if i < starts.len() {
@@ -794,11 +820,28 @@ where
         };
         let report = opts.solve(&problem, ws)?;
         total += report.iterations;
-        let d = distance(&state_at::<NX>(ws.x, n));
+        // A nominal rollout that never completed leaves no trajectory to measure.
+        let no_trajectory = report.iterations == 0
+            && matches!(
+                report.stop,
+                Stop::NonFinite { .. } | Stop::Model { .. } | Stop::Diverged { .. }
+            );
+        let d = if no_trajectory {
+            f64::NAN
+        } else {
+            distance(&state_at::<NX>(ws.x, n))
+        };
         if let Some(p) = progress.as_mut() {
             p(i, &start, &report, d);
         }
-        if d.is_finite() && best.as_ref().is_none_or(|b| d > b.distance_m) {
+        // The plan must hold when its step is refined: a plan that exploits the integrator's
+        // error at the control period (a stiff spring at a large deflection) is rejected.
+        let fine = verify(&ws.u[..nu]);
+        let accurate = (fine - d).abs() <= FIDELITY_TOLERANCE * d.abs().max(1.0);
+        if !accurate {
+            rejected += 1;
+        }
+        if d.is_finite() && accurate && best.as_ref().is_none_or(|b| d > b.distance_m) {
             best_x[..nx].copy_from_slice(&ws.x[..nx]);
             best_u[..nu].copy_from_slice(&ws.u[..nu]);
             best = Some(ThrowPlanReport {
@@ -807,11 +850,18 @@ where
                 start,
                 starts: count,
                 total_iterations: 0,
+                rejected: 0,
+                refined_distance_m: fine,
             });
         }
     }
-    let mut best = best.ok_or(ThrowError::NoFinitePlan)?;
+    let mut best = best.ok_or(if rejected > 0 {
+        ThrowError::NoAccuratePlan { rejected }
+    } else {
+        ThrowError::NoFinitePlan
+    })?;
     best.total_iterations = total;
+    best.rejected = rejected;
     Ok(best)
 }
 
@@ -889,6 +939,20 @@ pub fn plan_vsa(
             }
         },
         &|x: &SVector<f64, 12>| release.distance(&[x[0], x[1]], &[x[2], x[3]]),
+        &|u: &[f64]| {
+            let mut x = arm.vsa_start(problem.variant);
+            let hs = h / REFINEMENT as f64;
+            for k in 0..n {
+                let uk = control_at::<4>(u, k);
+                for _ in 0..REFINEMENT {
+                    match dynamics.model.step(&x, &uk, hs) {
+                        Ok(next) => x = next,
+                        Err(_) => return f64::NAN,
+                    }
+                }
+            }
+            release.distance(&[x[0], x[1]], &[x[2], x[3]])
+        },
         ws,
         best_x,
         best_u,
@@ -941,6 +1005,17 @@ pub fn plan_rigid(
             }
         },
         &|x: &SVector<f64, 4>| release.distance(&[x[0], x[1]], &[x[2], x[3]]),
+        // The rigid arm's step is exact: nothing to refine.
+        &|u: &[f64]| {
+            let mut x = SVector::<f64, 4>::zeros();
+            for k in 0..n {
+                match rigid.step(k, &x, &control_at::<2>(u, k)) {
+                    Ok(next) => x = next,
+                    Err(_) => return f64::NAN,
+                }
+            }
+            release.distance(&[x[0], x[1]], &[x[2], x[3]])
+        },
         ws,
         best_x,
         best_u,
