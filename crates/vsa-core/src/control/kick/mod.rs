@@ -56,6 +56,7 @@
 pub mod check;
 pub mod constrained;
 pub mod hammer;
+pub mod ilqr;
 pub mod optimal;
 pub mod root;
 pub mod sea;
