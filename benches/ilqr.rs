@@ -5,6 +5,12 @@
 //! stiffness commands boxed; the problem of the module's constrained-optimum test), and one
 //! solve of a 4 × 2 linear-quadratic problem over 80 steps (one accepted iteration plus the
 //! converging backward pass). Every input goes through `black_box`.
+//!
+//! The kick (`vsa_core::control::kick::ilqr`, issue 14 item 5, target ≤ 2 ms from a neutral
+//! start): the VSA kick of the Fig. 6 joint at `T = 2 s` over 200 steps, to convergence
+//! (`|q(T)| ≤ 1e-7` rad, the last inner solve converged), from the neutral start
+//! (`θ = 0`, `k` mid-range, with the ε continuation) and warm-started from Theorem 1's plan
+//! sampled on the grid (its own default options). The iterations are printed once.
 
 use std::hint::black_box;
 
@@ -13,6 +19,8 @@ use nalgebra::{SMatrix, SVector};
 use vsa::base::control::ilqr::{
     Dynamics, Ilqr, IlqrWorkspace, ModelDynamics, Problem, QuadraticCost,
 };
+use vsa::base::control::kick::ilqr::{KickIlqrOptions, KickStart, plan_ilqr};
+use vsa::base::control::kick::vsa::VsaKickParams;
 use vsa::base::model::actuation::Actuation;
 use vsa::base::model::discrete::{DiscreteModel, JointModel};
 use vsa::base::model::joint::JointParams;
@@ -153,5 +161,55 @@ fn linear_quadratic(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, vsa_joint, linear_quadratic);
+fn kick(c: &mut Criterion) {
+    const STEPS: usize = 200;
+    let params = VsaKickParams {
+        inertia_kg_m2: 1.0,
+        theta_max_rad: std::f64::consts::PI,
+        k_min_nm_per_rad: 1.0,
+        k_max_nm_per_rad: 6.25,
+        terminal_time_secs: 2.0,
+    };
+    let mut b = buffers(STEPS, 2, 2);
+    for (name, start, options) in [
+        (
+            "ilqr_kick_200_steps_neutral_start",
+            KickStart::Neutral,
+            KickIlqrOptions::continuation(),
+        ),
+        (
+            "ilqr_kick_200_steps_warm_start_theorem_1",
+            KickStart::Theorem1,
+            KickIlqrOptions::default(),
+        ),
+    ] {
+        let r = plan_ilqr(&params, STEPS, &start, &options, &mut workspace(&mut b)).expect("valid");
+        println!(
+            "{name}: q̇(T) = {:.6} rad/s, q(T) = {:.1e} rad, {} iterations, {} backward passes, \
+             {} inner solves, converged {}",
+            r.final_speed_rad_per_sec,
+            r.final_position_rad,
+            r.iterations,
+            r.backward_passes,
+            r.outer_iterations,
+            r.converged
+        );
+        c.bench_function(name, |bench| {
+            bench.iter(|| {
+                let r = plan_ilqr(
+                    black_box(&params),
+                    STEPS,
+                    black_box(&start),
+                    &options,
+                    &mut workspace(&mut b),
+                )
+                .expect("valid");
+                assert!(r.converged);
+                r
+            })
+        });
+    }
+}
+
+criterion_group!(benches, vsa_joint, linear_quadratic, kick);
 criterion_main!(benches);

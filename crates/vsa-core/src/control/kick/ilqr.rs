@@ -21,17 +21,26 @@
 //! an **augmented Lagrangian** of the terminal constraint: [`plan_ilqr`] solves the inner
 //! problem with the iLQR for a multiplier `ν`, then sets `ν ← ν + ρ q_N` (the first-order
 //! multiplier update) and solves again from the last trajectory, until `|q_N| ≤`
-//! [`KickIlqrOptions::position_tolerance_rad`]. At convergence the penalty term is below
-//! `½ρ·tol²` and the multiplier is the constraint's: the speed is that of the constrained
-//! discrete problem, not of a penalized one. Defaults: `ρ = 100` (rad⁻² · rad/s), tolerance
-//! `1e-7` rad.
+//! [`KickIlqrOptions::position_tolerance_rad`]. When an update shrinks `|q_N|` by less than 4×,
+//! `ρ` grows by [`RHO_GROWTH`] (up to [`RHO_MAX`]): with almost every control at a bound the
+//! multiplier alone can creep. At convergence the penalty term is below `½ρ·tol²` and `ν` is
+//! the constraint's multiplier: the speed is that of the constrained discrete problem, not of a
+//! penalized one. Defaults: `ρ = 10` (per rad², the cost being in rad/s), tolerance `1e-7` rad.
 //!
 //! The running term is a tiny Tikhonov regularization about the box centre `u_c` scaled by the
-//! half-widths `s` (so both inputs are measured in box units), `ε = 1e-6` by default. It makes
-//! `Q_uu` positive definite where the dynamics alone give it rank one (the terminal Hessian is
-//! rank one and the dynamics are linear in `θ`); summed over the horizon it is at most
-//! `½εT`, and the test `regularization_changes_the_speed_by_less_than_1e_4` checks that it moves
-//! the speed by less than `1e-4` relative.
+//! half-widths `s` (both inputs in box units), `ε = 1e-6` by default: it keeps `Q_uu` positive
+//! definite where the dynamics give it rank one (the terminal Hessian `diag(ρ, 0)` is rank one,
+//! the step is linear in `θ`); summed over the horizon it is at most `εT`. The test
+//! `regularization_changes_the_speed_by_less_than_1e_4` finds `ε = 1e-6` against `ε = 0`
+//! within 3e-11 relative at 1.5, 2 and 2.5 s.
+//!
+//! **The ε continuation** ([`KickIlqrOptions::continuation`], for the neutral start): the
+//! first inner solve uses `ε = 1`, each next one a tenth of the last, down to `ε = 1e-6`
+//! (intermediate solves to `tol_cost = 1e-6`), the multiplier updated between them. Without it
+//! the neutral start crawls: at rest every Newton step in `θ` is far outside the box, the
+//! clamped step overshoots `q(T) = 0` and the line search cuts `α` to tiny steps (with `ρ = 100`: 103
+//! iterations at 2 s, none of 200 converging at 1.5 s or with 400 steps). A large `ε`
+//! makes the first steps interior; the later stages sharpen them to bang-bang.
 //!
 //! # Starts ([`KickStart`])
 //! - `Neutral`: `θ = 0`, `k = (k_min + k_max)/2` at every step (the link stays at rest: nothing
@@ -43,12 +52,21 @@
 //!   [`super::check::Relaxation::Free`]) sampled the same way.
 //! - `Given`: the controls already in the workspace's `u`.
 //!
-//! # Findings (Fig. 6 joint: `m = 1`, `θ_max = π`, `k ∈ [1, 6.25]`; tests below)
-//! See `docs/throw.md`, "The iLQR on the kick", for the numbers: at `T = 1.5` and `2 s` every
-//! start reaches class (b)'s optimum, which is Theorem 1's plan; at `T = 2.5 s` the Theorem 1
-//! start (and the neutral one) stops at the paper's structure `{S₂; S₁,₂}` (one `θ` switch,
-//! 33.84 rad/s), a local optimum, while class (b)'s wind-up (`θ = +θ_max` first, two `θ`
-//! switches, 35.19 rad/s) is reached from its own policy or from a wind-up start.
+//! # Findings (Fig. 6 joint: `m = 1`, `θ_max = π`, `k ∈ [1, 6.25]`, 200 steps; tests below)
+//! Class (b) is [`super::check::search`] with [`super::check::Relaxation::Free`] (continuous
+//! time); the iLQR's speeds are of the 200-step discrete problem, so slightly below it:
+//!
+//! | T (s) | class (b) | iLQR, neutral start | iLQR, warm from (b) | iLQR, warm from Theorem 1 |
+//! |---|---|---|---|---|
+//! | 1.5 | 20.437997 | 20.437521 (−2.3e-5, 38 it.) | 20.437521 (3 it.) | 20.437521 (3 it.) |
+//! | 2.0 | 28.916630 | 28.914995 (−5.7e-5, 21 it.) | 28.914995 (7 it.) | 28.914995 (7 it.) |
+//! | 2.5 | 35.187888 | 35.183892 (−1.1e-4, 43 it.) | 35.185118 (−7.9e-5, 6 it.) | **33.842150** (9 it.) |
+//!
+//! The neutral start alone reaches class (b) within 1.2e-4 at all three `T`, with its
+//! structure (one `θ` switch at 1.5 and 2 s; at 2.5 s the wind-up: `θ = +θ_max` first, two `θ`
+//! switches). At `T = 2.5 s` the start from Theorem 1's plan stops at the paper's structure
+//! `{S₂; S₁,₂}` (`θ = −θ_max`, one switch; Theorem 1's 33.844971 less the discretization), a
+//! local optimum 3.8 % below class (b). `|q_N| ≤ 1e-7` rad in every case.
 
 use nalgebra::{SMatrix, SVector};
 

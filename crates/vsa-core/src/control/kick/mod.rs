@@ -53,6 +53,13 @@
 //! # Checking Theorem 1 ([`check`])
 //! The same problem with `θ(t)` and `k(t)` free (bang-bang, several switches): (a) one reversal
 //! of `θ` with `k` free, (b) both free; where Theorem 1's structure is optimal and where not.
+//!
+//! # The kick by the iLQR ([`ilqr`])
+//! The same problem on a grid of `N` periods, solved by the box-constrained iLQR of
+//! [`crate::control::ilqr`] (Braun et al. §VI) over the exact oscillator step with exact
+//! Jacobians, `q(T) = 0` by an augmented Lagrangian; from a neutral start it reaches class (b)'s
+//! optimum at 1.5, 2 and 2.5 s, and from Theorem 1's plan it stops at the paper's structure at
+//! 2.5 s (a local optimum).
 pub mod check;
 pub mod constrained;
 pub mod hammer;
