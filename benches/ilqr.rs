@@ -21,6 +21,7 @@ use vsa::base::control::ilqr::{
 };
 use vsa::base::control::kick::ilqr::{KickIlqrOptions, KickStart, plan_ilqr};
 use vsa::base::control::kick::vsa::VsaKickParams;
+use vsa::base::control::throw::arm::{Bandwidth, ThrowArm, Variant};
 use vsa::base::model::actuation::Actuation;
 use vsa::base::model::discrete::{DiscreteModel, JointModel};
 use vsa::base::model::joint::JointParams;
@@ -211,5 +212,58 @@ fn kick(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, vsa_joint, linear_quadratic, kick);
+/// The two-link qbmove throw (`control::throw::arm`, issue 14 item 5): one iLQR solve over
+/// 1000 steps of 1 ms (T = 1 s, the default bandwidths) from the back-then-forward swing at the
+/// stiffest preset command, up to 200 iterations. Reported, no target.
+fn throw_1000(c: &mut Criterion) {
+    let arm = ThrowArm::default();
+    let bw = arm.bandwidths(Bandwidth::DEFAULT).expect("bandwidths");
+    let n = 1000;
+    let h = 1.0 / n as f64;
+    let dynamics = arm.vsa_dynamics(&bw, h).expect("model");
+    let cost = arm.vsa_cost(1e-6, 0.0, h).expect("cost");
+    let (lo, hi) = arm.vsa_bounds(Variant::Vsa).expect("bounds");
+    let r = arm.equilibrium_limit_rad();
+    let d = arm.spring.preset_max_rad;
+    let opts = Ilqr {
+        max_iterations: 200,
+        ..Ilqr::default()
+    };
+    let mut b = buffers(n, 12, 4);
+    let problem = Problem {
+        dynamics: &dynamics,
+        cost: &cost,
+        x0: arm.vsa_start(Variant::Vsa),
+        u_lo: &lo,
+        u_hi: &hi,
+        horizon: n,
+    };
+    let solve = |b: &mut [Vec<f64>; 6]| {
+        for k in 0..n {
+            let rr = if 2 * k < n { -r } else { r };
+            b[1][4 * k..4 * k + 4].copy_from_slice(&[rr, d, rr, d]);
+        }
+        b[3].fill(0.0);
+        opts.solve(black_box(&problem), &mut workspace(b))
+            .expect("solve")
+    };
+    let report = solve(&mut b);
+    println!(
+        "throw_two_link_1000_steps: d = {:.3} m, {} iterations, {} backward passes, {:?}, \
+         projected gradient {:.1e} relative",
+        -report.cost,
+        report.iterations,
+        report.backward_passes,
+        report.stop,
+        report.projected_gradient_relative
+    );
+    let mut group = c.benchmark_group("ilqr");
+    group.sample_size(10);
+    group.bench_function("throw_two_link_1000_steps", |bench| {
+        bench.iter(|| black_box(solve(&mut b)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, vsa_joint, linear_quadratic, kick, throw_1000);
 criterion_main!(benches);
