@@ -48,7 +48,8 @@
 //! [`VsaThrowCost`] is `−d + ½∫(w‖F‖² + ε‖u‖²) dt` with `F` the two springs' torques
 //! `τ_e(q_i − r_i, d_i)`: its gradient is exact; its Hessian in `x` is the Gauss-Newton
 //! `w J_Fᵀ J_F` (the exact one adds `w Σ F_i ∂²F_i`, dropped: it is not positive semidefinite and
-//! `w` is small). The default `w = 0`, `ε = 1e-6`.
+//! `w` is small). The default `w = 0`, `ε = 1e-6`. An optional soft limit on the springs'
+//! deflections ([`DeflectionPenalty`]) adds `½ρ Σ max(0, |φ_i| − φ_max)² dt`.
 
 use core::f64::consts::{E, FRAC_PI_2};
 
@@ -391,6 +392,7 @@ impl ThrowArm {
             throw: ThrowCost::new(self.release()?, epsilon, dt_secs)?,
             spring: self.spring,
             effort_weight: non_negative("effort_weight", effort_weight)?,
+            deflection: DeflectionPenalty::NONE,
         })
     }
 }
@@ -537,9 +539,74 @@ pub struct VsaThrowCost {
     pub spring: QbmoveSpring,
     /// `w` (per N² m² s); 0 by default.
     pub effort_weight: f64,
+    /// A soft limit on the springs' deflections; none by default.
+    pub deflection: DeflectionPenalty,
+}
+
+/// A soft limit on the springs' deflections `φ_i = q_i − r_i`, as Braun et al. treat the
+/// constraints the embedding cannot hold (§VII-C: "treated as soft-constraints and embedded
+/// through penalty terms in the objective functional"): the running cost
+/// `½ ρ Σ_i max(0, |φ_i| − φ_max)² dt`, exact gradient and Hessian (piecewise quadratic).
+///
+/// The qbmove's spring eq. (87) stiffens exponentially with deflection, and nothing in the
+/// issue's limits bounds it: a throw planned without this limit reaches deflections of about
+/// 0.77 rad and spring torques near 15 N m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeflectionPenalty {
+    /// `φ_max` (rad), `> 0`; `+∞` for none.
+    pub limit_rad: f64,
+    /// `ρ` (per rad² s), `≥ 0`.
+    pub weight: f64,
+}
+
+impl DeflectionPenalty {
+    /// No limit.
+    pub const NONE: Self = Self {
+        limit_rad: f64::INFINITY,
+        weight: 0.0,
+    };
+
+    /// The default weight `ρ = 10⁴` per rad² s: a 0.01 rad excess held for 0.1 s costs 5 cm
+    /// of throw.
+    pub const DEFAULT_WEIGHT: f64 = 1e4;
+
+    /// A checked penalty: `limit_rad > 0` (`+∞` allowed), `weight ≥ 0`.
+    pub fn new(limit_rad: f64, weight: f64) -> Result<Self, ConfigError> {
+        if limit_rad.is_nan() || limit_rad <= 0.0 {
+            return Err(ConfigError::new(
+                "deflection_limit_rad",
+                limit_rad,
+                Allowed::Positive,
+            ));
+        }
+        Ok(Self {
+            limit_rad,
+            weight: non_negative("deflection_weight", weight)?,
+        })
+    }
+
+    fn active(&self) -> bool {
+        self.weight > 0.0 && self.limit_rad.is_finite()
+    }
 }
 
 impl VsaThrowCost {
+    /// The same cost with a deflection limit.
+    pub fn with_deflection_limit(self, deflection: DeflectionPenalty) -> Self {
+        Self { deflection, ..self }
+    }
+
+    /// `(excess, sign)` of joint `i`'s deflection beyond the limit.
+    fn excess(&self, x: &SVector<f64, 12>, i: usize) -> (f64, f64) {
+        let phi = x[i] - x[4 + 4 * i];
+        let e = phi.abs() - self.deflection.limit_rad;
+        if e > 0.0 {
+            (e, phi.signum())
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
     /// `F_i` and `∂F_i/∂x` (non-zero at `q_i`, `r_i`, `d_i`).
     fn force(&self, x: &SVector<f64, 12>, i: usize) -> (f64, [(usize, f64); 3]) {
         let (q, r, d) = (x[i], x[4 + 4 * i], x[6 + 4 * i]);
@@ -556,6 +623,12 @@ impl Cost<12, 4> for VsaThrowCost {
             for i in 0..2 {
                 let (f, _) = self.force(x, i);
                 c += 0.5 * self.effort_weight * self.throw.dt_secs * f * f;
+            }
+        }
+        if self.deflection.active() {
+            for i in 0..2 {
+                let (e, _) = self.excess(x, i);
+                c += 0.5 * self.deflection.weight * self.throw.dt_secs * e * e;
             }
         }
         c
@@ -576,6 +649,21 @@ impl Cost<12, 4> for VsaThrowCost {
                     for &(b, jb) in &j {
                         d.l_xx[(a, b)] += w * ja * jb;
                     }
+                }
+            }
+        }
+        if self.deflection.active() {
+            let w = self.deflection.weight * self.throw.dt_secs;
+            for i in 0..2 {
+                let (e, sign) = self.excess(x, i);
+                if e > 0.0 {
+                    let (q, r) = (i, 4 + 4 * i);
+                    d.l_x[q] += w * e * sign;
+                    d.l_x[r] -= w * e * sign;
+                    d.l_xx[(q, q)] += w;
+                    d.l_xx[(r, r)] += w;
+                    d.l_xx[(q, r)] -= w;
+                    d.l_xx[(r, q)] -= w;
                 }
             }
         }
@@ -641,6 +729,8 @@ pub struct ThrowProblem {
     pub epsilon: f64,
     /// `w`; the issue's 0.
     pub effort_weight: f64,
+    /// A soft deflection limit ([`DeflectionPenalty::NONE`] by default).
+    pub deflection: DeflectionPenalty,
 }
 
 impl ThrowProblem {
@@ -902,7 +992,9 @@ pub fn plan_vsa(
     let arm = &problem.arm;
     let h = problem.h_secs();
     let dynamics = arm.vsa_dynamics(&problem.bandwidths, h)?;
-    let cost = arm.vsa_cost(problem.epsilon, problem.effort_weight, h)?;
+    let cost = arm
+        .vsa_cost(problem.epsilon, problem.effort_weight, h)?
+        .with_deflection_limit(problem.deflection);
     let (lo, hi) = arm.vsa_bounds(problem.variant)?;
     let release = arm.release()?;
     let mut starts = [Start::Warm; 3 * MAX_PRESET_GUESSES];

@@ -99,6 +99,7 @@ fn problem(bw: Bandwidth, variant: Variant, n: usize) -> ThrowProblem {
         steps: n,
         epsilon: 1e-6,
         effort_weight: 0.0,
+        deflection: DeflectionPenalty::NONE,
     }
 }
 
@@ -280,6 +281,16 @@ fn the_vsa_arm_throws_farther_than_every_fixed_preset_and_the_rigid_arm() {
         }
     }
 
+    let (mut phi_max, mut tau_max): (f64, f64) = (0.0, 0.0);
+    for k in 0..=STEPS {
+        for j in 0..2 {
+            let phi = x[12 * k + j] - x[12 * k + 4 + 4 * j];
+            let d = x[12 * k + 6 + 4 * j];
+            phi_max = phi_max.max(phi.abs());
+            tau_max = tau_max.max(arm.spring.torque_and_stiffness(phi, d).0.abs());
+        }
+    }
+    println!("largest deflection {phi_max:.3} rad, largest spring torque {tau_max:.2} N m");
     // Every embedded constraint holds on the plan, exactly.
     let bound = arm.motor_speed_bound(&p.bandwidths);
     assert!((bound - 8.0).abs() < 1e-12);
@@ -355,42 +366,66 @@ fn a_slow_stiffness_actuator_shrinks_the_benefit_and_changes_the_profile() {
 }
 
 /// The paper's bandwidths (α = 25 s⁻¹ equilibrium, 15 s⁻¹ stiffness) lie far above the bound:
-/// a plan may drive the motors at up to 45 rad/s against 8. On this model they also drive the
-/// qbmove springs to deflections whose exponential stiffness the control period cannot
-/// integrate: every plan fails the refinement check at 5 ms and at 2 ms (printed), and the
-/// planner says so instead of returning a throw the plant would not make.
+/// a plan may drive the motors at up to 45 rad/s against 8. Without a deflection limit they
+/// also drive the qbmove springs to deflections whose exponential stiffness the control period
+/// cannot integrate: every plan fails the refinement check (at 5 ms here), and the planner says
+/// so instead of returning a throw the plant would not make. With a soft limit of 0.4 rad on
+/// the deflections and a 2 ms period the plan is accurate; played on the simulator its motors
+/// run faster than 8 rad/s (by how much is printed).
 #[test]
-fn the_papers_bandwidths_exceed_the_motor_speed_and_give_no_accurate_plan() {
+fn the_papers_bandwidths_exceed_the_motor_speed() {
     let arm = ThrowArm::default();
     let dmax = arm.spring.preset_max_rad;
     let bw = arm.bandwidths(Bandwidth::PAPER).unwrap();
     let bound = arm.motor_speed_bound(&bw);
     println!("paper α: motor speed bound {bound:.1} rad/s against 8");
     assert!(bound > 5.0 * 8.0);
-    for n in [STEPS, 500] {
-        let p = problem(Bandwidth::PAPER, Variant::Vsa, n);
-        let mut b = Buffers::new(n, 12, 4);
-        let mut ws = IlqrWorkspace {
-            x: &mut b.x,
-            u: &mut b.u,
-            gains: &mut b.gains,
-            feedforward: &mut b.ff,
-            x_trial: &mut b.xt,
-            u_trial: &mut b.ut,
-        };
-        let e = plan_vsa(
-            &p,
-            &opts(),
-            &[dmax],
-            None,
-            &mut ws,
-            &mut b.best_x,
-            &mut b.best_u,
-            None,
-        );
-        println!("paper α, {n} steps: {e:?}");
-        assert!(matches!(e, Err(ThrowError::NoAccuratePlan { .. })), "{e:?}");
-    }
+    let p = problem(Bandwidth::PAPER, Variant::Vsa, STEPS);
+    let mut b = Buffers::new(STEPS, 12, 4);
+    let mut ws = IlqrWorkspace {
+        x: &mut b.x,
+        u: &mut b.u,
+        gains: &mut b.gains,
+        feedforward: &mut b.ff,
+        x_trial: &mut b.xt,
+        u_trial: &mut b.ut,
+    };
+    let e = plan_vsa(
+        &p,
+        &opts(),
+        &[dmax],
+        None,
+        &mut ws,
+        &mut b.best_x,
+        &mut b.best_u,
+        None,
+    );
+    println!("paper α, no deflection limit, {STEPS} steps: {e:?}");
+    assert!(matches!(e, Err(ThrowError::NoAccuratePlan { .. })), "{e:?}");
+
+    let n = 500;
+    let mut p = problem(Bandwidth::PAPER, Variant::Vsa, n);
+    p.deflection = DeflectionPenalty::new(0.4, 1e7).unwrap();
+    let mut b = Buffers::new(n, 12, 4);
+    let r = b.vsa(&p, &opts(), &[0.5 * dmax, dmax], None);
+    let planned = assert_embedded_constraints(&arm, &b.best_x, n, bound);
+    let phi_max = (0..=n)
+        .flat_map(|k| (0..2).map(move |j| (k, j)))
+        .map(|(k, j)| (b.best_x[12 * k + j] - b.best_x[12 * k + 4 + 4 * j]).abs())
+        .fold(0.0, f64::max);
+    let (q, d, fastest) = execute(&p, &b.best_u);
+    let rms = rms_link_error(&b.best_x, &q);
+    println!(
+        "paper α, 0.4 rad deflection limit, {n} steps: planned {:.3} m (refined {:.3}), executed {d:.3} m, link RMS {rms:.1e} rad, largest deflection {phi_max:.3} rad, fastest motor {fastest:.2} rad/s (planned {planned:.2}) against 8",
+        r.distance_m, r.refined_distance_m
+    );
+    assert!(phi_max < 0.41);
+    assert!(fastest > 8.0);
+    assert!(
+        (d - r.distance_m).abs() <= 0.02 * r.distance_m.abs(),
+        "{d} vs {}",
+        r.distance_m
+    );
 }
 
 #[test]
@@ -439,6 +474,42 @@ fn the_effort_terms_gradient_is_exact() {
             d.l_x[i]
         );
     }
+    // The soft deflection limit: exact gradient and Hessian where it is active.
+    let cd = c.with_deflection_limit(DeflectionPenalty::new(0.05, 1e3).unwrap());
+    let dd = cd.running_derivatives(0, &x, &u);
+    for i in 0..12 {
+        let e = 1e-6;
+        let mut xp = x;
+        let mut xm = x;
+        xp[i] += e;
+        xm[i] -= e;
+        let fd = (cd.running(0, &xp, &u) - cd.running(0, &xm, &u)) / (2.0 * e);
+        assert!(
+            (fd - dd.l_x[i]).abs() <= 1e-7 * (1.0 + fd.abs()),
+            "{i}: {fd} vs {}",
+            dd.l_x[i]
+        );
+        let gp = cd.running_derivatives(0, &xp, &u).l_x;
+        let gm = cd.running_derivatives(0, &xm, &u).l_x;
+        for j in [0, 1, 4, 8] {
+            let fdh = (gp[j] - gm[j]) / (2.0 * e);
+            let h = dd.l_xx[(j, i)] - d.l_xx[(j, i)];
+            // Only the penalty's part: the effort's is Gauss-Newton.
+            let fde = (c.running_derivatives(0, &xp, &u).l_x[j]
+                - c.running_derivatives(0, &xm, &u).l_x[j])
+                / (2.0 * e);
+            assert!(
+                ((fdh - fde) - h).abs() <= 1e-5 * (1.0 + h.abs()),
+                "{j},{i}: {} vs {h}",
+                fdh - fde
+            );
+        }
+    }
+    assert!(DeflectionPenalty::new(0.0, 1.0).is_err());
+    assert_eq!(
+        DeflectionPenalty::new(-1.0, 1.0).unwrap_err().field,
+        "deflection_limit_rad"
+    );
     // w = 0 is the plain throwing cost.
     let c0 = arm.vsa_cost(1e-6, 0.0, 0.005).unwrap();
     assert_eq!(
