@@ -98,7 +98,7 @@ pub use message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY
 pub use messages::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
-    LogLevel, Stiffness, StiffnessSwitch,
+    LogLevel, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
 };
 pub use reader::{
     ChunkSummary, Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind,

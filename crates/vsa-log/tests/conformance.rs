@@ -13,7 +13,8 @@ use serde_json::{Value, json};
 use vsa_log::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
-    LogLevel, Message, Recorder, Stiffness, StiffnessSwitch, Timestamp, for_each_message,
+    LogLevel, Message, Recorder, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
+    Timestamp, for_each_message,
 };
 
 /// A type's schema, checked against its meta-schema and compiled.
@@ -635,6 +636,85 @@ fn vsa_energy_messages_conform() {
     assert_invalid::<EnergySummary>(bad);
 }
 
+fn full_throw_plan_sample() -> ThrowPlanSample {
+    ThrowPlanSample {
+        timestamp: TS,
+        variant: "vsa".into(),
+        joint: "joint_2".into(),
+        position_rad: 1.2,
+        velocity_rad_per_sec: 14.0,
+        equilibrium_rad: Some(2.1),
+        preset_rad: Some(0.5),
+        equilibrium_command_rad: Some(2.301),
+        preset_command_rad: Some(0.575),
+    }
+}
+
+fn full_throw_summary() -> ThrowSummary {
+    ThrowSummary {
+        timestamp: TS,
+        variant: "sea".into(),
+        execution: "simulator".into(),
+        planned_distance_m: 8.33,
+        executed_distance_m: Some(8.31),
+        rms_link_error_rad: Some(0.002),
+        max_motor_speed_rad_per_sec: Some(7.9),
+        motor_speed_limit_rad_per_sec: 8.0,
+        preset_rad: Some(0.575),
+        max_preset_rad: Some(0.575),
+        iterations: 120,
+        total_iterations: 400,
+        starts: 3,
+        start: "forward, preset 0.575 rad".into(),
+        stop: "converged (cost)".into(),
+    }
+}
+
+#[test]
+fn vsa_throw_messages_conform() {
+    assert_versioned::<ThrowPlanSample>();
+    assert_valid(&full_throw_plan_sample());
+    assert_no_drift(&full_throw_plan_sample(), &[]);
+    // The rigid arm's last step: no servo states, no commands.
+    let rigid = ThrowPlanSample {
+        variant: "rigid".into(),
+        equilibrium_rad: None,
+        preset_rad: None,
+        equilibrium_command_rad: None,
+        preset_command_rad: None,
+        ..full_throw_plan_sample()
+    };
+    let v = assert_valid(&rigid);
+    assert!(v.get("preset_rad").is_none() && v.get("equilibrium_command_rad").is_none());
+    let mut bad = serde_json::to_value(full_throw_plan_sample()).unwrap();
+    bad["variant"] = json!("pea");
+    assert_invalid::<ThrowPlanSample>(bad);
+    let mut bad = serde_json::to_value(full_throw_plan_sample()).unwrap();
+    bad["preset_command_rad"] = json!(-0.1);
+    assert_invalid::<ThrowPlanSample>(bad);
+    assert_versioned::<ThrowSummary>();
+    assert_valid(&full_throw_summary());
+    assert_no_drift(&full_throw_summary(), &[]);
+    let kinematic = ThrowSummary {
+        variant: "rigid".into(),
+        execution: "kinematic".into(),
+        executed_distance_m: None,
+        rms_link_error_rad: None,
+        max_motor_speed_rad_per_sec: None,
+        preset_rad: None,
+        max_preset_rad: None,
+        ..full_throw_summary()
+    };
+    let v = assert_valid(&kinematic);
+    assert!(v.get("executed_distance_m").is_none());
+    let mut bad = serde_json::to_value(full_throw_summary()).unwrap();
+    bad["execution"] = json!("hardware");
+    assert_invalid::<ThrowSummary>(bad);
+    let mut bad = serde_json::to_value(full_throw_summary()).unwrap();
+    bad["starts"] = json!(0);
+    assert_invalid::<ThrowSummary>(bad);
+}
+
 /// Writes one message of every type, then validates every message in the file against the
 /// schema the file carries for its channel, which must be the type's `JSON_SCHEMA` byte for byte.
 #[test]
@@ -661,6 +741,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     put!("/ii", full_ilc_iteration());
     put!("/es", full_energy_sample());
     put!("/ey", full_energy_summary());
+    put!("/tp", full_throw_plan_sample());
+    put!("/ty", full_throw_summary());
     rec.finish().unwrap();
     let mut n = 0;
     let known = [
@@ -677,6 +759,8 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         (IlcIteration::SCHEMA_NAME, IlcIteration::JSON_SCHEMA),
         (EnergySample::SCHEMA_NAME, EnergySample::JSON_SCHEMA),
         (EnergySummary::SCHEMA_NAME, EnergySummary::JSON_SCHEMA),
+        (ThrowPlanSample::SCHEMA_NAME, ThrowPlanSample::JSON_SCHEMA),
+        (ThrowSummary::SCHEMA_NAME, ThrowSummary::JSON_SCHEMA),
     ];
     let summary = for_each_message(&path, |m| {
         let (_, schema) = known.iter().find(|(s, _)| *s == m.schema_name).unwrap();
@@ -695,7 +779,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         n += 1;
     })
     .unwrap();
-    assert_eq!(n, 13);
-    assert_eq!(summary.topics.len(), 13);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 13);
+    assert_eq!(n, 15);
+    assert_eq!(summary.topics.len(), 15);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 15);
 }

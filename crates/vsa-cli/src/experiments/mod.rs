@@ -8,3 +8,4 @@ pub mod damp;
 pub mod energy;
 pub mod ilc;
 pub mod kick;
+pub mod throw;

@@ -16,6 +16,8 @@
 //! | [`IlcIteration`] | `vsa.IlcIteration` | `schemas/vsa/IlcIteration.json` |
 //! | [`EnergySample`] | `vsa.EnergySample` | `schemas/vsa/EnergySample.json` |
 //! | [`EnergySummary`] | `vsa.EnergySummary` | `schemas/vsa/EnergySummary.json` (with [`EnergyJoint`]) |
+//! | [`ThrowPlanSample`] | `vsa.ThrowPlanSample` | `schemas/vsa/ThrowPlanSample.json` |
+//! | [`ThrowSummary`] | `vsa.ThrowSummary` | `schemas/vsa/ThrowSummary.json` |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
@@ -27,11 +29,12 @@ pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use vsa::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
+    ThrowPlanSample, ThrowSummary,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 13] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 15] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -50,5 +53,10 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 13] = {
         (IlcIteration::SCHEMA_NAME, IlcIteration::SCHEMA_VERSION),
         (EnergySample::SCHEMA_NAME, EnergySample::SCHEMA_VERSION),
         (EnergySummary::SCHEMA_NAME, EnergySummary::SCHEMA_VERSION),
+        (
+            ThrowPlanSample::SCHEMA_NAME,
+            ThrowPlanSample::SCHEMA_VERSION,
+        ),
+        (ThrowSummary::SCHEMA_NAME, ThrowSummary::SCHEMA_VERSION),
     ]
 };

@@ -456,3 +456,88 @@ impl Message for EnergySummary {
     const SCHEMA_VERSION: u32 = 1;
     const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/EnergySummary.json");
 }
+
+/// `vsa.ThrowPlanSample`: one joint of a planned throw (`vsa throw`) at one control step: the
+/// link state the iLQR's model predicts and, for the VSA and the SEA, the embedded servo states
+/// and the commands held over the step. The commands are absent on the last step (`T`, which
+/// only reads).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ThrowPlanSample {
+    /// The step's time, from the plan's start.
+    pub timestamp: Timestamp,
+    /// The arm: `vsa`, `sea` or `rigid`.
+    pub variant: Cow<'static, str>,
+    /// The joint (`joint_1`, `joint_2`).
+    pub joint: Cow<'static, str>,
+    /// The planned link angle `q` (rad).
+    pub position_rad: f64,
+    /// The planned link speed `q̇` (rad/s).
+    pub velocity_rad_per_sec: f64,
+    /// The planned equilibrium `r` (rad), the servo state; absent for the rigid arm.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub equilibrium_rad: Option<f64>,
+    /// The planned preset `d` (rad), the servo state; absent for the rigid arm.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preset_rad: Option<f64>,
+    /// The command held over the step (rad): `r*` for the VSA and the SEA, the joint command
+    /// `q*` for the rigid arm; absent on the last step.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub equilibrium_command_rad: Option<f64>,
+    /// The preset command `d*` held over the step (rad); absent for the rigid arm and on the
+    /// last step.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preset_command_rad: Option<f64>,
+}
+
+impl Message for ThrowPlanSample {
+    const SCHEMA_NAME: &'static str = "vsa.ThrowPlanSample";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/ThrowPlanSample.json");
+}
+
+/// `vsa.ThrowSummary`: one arm of `vsa throw` (the best of its starts): the planned release
+/// distance and, for the arms executed on the simulator, what the execution reached.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ThrowSummary {
+    /// The release time `T`.
+    pub timestamp: Timestamp,
+    /// The arm: `vsa`, `sea` or `rigid`.
+    pub variant: Cow<'static, str>,
+    /// `simulator` (the plan executed open loop) or `kinematic` (the rigid arm: no simulator).
+    pub execution: Cow<'static, str>,
+    /// The planned release distance (m), signed, forward positive.
+    pub planned_distance_m: f64,
+    /// The executed release distance (m); absent for the rigid arm or a failed execution.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub executed_distance_m: Option<f64>,
+    /// The RMS difference of the executed link angles from the plan's (rad).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub rms_link_error_rad: Option<f64>,
+    /// The largest executed motor speed `max |ṁ₁,₂|` over both joints (rad/s).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub max_motor_speed_rad_per_sec: Option<f64>,
+    /// The motors' speed limit (rad/s).
+    pub motor_speed_limit_rad_per_sec: f64,
+    /// The SEA's frozen preset (rad).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preset_rad: Option<f64>,
+    /// The VSA's largest planned preset (rad).
+    #[serde(default, skip_serializing_if = "absent")]
+    pub max_preset_rad: Option<f64>,
+    /// The best start's iLQR iterations.
+    pub iterations: u64,
+    /// Iterations over every start.
+    pub total_iterations: u64,
+    /// Starts tried.
+    pub starts: u64,
+    /// The best start, in words.
+    pub start: String,
+    /// Why the best start's iLQR stopped.
+    pub stop: String,
+}
+
+impl Message for ThrowSummary {
+    const SCHEMA_NAME: &'static str = "vsa.ThrowSummary";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/ThrowSummary.json");
+}

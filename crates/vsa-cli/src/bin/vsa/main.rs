@@ -10,6 +10,7 @@ use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use vsa_cli::damp::DampConfig;
 use vsa_cli::experiments::energy::EnergyConfig;
 use vsa_cli::experiments::ilc::IlcConfig;
+use vsa_cli::experiments::throw::ThrowConfig;
 use vsa_cli::kick::KickConfig;
 
 mod args;
@@ -19,6 +20,7 @@ mod ilc;
 mod interrupt;
 mod kick;
 mod progress;
+mod throw;
 
 #[derive(Parser)]
 #[command(
@@ -189,6 +191,14 @@ enum Command {
         after_help = "Examples:\n  vsa energy                                # Table 2's two-link pick and place, SEA, J1\n  vsa energy --actuation pea --index j2 --json\n  vsa energy --model single-joint --amplitude 0.8 --omega 6\n  vsa energy --trajectory-csv cycle.csv     # one sampled cycle: time_secs,q_joint_1,q_joint_2\n  vsa energy --spring qbmove                # the constant qbmove preset instead of a spring\n  vsa energy sweep                          # the saving maps of Fig. 11: CSV and PNG\n\nThe defaults are D3.2.2 §3.4.2: point masses 0.34 and 0.135 kg at the ends of 0.1 m links,\nhorizontal, J_m = 1e-5 kg m², q1 = 0.45 cos 4.5t + 1.5, q2 = 1.5 cos 4.5t + 0.1 (docs/energy.md)."
     )]
     Energy(Box<energy::EnergyArgs>),
+    /// Throwing a ball with two qbmoves (Braun et al. §VII): the release distance planned with
+    /// iLQR for the VSA, the SEA at frozen presets and the rigid arm, the VSA and SEA plans
+    /// executed on the simulator, logged and plotted.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa throw                                   # VSA, SEA at 5 presets, rigid; throw.mcap and throw.png\n  vsa throw --json\n  vsa throw --bandwidth paper --variants vsa,sea\n  vsa throw --steps 50 --sea-presets 0.3,0.575 --max-iterations 60 --out quick.mcap\n\nThe defaults are the issue's arm: link 1 0.10 m with the elbow cube (0.6 kg), link 2 a 0.15 m rod\n(0.05 kg) with a 0.06 kg ball, hanging at q = 0, shoulder 1.0 m above the floor; motors ±2.876 rad\nand 8 rad/s, presets in [0, 0.575] rad; T = 1 s in 200 steps (docs/throw-cli.md)."
+    )]
+    Throw(Box<throw::ThrowArgs>),
 }
 
 /// How to reach a qbmove bus.
@@ -533,6 +543,12 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 .ok_or_else(|| failure(anyhow::anyhow!("no kick arguments")))?;
             return kick::run(args, sub);
         }
+        Command::Throw(args) => {
+            let sub = matches
+                .subcommand_matches("throw")
+                .ok_or_else(|| failure(anyhow::anyhow!("no throw arguments")))?;
+            return throw::run(args, sub);
+        }
     }
     Ok(0)
 }
@@ -657,6 +673,7 @@ fn command() -> clap::Command {
                 args::with_defaults(s, &kick::SweepFile::default())
             })
         })
+        .mut_subcommand("throw", |s| args::with_defaults(s, &ThrowConfig::default()))
 }
 
 fn main() -> ExitCode {

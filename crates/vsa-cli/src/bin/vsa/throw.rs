@@ -1,0 +1,64 @@
+//! `vsa throw`: flags and printing around [`vsa_cli::experiments::throw`].
+
+use std::path::PathBuf;
+
+use clap::{ArgMatches, Args};
+use vsa_cli::experiments::throw::{self, ThrowConfig, ThrowRunError};
+
+use crate::{Failure, failure, usage};
+
+/// Flags of `vsa throw`: the experiment's configuration (each flag overrides the key of the
+/// same name of `--config`), and how to print it.
+#[derive(Args)]
+pub struct ThrowArgs {
+    /// TOML file with the experiment's configuration (keys as in docs/throw-cli.md).
+    #[arg(long = "config", value_name = "PATH")]
+    pub config_file: Option<PathBuf>,
+    /// The experiment.
+    #[command(flatten)]
+    pub config: ThrowConfig,
+    /// Print the resolved configuration as TOML (what the run would use) and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// Print the report as one JSON object on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Do not print each start's progress on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Plan, execute, record, plot and print.
+pub fn run(args: &ThrowArgs, matches: &ArgMatches) -> Result<u8, Failure> {
+    let (config, _) =
+        crate::args::merge(args.config_file.as_deref(), &args.config, matches).map_err(usage)?;
+    let resolved = config.resolve().map_err(usage)?;
+    if args.print_config {
+        print!("{}", resolved.to_toml().map_err(failure)?);
+        return Ok(0);
+    }
+    let stop = crate::interrupt::stop_flag();
+    let quiet = args.quiet;
+    let mut on_start = |s: &throw::StartReport| {
+        if !quiet {
+            eprintln!("{}", s.line());
+        }
+    };
+    let report = throw::run(&resolved, stop, &mut on_start).map_err(|e| match e {
+        // A path that cannot be written: the input's fault.
+        ThrowRunError::Output { .. } | ThrowRunError::PlotPath { .. } => usage(e),
+        other => failure(other),
+    })?;
+    crate::report(
+        args.json,
+        &report,
+        &resolved.config,
+        || throw::table(&report),
+        &report.out,
+        crate::Ending {
+            interrupted: report.interrupted,
+            completed: report.completed,
+            stopped: &report.stop,
+        },
+    )
+}
