@@ -14,7 +14,7 @@
 #   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
 #      the no_std build of vsa-core for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
-#   6. `vsa damp`, `vsa kick`, `vsa ilc` and `vsa energy` write MCAPs that Python's `mcap` package reads back with the
+#   6. `vsa damp`, `vsa kick`, `vsa ilc`, `vsa energy` and `vsa throw` write MCAPs that Python's `mcap` package reads back with the
 #      expected topics, schemas and message counts, every message valid against its schema file
 #      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas)
 #   7. the steady-state LQR of vsa-core against python-control's `control.lqr` (K, S and the
@@ -99,6 +99,11 @@ cargo run -q -p vsa-cli --bin vsa -- ilc --experiment 2 --iterations 3 --out tar
 step "vsa energy -> MCAP read back by Python's mcap, every message validated with jsonschema"
 cargo run -q -p vsa-cli --bin vsa -- energy --out target/ci/energy.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/energy.mcap --expect tests/python/energy_expect.json
+
+step "vsa throw -> MCAP read back by Python's mcap, every message validated with jsonschema"
+cargo run -q -p vsa-cli --bin vsa -- throw --steps 200 --sea-presets 0.575 --max-iterations 30 --quiet \
+    --out target/ci/throw.mcap --plot target/ci/throw.png > /dev/null
+"$VENV/bin/python" tests/python/check_mcap.py target/ci/throw.mcap --expect tests/python/throw_expect.json
 
 step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m 1..4)"
 cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json

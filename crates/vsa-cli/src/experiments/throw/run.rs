@@ -269,9 +269,12 @@ pub struct VariantReport {
     pub start: String,
     /// Why its iLQR stopped.
     pub stop: String,
-    /// The VSA's largest planned preset (rad).
+    /// The VSA's largest planned preset (rad): the servo state `d`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_preset_rad: Option<f64>,
+    /// The VSA's largest preset command `d*` (rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_preset_command_rad: Option<f64>,
     /// The SEA's best preset (rad).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preset_rad: Option<f64>,
@@ -811,6 +814,11 @@ fn variant_report(plan: &Plan, exec: Option<&Execution>, sea: &[Plan], n: usize)
             .filter_map(|k| plan.presets(k))
             .fold(0.0_f64, |m, d| m.max(d[0]).max(d[1]))
     });
+    let max_preset_command = (plan.variant == ThrowVariant::Vsa).then(|| {
+        (0..n).fold(0.0_f64, |m, k| {
+            m.max(plan.u[k * NU + 1]).max(plan.u[k * NU + 3])
+        })
+    });
     let (total_iterations, starts) = if is_sea {
         sea.iter().fold((0, 0), |(a, b), p| {
             (a + p.report.total_iterations, b + p.report.starts)
@@ -838,6 +846,7 @@ fn variant_report(plan: &Plan, exec: Option<&Execution>, sea: &[Plan], n: usize)
         start: start_label(&rep.start),
         stop: stop_label(&rep.report.stop),
         max_preset_rad: max_preset,
+        max_preset_command_rad: max_preset_command,
         preset_rad: plan.preset_rad,
         presets: is_sea.then(|| {
             sea.iter()
