@@ -85,3 +85,17 @@ fn docs_energy_defaults_are_what_print_config_prints() {
         .expect("TOML");
     assert_eq!(documented, printed);
 }
+
+#[test]
+fn docs_throw_defaults_are_what_print_config_prints() {
+    let documented: toml::Table = toml_block_in("throw-cli.md", "### Defaults")
+        .parse()
+        .expect("valid TOML");
+    let o = run(&["throw", "--print-config"]);
+    assert!(o.status.success());
+    let printed: toml::Table = String::from_utf8(o.stdout)
+        .expect("utf8")
+        .parse()
+        .expect("TOML");
+    assert_eq!(documented, printed);
+}

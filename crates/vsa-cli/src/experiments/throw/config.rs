@@ -658,7 +658,7 @@ mod tests {
         for text in [
             "",
             "bandwidth = \"paper\"\nsea_presets = [0.1, 0.3]\n",
-            "variants = [\"rigid\", \"vsa\"]\nsteps = 50\nout = \"a/b.mcap\"\n",
+            "variants = [\"rigid\", \"vsa\"]\nsteps = 300\nout = \"a/b.mcap\"\n",
         ] {
             let c: ThrowConfig = from_toml(text, "t").expect("parses");
             let r = c.resolve().expect("valid");

@@ -1,7 +1,7 @@
 //! The PNG of `vsa throw`: the planned stiffness profile (the presets `d₁(t)`, `d₂(t)` of the
 //! VSA, the SEA's constant preset for reference) above the planned link speeds `q̇₁(t)`,
 //! `q̇₂(t)` of the VSA, the best SEA and the rigid arm. Drawn headless with plotters
-//! ([`crate::plot`]).
+//! (the shared `crate::plot` helpers).
 
 use std::path::Path;
 

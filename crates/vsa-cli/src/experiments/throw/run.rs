@@ -15,9 +15,10 @@
 //! iLQR iterations, cost, stop reason and distance ([`StartReport`]).
 //!
 //! # Execution
-//! The simulated arm is the core's [`VsaPlant`] of the same [`PlanarArm`]
-//! ([`ThrowArm::planar_arm`]) with servo actuation of `κ = α_r` (equilibrium) and `κ = α_d`
-//! (preset), starting where the plan starts ([`ThrowArm::vsa_start`]). Each control period `h =
+//! The simulated arm is the core's [`VsaPlant`] of the same
+//! [`PlanarArm`](vsa_core::model::arm::PlanarArm)
+//! ([`ThrowArm::planar_arm`](vsa_core::control::throw::arm::ThrowArm::planar_arm)) with servo actuation of `κ = α_r` (equilibrium) and `κ = α_d`
+//! (preset), starting where the plan starts ([`ThrowArm::vsa_start`](vsa_core::control::throw::arm::ThrowArm::vsa_start)). Each control period `h =
 //! T/steps` the plan's command `u_k = (r₁*, d₁*, r₂*, d₂*)` is sent as
 //! `JointCommand::EquilibriumPreset` per joint and held; the plant integrates with RK4 at
 //! `dt_secs` (default `min(1 ms, h)`), the servos in closed form. The joint states read at the
