@@ -1045,10 +1045,13 @@ pub fn run(
         .iter()
         .map(|(t, s)| (t.clone(), s.message_count))
         .collect();
-    super::plot::plot_png(r, &plans, &r.plot).map_err(|message| ThrowRunError::Plot {
-        path: r.plot.clone(),
-        message,
-    })?;
+    // An interrupt before the first plan leaves nothing to draw (and no PNG).
+    if !plans.is_empty() {
+        super::plot::plot_png(r, &plans, &r.plot).map_err(|message| ThrowRunError::Plot {
+            path: r.plot.clone(),
+            message,
+        })?;
+    }
     report.compute_secs = began.elapsed().as_secs_f64();
     Ok(report)
 }
