@@ -1092,10 +1092,10 @@ pub fn table(r: &ThrowReport) -> String {
         );
     }
     if let Some(v) = &r.vsa
-        && let Some(d) = v.max_preset_rad
+        && let (Some(d), Some(c)) = (v.max_preset_rad, v.max_preset_command_rad)
     {
         t += &format!(
-            "vsa: largest planned preset {d:.4} rad; best start: {}\n",
+            "vsa: largest planned preset {d:.4} rad (largest command {c:.4} rad); best start: {}\n",
             v.start
         );
     }
