@@ -97,6 +97,13 @@ fn a_small_throw_plans_executes_logs_and_plots() {
         let speed = f(&a["max_motor_speed_rad_per_sec"]);
         assert!(speed > 0.0 && speed <= 8.0 + 1e-6, "{name}: {speed} rad/s");
         assert!(a["iterations"].as_u64().unwrap() >= 1);
+        // The plan stays where the planner's one RK4 step per period is stable.
+        assert_eq!(
+            a["within_stability_bound"], true,
+            "{name}: {}",
+            a["max_omega_h"]
+        );
+        assert!(f(&a["max_omega_h"]) <= 2.8);
     }
     // The VSA leaves the minimum preset; the SEA reports every preset, the best is its own.
     assert!(f(&vsa_["max_preset_rad"]) > 0.1);

@@ -201,6 +201,45 @@ pub struct Plan {
     pub x: Vec<f64>,
     /// Commands, `steps·4` or `steps·2`.
     pub u: Vec<f64>,
+    /// The largest `ω·h` along the plan ([`stability`]); 0 for the rigid arm (exact steps).
+    pub max_omega_h: f64,
+}
+
+/// The largest `ω_k·h` along a VSA/SEA plan's states, with `ω_k = √(σ_max,k · tr M(q_k)⁻¹)` the
+/// arm's fastest natural frequency at step `k` (`σ_max,k` the stiffer spring at its planned
+/// deflection `q − r` and preset `d`): the planner steps the arm with one RK4 step per control
+/// period, which is stable for `ω·h ≤ 2.8` only. A plan beyond it went through a numerical
+/// blow-up of the planner's model (its distance is not a throw the arm can make).
+pub fn stability(r: &Resolved, x: &[f64]) -> f64 {
+    let Ok(arm) = r.arm.planar_arm() else {
+        return f64::NAN;
+    };
+    let spring = r.arm.spring;
+    let h = r.h_secs();
+    let mut worst = 0.0_f64;
+    for s in x.chunks_exact(NX) {
+        let q = nalgebra::SVector::<f64, 2>::new(s[0], s[1]);
+        let sigma = (0..2)
+            .map(|i| spring.stiffness(s[i] - s[4 + 4 * i], s[6 + 4 * i].max(0.0)))
+            .fold(0.0_f64, f64::max);
+        let trace = arm
+            .mass_matrix(&q)
+            .try_inverse()
+            .map_or(f64::INFINITY, |m| m.trace());
+        let w = (sigma * trace).sqrt() * h;
+        // NaN (a blown-up state) counts as beyond any bound.
+        worst = if w.is_nan() {
+            f64::INFINITY
+        } else {
+            worst.max(w)
+        };
+    }
+    worst
+}
+
+/// Whether `max_omega_h` is within RK4's stability bound.
+pub fn stable(max_omega_h: f64) -> bool {
+    max_omega_h <= vsa_core::integrate::RK4_OMEGA_DT_MAX
 }
 
 impl Plan {
@@ -238,6 +277,11 @@ pub struct PresetResult {
     pub iterations: usize,
     /// Why the best start's iLQR stopped.
     pub stop: String,
+    /// The largest `ω·h` along the plan ([`stability`]).
+    pub max_omega_h: f64,
+    /// Whether it is within RK4's stability bound 2.8 (if not, the distance is an artifact of
+    /// the planner's model blowing up).
+    pub within_stability_bound: bool,
 }
 
 /// What one arm planned and, for the VSA and the SEA, what its execution reached.
@@ -270,6 +314,11 @@ pub struct VariantReport {
     pub start: String,
     /// Why its iLQR stopped.
     pub stop: String,
+    /// The largest `ω·h` along the plan ([`stability`]; 0 for the rigid arm, stepped exactly).
+    pub max_omega_h: f64,
+    /// Whether the plan stays within the planner's RK4 stability bound `ω·h ≤ 2.8`; if not,
+    /// its planned distance is an artifact of the model blowing up (raise `steps`).
+    pub within_stability_bound: bool,
     /// The VSA's largest planned preset (rad): the servo state `d`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_preset_rad: Option<f64>,
@@ -475,19 +524,26 @@ pub fn plan_all(
                 variant: "sea",
                 source,
             })?;
+            let max_omega_h = stability(r, &bx);
             sea.push(Plan {
                 variant: ThrowVariant::Sea,
                 preset_rad: Some(p),
                 report,
                 x: bx,
                 u: bu,
+                max_omega_h,
             });
         }
     }
-    let best_sea = sea
-        .iter()
-        .max_by(|a, b| a.report.distance_m.total_cmp(&b.report.distance_m))
-        .cloned();
+    // The best SEA among the plans within the planner's stability bound (if none is, the best
+    // of all, flagged in the report).
+    let best_of = |only_stable: bool| {
+        sea.iter()
+            .filter(|p| !only_stable || stable(p.max_omega_h))
+            .max_by(|a, b| a.report.distance_m.total_cmp(&b.report.distance_m))
+            .cloned()
+    };
+    let best_sea = best_of(true).or_else(|| best_of(false));
     if r.variants.contains(&ThrowVariant::Vsa) && !stop.load(Ordering::Relaxed) {
         let d_max = r.arm.spring.preset_max_rad;
         let guesses = [0.5 * d_max, d_max];
@@ -510,12 +566,14 @@ pub fn plan_all(
             variant: "vsa",
             source,
         })?;
+        let max_omega_h = stability(r, &bx);
         out.push(Plan {
             variant: ThrowVariant::Vsa,
             preset_rad: None,
             report,
             x: bx,
             u: bu,
+            max_omega_h,
         });
     }
     if let Some(b) = best_sea {
@@ -545,6 +603,7 @@ pub fn plan_all(
             report,
             x: bx,
             u: bu,
+            max_omega_h: 0.0,
         });
     }
     Ok((out, sea))
@@ -846,6 +905,8 @@ fn variant_report(plan: &Plan, exec: Option<&Execution>, sea: &[Plan], n: usize)
         starts,
         start: start_label(&rep.start),
         stop: stop_label(&rep.report.stop),
+        max_omega_h: plan.max_omega_h,
+        within_stability_bound: stable(plan.max_omega_h),
         max_preset_rad: max_preset,
         max_preset_command_rad: max_preset_command,
         preset_rad: plan.preset_rad,
@@ -856,6 +917,8 @@ fn variant_report(plan: &Plan, exec: Option<&Execution>, sea: &[Plan], n: usize)
                     distance_m: p.report.distance_m,
                     iterations: p.report.report.iterations,
                     stop: stop_label(&p.report.report.stop),
+                    max_omega_h: p.max_omega_h,
+                    within_stability_bound: stable(p.max_omega_h),
                 })
                 .collect()
         }),
@@ -1010,6 +1073,17 @@ pub fn run(
             Some(e)
         };
         let v = variant_report(plan, exec.as_ref(), &sea, n);
+        if !v.within_stability_bound {
+            rec.write(
+                log_ch,
+                0,
+                &log_line(
+                    LogLevel::Warning,
+                    0,
+                    unstable_note(plan.variant, v.max_omega_h),
+                ),
+            )?;
+        }
         rec.write(
             summary_ch,
             t_end,
@@ -1054,6 +1128,14 @@ pub fn run(
     }
     report.compute_secs = began.elapsed().as_secs_f64();
     Ok(report)
+}
+
+fn unstable_note(variant: ThrowVariant, max_omega_h: f64) -> String {
+    format!(
+        "{}: the plan leaves the planner's RK4 stability bound (ω·h up to {max_omega_h:.3} > 2.8): \
+         its planned distance is an artifact of the model blowing up, not a throw; raise steps",
+        variant.name()
+    )
 }
 
 /// The terminal report: one row per arm, the SEA's presets, the bandwidths.
@@ -1108,6 +1190,34 @@ pub fn table(r: &ThrowReport) -> String {
         }
         t.pop();
         t += "\n";
+    }
+    for (variant, v) in [(ThrowVariant::Vsa, &r.vsa), (ThrowVariant::Sea, &r.sea)] {
+        if let Some(v) = v
+            && !v.within_stability_bound
+        {
+            t += &format!("warning: {}\n", unstable_note(variant, v.max_omega_h));
+        }
+    }
+    if let Some(s) = &r.sea
+        && let Some(ps) = &s.presets
+    {
+        let bad: Vec<String> = ps
+            .iter()
+            .filter(|p| !p.within_stability_bound)
+            .map(|p| format!("{:.4}", p.preset_rad))
+            .collect();
+        if !bad.is_empty() {
+            let choice = if bad.len() == ps.len() {
+                "all of them: the SEA row is the farthest artifact"
+            } else {
+                "the best SEA is chosen among the others"
+            };
+            t += &format!(
+                "warning: the SEA plans at presets {} rad leave the planner's RK4 stability bound \
+                 (their distances are artifacts; {choice})\n",
+                bad.join(", ")
+            );
+        }
     }
     if r.rigid.is_some() {
         t +=
