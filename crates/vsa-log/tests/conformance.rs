@@ -659,6 +659,8 @@ fn full_throw_summary() -> ThrowSummary {
         executed_distance_m: Some(8.31),
         rms_link_error_rad: Some(0.002),
         max_motor_speed_rad_per_sec: Some(7.9),
+        max_omega_h: 1.5,
+        within_stability_bound: true,
         motor_speed_limit_rad_per_sec: 8.0,
         preset_rad: Some(0.575),
         max_preset_rad: Some(0.575),

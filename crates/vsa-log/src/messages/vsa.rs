@@ -516,6 +516,12 @@ pub struct ThrowSummary {
     /// The largest executed motor speed `max |ṁ₁,₂|` over both joints (rad/s).
     #[serde(default, skip_serializing_if = "absent")]
     pub max_motor_speed_rad_per_sec: Option<f64>,
+    /// The largest `ω·h` along the plan: the arm's fastest natural frequency at each planned
+    /// state times the control period (0 for the rigid arm, stepped exactly).
+    pub max_omega_h: f64,
+    /// Whether `max_omega_h` is within the planner's RK4 stability bound 2.8 (if not, the
+    /// planned distance is an artifact of the model blowing up).
+    pub within_stability_bound: bool,
     /// The motors' speed limit (rad/s).
     pub motor_speed_limit_rad_per_sec: f64,
     /// The SEA's frozen preset (rad).

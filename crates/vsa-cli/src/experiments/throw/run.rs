@@ -943,6 +943,8 @@ fn summary_message(
         },
         rms_link_error_rad: v.rms_link_error_rad,
         max_motor_speed_rad_per_sec: v.max_motor_speed_rad_per_sec,
+        max_omega_h: v.max_omega_h,
+        within_stability_bound: v.within_stability_bound,
         motor_speed_limit_rad_per_sec: limit,
         preset_rad: v.preset_rad,
         max_preset_rad: v.max_preset_rad,
