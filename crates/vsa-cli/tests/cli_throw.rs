@@ -62,7 +62,7 @@ fn a_small_throw_plans_executes_logs_and_plots() {
     let dir = common::tmp();
     let d = dir.path();
     let mut args = SMALL.to_vec();
-    args.extend(["--json", "--quiet"]);
+    args.extend(["--json", "--iterations"]);
     let (code, out, err) = vsa(&args, d);
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
@@ -118,7 +118,25 @@ fn a_small_throw_plans_executes_logs_and_plots() {
     assert_eq!(f(&sea["planned_distance_m"]), f(&best["distance_m"]));
     assert_eq!(v["bandwidths"]["kind"], "bound");
     // Progress per start: 3 per SEA preset, 2·3 + the warm start for the VSA, 3 for rigid.
-    assert_eq!(v["progress"].as_array().unwrap().len(), 6 + 7 + 3);
+    let progress = v["progress"].as_array().unwrap();
+    assert_eq!(progress.len(), 6 + 7 + 3);
+    // Progress per iteration (`--iterations`): a line for every iteration of every start (the
+    // accepted ones and those whose line search raised the regularization), then the start's.
+    let iteration_lines = err.lines().filter(|l| l.contains(" iteration ")).count();
+    let accepted: u64 = progress
+        .iter()
+        .map(|p| p["iterations"].as_u64().unwrap())
+        .sum();
+    assert!(
+        iteration_lines as u64 >= accepted && accepted > 0,
+        "{iteration_lines} vs {accepted}"
+    );
+    assert_eq!(
+        err.lines()
+            .filter(|l| l.contains(" iterations, cost "))
+            .count(),
+        progress.len()
+    );
 
     // The log: plans, executed states, summaries, /log, the config.
     let log = d.join("t.mcap");

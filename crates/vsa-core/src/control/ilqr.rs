@@ -585,6 +585,23 @@ pub struct IlqrReport<E> {
     pub mu: f64,
 }
 
+/// One iteration of [`Ilqr::solve_observed`]: after its backward pass and line search.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IlqrProgress {
+    /// The iteration (from 1).
+    pub iteration: usize,
+    /// The cost after it (unchanged if the line search found no step).
+    pub cost: f64,
+    /// The accepted step size `α` (0: none accepted, `μ` is raised).
+    pub step: f64,
+    /// `μ` of its backward pass.
+    pub mu: f64,
+    /// The relative projected gradient before its step ([`IlqrReport`]).
+    pub projected_gradient_relative: f64,
+    /// Controls at a bound before its step.
+    pub active: usize,
+}
+
 /// A malformed problem or option, found before anything runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum IlqrError {
@@ -1049,6 +1066,21 @@ impl Ilqr {
         D: Dynamics<NX, NU>,
         C: Cost<NX, NU>,
     {
+        self.solve_observed(problem, ws, &mut |_| {})
+    }
+
+    /// [`Ilqr::solve`], calling `observer` after every iteration (backward pass and line
+    /// search) with its [`IlqrProgress`]: a planner's progress per iteration.
+    pub fn solve_observed<D, C, const NX: usize, const NU: usize>(
+        &self,
+        problem: &Problem<'_, D, C, NX>,
+        ws: &mut IlqrWorkspace<'_>,
+        observer: &mut dyn FnMut(&IlqrProgress),
+    ) -> Result<IlqrReport<D::Error>, IlqrError>
+    where
+        D: Dynamics<NX, NU>,
+        C: Cost<NX, NU>,
+    {
         self.validate()?;
         let n = problem.horizon;
         if n == 0 {
@@ -1121,7 +1153,7 @@ impl Ilqr {
             let u = clamp(&get_vec::<NU>(ws.u, k), &lo, &hi);
             put_vec(ws.u, k, &u);
         }
-        Ok(self.iterate(problem, &bounds, ws))
+        Ok(self.iterate(problem, &bounds, ws, observer))
     }
 
     /// The nominal rollout of `ws.u` into `ws.x`: its cost, or why it failed.
@@ -1333,6 +1365,7 @@ impl Ilqr {
         problem: &Problem<'_, D, C, NX>,
         bounds: &Bounds<'_, NU>,
         ws: &mut IlqrWorkspace<'_>,
+        observer: &mut dyn FnMut(&IlqrProgress),
     ) -> IlqrReport<D::Error>
     where
         D: Dynamics<NX, NU>,
@@ -1456,6 +1489,14 @@ impl Ilqr {
                 }
                 alpha *= self.line_search_factor;
             }
+            observer(&IlqrProgress {
+                iteration,
+                cost: accepted.unwrap_or(cost),
+                step: if accepted.is_some() { alpha } else { 0.0 },
+                mu,
+                projected_gradient_relative: report.projected_gradient_relative,
+                active: report.active,
+            });
             match accepted {
                 Some(j) => {
                     ws.x[..(n + 1) * NX].copy_from_slice(&ws.x_trial[..(n + 1) * NX]);

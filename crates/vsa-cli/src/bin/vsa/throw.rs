@@ -23,9 +23,13 @@ pub struct ThrowArgs {
     /// Print the report as one JSON object on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// Do not print each start's progress on stderr.
+    /// Do not print the progress on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// Print every iLQR iteration's progress as a line on stderr (by default a terminal shows
+    /// it on one updating status line, and only each start's end is a line).
+    #[arg(long)]
+    pub iterations: bool,
 }
 
 /// Plan, execute, record, plot and print.
@@ -39,12 +43,33 @@ pub fn run(args: &ThrowArgs, matches: &ArgMatches) -> Result<u8, Failure> {
     }
     let stop = crate::interrupt::stop_flag();
     let quiet = args.quiet;
-    let mut on_start = |s: &throw::StartReport| {
-        if !quiet {
-            eprintln!("{}", s.line());
+    let lines = args.iterations;
+    let status = (!quiet && !lines && std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .then(indicatif::ProgressBar::new_spinner);
+    let mut on_start = |p: throw::ThrowProgress<'_>| {
+        if quiet {
+            return;
+        }
+        match p {
+            throw::ThrowProgress::Iteration(i) => {
+                if lines {
+                    eprintln!("{}", i.line());
+                } else if let Some(s) = &status {
+                    s.set_message(i.line());
+                    s.tick();
+                }
+            }
+            throw::ThrowProgress::Start(s) => match &status {
+                Some(bar) => bar.println(s.line()),
+                None => eprintln!("{}", s.line()),
+            },
         }
     };
-    let report = throw::run(&resolved, stop, &mut on_start).map_err(|e| match e {
+    let report = throw::run(&resolved, stop, &mut on_start);
+    if let Some(s) = &status {
+        s.finish_and_clear();
+    }
+    let report = report.map_err(|e| match e {
         // A path that cannot be written: the input's fault.
         ThrowRunError::Output { .. } | ThrowRunError::PlotPath { .. } => usage(e),
         other => failure(other),

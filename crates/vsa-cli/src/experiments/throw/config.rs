@@ -11,7 +11,9 @@
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
-use vsa_core::control::throw::arm::{Bandwidth, Bandwidths, ThrowArm, ThrowProblem, Variant};
+use vsa_core::control::throw::arm::{
+    Bandwidth, Bandwidths, DeflectionPenalty, ThrowArm, ThrowProblem, Variant,
+};
 use vsa_core::error::{Allowed, ConfigError, finite, non_negative, positive};
 use vsa_core::integrate::RK4_OMEGA_DT_MAX;
 use vsa_core::model::spring::QbmoveSpring;
@@ -249,6 +251,28 @@ pub struct ThrowConfig {
         arg(long = "effort-weight", id = "effort_weight", value_name = "WEIGHT")
     )]
     pub effort_weight: f64,
+    /// A soft limit on the springs' deflections |q − r| (rad), `> 0`; none by default
+    /// (`DeflectionPenalty`, the paper's penalty treatment of constraints it cannot embed).
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            long = "deflection-limit",
+            id = "deflection_limit_rad",
+            value_name = "RAD"
+        )
+    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deflection_limit_rad: Option<f64>,
+    /// ρ, the weight of the deflection limit's penalty (per rad² s), `≥ 0`.
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            long = "deflection-weight",
+            id = "deflection_weight",
+            value_name = "WEIGHT"
+        )
+    )]
+    pub deflection_weight: f64,
     /// The iLQR's most iterations per start.
     #[cfg_attr(
         feature = "cli",
@@ -319,6 +343,8 @@ impl Default for ThrowConfig {
             steps: 200,
             epsilon: 1e-6,
             effort_weight: 0.0,
+            deflection_limit_rad: None,
+            deflection_weight: DeflectionPenalty::DEFAULT_WEIGHT,
             max_iterations: 200,
             sea_presets: None,
             variants: ThrowVariant::ALL.to_vec(),
@@ -345,6 +371,8 @@ pub struct Resolved {
     pub motor_speed_bound_rad_per_sec: f64,
     /// The SEA's presets (rad).
     pub sea_presets: Vec<f64>,
+    /// The soft deflection limit ([`DeflectionPenalty::NONE`] without `deflection_limit_rad`).
+    pub deflection: DeflectionPenalty,
     /// The variants, each once, in run order (vsa, sea, rigid).
     pub variants: Vec<ThrowVariant>,
     /// The simulator's integration step (s).
@@ -499,6 +527,13 @@ impl ThrowConfig {
         finite("epsilon", self.epsilon)?;
         non_negative("epsilon", self.epsilon)?;
         non_negative("effort_weight", self.effort_weight)?;
+        let deflection = match self.deflection_limit_rad {
+            Some(l) => DeflectionPenalty::new(l, self.deflection_weight)?,
+            None => {
+                non_negative("deflection_weight", self.deflection_weight)?;
+                DeflectionPenalty::NONE
+            }
+        };
         if self.max_iterations == 0 || self.max_iterations > 100_000 {
             return Err(ConfigError::new(
                 "max_iterations",
@@ -592,6 +627,7 @@ impl ThrowConfig {
             motor_speed_bound_rad_per_sec: arm.motor_speed_bound(&bandwidths),
             bandwidths,
             sea_presets,
+            deflection,
             variants,
             dt_secs,
             out,
@@ -617,6 +653,7 @@ impl Resolved {
             steps: self.config.steps,
             epsilon: self.config.epsilon,
             effort_weight: self.config.effort_weight,
+            deflection: self.deflection,
         }
     }
 

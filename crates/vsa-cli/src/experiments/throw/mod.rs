@@ -14,4 +14,7 @@ pub mod plot;
 pub mod run;
 
 pub use config::{BandwidthKind, Resolved, ThrowConfig, ThrowVariant};
-pub use run::{StartReport, ThrowReport, ThrowRunError, VariantReport, run, table};
+pub use run::{
+    IterationReport, StartReport, ThrowProgress, ThrowReport, ThrowRunError, VariantReport, run,
+    table,
+};

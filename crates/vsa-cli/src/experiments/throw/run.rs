@@ -32,9 +32,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
-use vsa_core::control::ilqr::{IlqrReport, IlqrWorkspace, Stop};
+use vsa_core::control::ilqr::{IlqrWorkspace, Stop};
 use vsa_core::control::throw::arm::{
-    Guess, Start, ThrowError, ThrowPlanReport, Variant, plan_rigid, plan_vsa,
+    Guess, PlanEvent, Start, ThrowError, ThrowPlanReport, Variant, plan_rigid, plan_vsa,
 };
 use vsa_core::disturbance::Impact;
 use vsa_core::hal::{Actuator, Clock, Interval, JointCommand, JointState};
@@ -147,6 +147,55 @@ impl StartReport {
             self.distance_m
         )
     }
+}
+
+/// One iLQR iteration of one start, as [`run`] reports it (progress per iteration).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IterationReport {
+    /// The arm.
+    pub variant: &'static str,
+    /// The SEA's frozen preset (rad).
+    pub preset_rad: Option<f64>,
+    /// The start's index within its multi-start.
+    pub start_index: usize,
+    /// Starts of this multi-start.
+    pub starts: usize,
+    /// The iteration (from 1).
+    pub iteration: usize,
+    /// The cost after it (`−d` plus the regularization).
+    pub cost: f64,
+    /// The accepted step size (0: rejected, the regularization is raised).
+    pub step: f64,
+    /// The relative projected gradient before it.
+    pub projected_gradient_relative: f64,
+}
+
+impl IterationReport {
+    /// One line for a terminal.
+    pub fn line(&self) -> String {
+        let which = match self.preset_rad {
+            Some(p) => format!("{} d = {p:.4} rad", self.variant),
+            None => self.variant.to_owned(),
+        };
+        format!(
+            "{which}: start {}/{} iteration {}: cost {:.6}, step {:.3}, projected gradient {:.1e}",
+            self.start_index + 1,
+            self.starts,
+            self.iteration,
+            self.cost,
+            self.step,
+            self.projected_gradient_relative
+        )
+    }
+}
+
+/// What [`run`] reports while it plans.
+#[derive(Clone, Copy, Debug)]
+pub enum ThrowProgress<'a> {
+    /// An iteration of a start.
+    Iteration(&'a IterationReport),
+    /// A start's end.
+    Start(&'a StartReport),
 }
 
 /// The stop reason in words.
@@ -469,22 +518,42 @@ fn reporter<'a>(
     preset_rad: Option<f64>,
     starts: usize,
     out: &'a mut Vec<StartReport>,
-    sink: &'a mut dyn FnMut(&StartReport),
-) -> impl FnMut(usize, &Start, &IlqrReport<ModelError>, f64) + 'a {
-    move |i, start, report, d| {
-        let s = StartReport {
+    sink: &'a mut dyn FnMut(ThrowProgress<'_>),
+) -> impl FnMut(PlanEvent<'_>) + 'a {
+    move |e| match e {
+        PlanEvent::Iteration {
+            start_index,
+            progress,
+        } => sink(ThrowProgress::Iteration(&IterationReport {
             variant,
             preset_rad,
-            index: i,
+            start_index,
             starts,
-            start: start_label(start),
-            iterations: report.iterations,
-            cost: report.cost,
-            stop: stop_label(&report.stop),
-            distance_m: d,
-        };
-        sink(&s);
-        out.push(s);
+            iteration: progress.iteration,
+            cost: progress.cost,
+            step: progress.step,
+            projected_gradient_relative: progress.projected_gradient_relative,
+        })),
+        PlanEvent::Start {
+            index,
+            start,
+            report,
+            distance_m,
+        } => {
+            let s = StartReport {
+                variant,
+                preset_rad,
+                index,
+                starts,
+                start: start_label(start),
+                iterations: report.iterations,
+                cost: report.cost,
+                stop: stop_label(&report.stop),
+                distance_m,
+            };
+            sink(ThrowProgress::Start(&s));
+            out.push(s);
+        }
     }
 }
 
@@ -495,7 +564,7 @@ pub fn plan_all(
     r: &Resolved,
     stop: &AtomicBool,
     progress: &mut Vec<StartReport>,
-    on_start: &mut dyn FnMut(&StartReport),
+    on_start: &mut dyn FnMut(ThrowProgress<'_>),
 ) -> Result<(Vec<Plan>, Vec<Plan>), ThrowRunError> {
     let n = r.config.steps;
     let opts = r.ilqr();
@@ -510,7 +579,7 @@ pub fn plan_all(
             let problem = r.problem(Variant::Sea { preset_rad: p });
             let (mut bx, mut bu) = (vec![0.0; (n + 1) * NX], vec![0.0; n * NU]);
             let mut cb = reporter("sea", Some(p), 3, progress, on_start);
-            let report = plan_vsa(
+            let report = match plan_vsa(
                 &problem,
                 &opts,
                 &[p],
@@ -519,11 +588,18 @@ pub fn plan_all(
                 &mut bx,
                 &mut bu,
                 Some(&mut cb),
-            )
-            .map_err(|source| ThrowRunError::Plan {
-                variant: "sea",
-                source,
-            })?;
+            ) {
+                Ok(report) => report,
+                // Every start of this preset failed the refinement check: the preset is left
+                // out (its starts are in the progress lines); the others still compete.
+                Err(ThrowError::NoAccuratePlan { .. }) => continue,
+                Err(source) => {
+                    return Err(ThrowRunError::Plan {
+                        variant: "sea",
+                        source,
+                    });
+                }
+            };
             let max_omega_h = stability(r, &bx);
             sea.push(Plan {
                 variant: ThrowVariant::Sea,
@@ -963,7 +1039,7 @@ fn summary_message(
 pub fn run(
     r: &Resolved,
     stop: &AtomicBool,
-    on_start: &mut dyn FnMut(&StartReport),
+    on_start: &mut dyn FnMut(ThrowProgress<'_>),
 ) -> Result<ThrowReport, ThrowRunError> {
     let began = std::time::Instant::now();
     if let Some(dir) = r.plot.parent()

@@ -56,8 +56,8 @@ use core::f64::consts::{E, FRAC_PI_2};
 use nalgebra::{SMatrix, SVector};
 
 use super::super::ilqr::{
-    Cost, Dynamics, Ilqr, IlqrError, IlqrReport, IlqrWorkspace, ModelDynamics, Problem,
-    RunningDerivatives, Stop, control_at, state_at,
+    Cost, Dynamics, Ilqr, IlqrError, IlqrProgress, IlqrReport, IlqrWorkspace, ModelDynamics,
+    Problem, RunningDerivatives, Stop, control_at, state_at,
 };
 use super::{BallisticRelease, ThrowCost};
 use crate::device::QBMOVE_MOTOR_LIMIT_RAD;
@@ -566,9 +566,11 @@ impl DeflectionPenalty {
         weight: 0.0,
     };
 
-    /// The default weight `ρ = 10⁴` per rad² s: a 0.01 rad excess held for 0.1 s costs 5 cm
-    /// of throw.
-    pub const DEFAULT_WEIGHT: f64 = 1e4;
+    /// The default weight `ρ = 10⁷` per rad² s: a 0.01 rad excess held for 0.1 s costs 50 m of
+    /// throw. It has to be that stiff: the spring's torque grows exponentially with the
+    /// deflection, so a weak penalty is worth paying (with `ρ = 10⁴` a 0.4 rad limit still let
+    /// 0.47-0.8 rad through).
+    pub const DEFAULT_WEIGHT: f64 = 1e7;
 
     /// A checked penalty: `limit_rad > 0` (`+∞` allowed), `weight ≥ 0`.
     pub fn new(limit_rad: f64, weight: f64) -> Result<Self, ConfigError> {
@@ -835,8 +837,31 @@ impl core::fmt::Display for ThrowError {
 
 impl core::error::Error for ThrowError {}
 
-/// A progress callback: `(start index, its report)` after each start.
-pub type Progress<'a> = &'a mut dyn FnMut(usize, &Start, &IlqrReport<ModelError>, f64);
+/// What a planner reports while it runs ([`Progress`]).
+#[derive(Clone, Copy, Debug)]
+pub enum PlanEvent<'a> {
+    /// One iLQR iteration of start `start_index`.
+    Iteration {
+        /// The start (0-based, in the order tried).
+        start_index: usize,
+        /// The iteration.
+        progress: &'a IlqrProgress,
+    },
+    /// A start finished.
+    Start {
+        /// The start (0-based).
+        index: usize,
+        /// Which it was.
+        start: &'a Start,
+        /// Its iLQR report.
+        report: &'a IlqrReport<ModelError>,
+        /// Its planned distance (m); NaN if it has no trajectory.
+        distance_m: f64,
+    },
+}
+
+/// A progress callback: every iteration of every start, and each start's end.
+pub type Progress<'a> = &'a mut dyn FnMut(PlanEvent<'_>);
 
 #[allow(clippy::too_many_arguments)]
 fn multistart<D, C, const NX: usize, const NU: usize>(
@@ -908,7 +933,14 @@ where
             u_hi: hi,
             horizon: n,
         };
-        let report = opts.solve(&problem, ws)?;
+        let report = opts.solve_observed(&problem, ws, &mut |p| {
+            if let Some(cb) = progress.as_mut() {
+                cb(PlanEvent::Iteration {
+                    start_index: i,
+                    progress: p,
+                });
+            }
+        })?;
         total += report.iterations;
         // A nominal rollout that never completed leaves no trajectory to measure.
         let no_trajectory = report.iterations == 0
@@ -922,7 +954,12 @@ where
             distance(&state_at::<NX>(ws.x, n))
         };
         if let Some(p) = progress.as_mut() {
-            p(i, &start, &report, d);
+            p(PlanEvent::Start {
+                index: i,
+                start: &start,
+                report: &report,
+                distance_m: d,
+            });
         }
         // The plan must hold when its step is refined: a plan that exploits the integrator's
         // error at the control period (a stiff spring at a large deflection) is rejected.

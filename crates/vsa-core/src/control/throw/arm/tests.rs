@@ -58,11 +58,19 @@ impl Buffers {
             &mut ws,
             &mut self.best_x,
             &mut self.best_u,
-            Some(&mut |i, s, r, d| {
-                println!(
-                    "  start {i} {s:?}: {d:.4} m, {:?}, {} its, pg {:.1e}",
-                    r.stop, r.iterations, r.projected_gradient_relative
-                );
+            Some(&mut |e| {
+                if let PlanEvent::Start {
+                    index,
+                    start,
+                    report: r,
+                    distance_m,
+                } = e
+                {
+                    println!(
+                        "  start {index} {start:?}: {distance_m:.4} m, {:?}, {} its, pg {:.1e}",
+                        r.stop, r.iterations, r.projected_gradient_relative
+                    );
+                }
             }),
         )
         .unwrap()
@@ -405,7 +413,7 @@ fn the_papers_bandwidths_exceed_the_motor_speed() {
 
     let n = 500;
     let mut p = problem(Bandwidth::PAPER, Variant::Vsa, n);
-    p.deflection = DeflectionPenalty::new(0.4, 1e7).unwrap();
+    p.deflection = DeflectionPenalty::new(0.4, DeflectionPenalty::DEFAULT_WEIGHT).unwrap();
     let mut b = Buffers::new(n, 12, 4);
     let r = b.vsa(&p, &opts(), &[0.5 * dmax, dmax], None);
     let planned = assert_embedded_constraints(&arm, &b.best_x, n, bound);
@@ -585,5 +593,57 @@ fn bad_setups_name_the_field() {
     assert!(
         matches!(e, ThrowError::Solver(IlqrError::BufferTooShort { .. })),
         "{e:?}"
+    );
+}
+
+#[test]
+fn the_planners_report_every_iteration() {
+    let n = 50;
+    let p = problem(Bandwidth::DEFAULT, Variant::Vsa, n);
+    let mut b = Buffers::new(n, 4, 2);
+    let mut ws = IlqrWorkspace {
+        x: &mut b.x,
+        u: &mut b.u,
+        gains: &mut b.gains,
+        feedforward: &mut b.ff,
+        x_trial: &mut b.xt,
+        u_trial: &mut b.ut,
+    };
+    let mut iterations = [0usize; 3];
+    let mut accepted = [0usize; 3];
+    let mut last_cost = [f64::NAN; 3];
+    let mut ends = vec![];
+    let r = plan_rigid(
+        &p,
+        &opts(),
+        None,
+        &mut ws,
+        &mut b.best_x,
+        &mut b.best_u,
+        Some(&mut |e| match e {
+            PlanEvent::Iteration {
+                start_index,
+                progress,
+            } => {
+                iterations[start_index] += 1;
+                accepted[start_index] += usize::from(progress.step > 0.0);
+                assert_eq!(progress.iteration, iterations[start_index]);
+                last_cost[start_index] = progress.cost;
+            }
+            PlanEvent::Start { index, report, .. } => ends.push((index, *report)),
+        }),
+    )
+    .unwrap();
+    assert_eq!(ends.len(), 3);
+    for (i, report) in &ends {
+        assert_eq!(accepted[*i], report.iterations);
+        assert!(iterations[*i] >= report.iterations);
+        if report.iterations > 0 {
+            assert_eq!(last_cost[*i], report.cost);
+        }
+    }
+    assert_eq!(
+        r.total_iterations,
+        ends.iter().map(|(_, r)| r.iterations).sum::<usize>()
     );
 }
