@@ -83,7 +83,7 @@ fn a_small_throw_plans_executes_logs_and_plots() {
     let bound = f(&v["motor_speed_bound_rad_per_sec"]);
     assert!(bound <= 8.0 + 1e-9, "{bound}");
     // Executed vs planned: the planner's one RK4 step per 5 ms period against the simulator's
-    // 1 ms steps. Measured here: VSA 0.8 %, SEA 1.3 % (at the defaults: 0.9 %, 3.4 %).
+    // 1 ms steps. Measured here: VSA 0.8 %, SEA 1.3 % (at the defaults: 0.9 %, 0.5 %).
     for (name, a, tol) in [("vsa", vsa_, 0.02), ("sea", sea, 0.05)] {
         assert_eq!(a["execution"], "simulator", "{name}");
         assert_eq!(a["execution_stop"], "completed", "{name}");

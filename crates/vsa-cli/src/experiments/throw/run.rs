@@ -77,7 +77,7 @@ pub enum ThrowRunError {
         path: PathBuf,
     },
     /// A planner refused the problem or found no finite plan.
-    #[error("planning the {variant} throw: {source}")]
+    #[error("planning the {variant} throw")]
     Plan {
         /// The arm.
         variant: &'static str,
