@@ -72,7 +72,7 @@ fn a_small_throw_plans_executes_logs_and_plots() {
         f(&sea["distance_m"]),
         f(&rigid["distance_m"]),
     );
-    // At these settings (measured): VSA ≈ 8.9 m, the best SEA ≈ 6.8 m, rigid ≈ 1.2 m.
+    // At these settings (measured): VSA ≈ 8.9 m, the best SEA ≈ 6.2 m, rigid ≈ 1.2 m.
     assert!(dv >= ds, "vsa {dv} < sea {ds}");
     assert!(ds > dr && dv > dr, "rigid {dr} vs {dv}, {ds}");
     assert!(f(&vsa_["planned_distance_m"]) >= f(&sea["planned_distance_m"]));
