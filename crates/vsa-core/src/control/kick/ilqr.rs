@@ -35,8 +35,10 @@
 //! within 3e-11 relative at 1.5, 2 and 2.5 s.
 //!
 //! **The ε continuation** ([`KickIlqrOptions::continuation`], for the neutral start): the
-//! first inner solve uses `ε = 1`, each next one a tenth of the last, down to `ε = 1e-6`
-//! (intermediate solves to `tol_cost = 1e-6`), the multiplier updated between them. Without it
+//! first inner solve uses `ε = 1`, each next one a hundredth of the last, down to `ε = 1e-6`
+//! (intermediate solves to `tol_cost = 1e-4`), the multiplier updated between them. (A tenth
+//! per stage and intermediate solves to `1e-6` reach the same optimum with 21 iterations at
+//! 2 s instead of 15.) Without it
 //! the neutral start crawls: at rest every Newton step in `θ` is far outside the box, the
 //! clamped step overshoots `q(T) = 0` and the line search cuts `α` to tiny steps (with `ρ = 100`: 103
 //! iterations at 2 s, none of 200 converging at 1.5 s or with 400 steps). A large `ε`
@@ -280,11 +282,13 @@ impl Default for KickIlqrOptions {
 
 impl KickIlqrOptions {
     /// The options for a start far from the optimum ([`KickStart::Neutral`]): the default ones
-    /// with the `ε` continuation `1, 0.1, 0.01, …, 1e-6` (module docs).
+    /// with the `ε` continuation `1, 1e-2, 1e-4, 1e-6`, the intermediate solves to
+    /// `tol_cost = 1e-4` (module docs).
     pub fn continuation() -> Self {
         Self {
             epsilon_start: 1.0,
-            epsilon_factor: 0.1,
+            epsilon_factor: 0.01,
+            continuation_tol_cost: 1e-4,
             ..Self::default()
         }
     }
