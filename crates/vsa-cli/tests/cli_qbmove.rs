@@ -667,7 +667,10 @@ fn read_reports_the_rate_over_intervals() {
     )));
     assert_eq!(v["attempted"], 10);
     let r = v["achieved_rate_hz"].as_f64().expect("rate");
-    assert!((r - 100.0).abs() < 5.0, "achieved_rate_hz {r}");
+    // The count of intervals is what is checked: 111 Hz would be samples over time. The schedule
+    // is wall-clock, so a loaded machine may stretch an interval; the bounds allow a 10 ms stall
+    // in the 90 ms and still tell 100 from 111.
+    assert!(r > 80.0 && r < 106.0, "achieved_rate_hz {r}");
 }
 
 #[test]

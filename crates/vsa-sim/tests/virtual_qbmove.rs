@@ -86,6 +86,26 @@ fn read_until_quiet(port: &mut TTYPort, quiet: Duration) -> Vec<u8> {
     }
 }
 
+/// Reads until `done` holds for what arrived or `deadline` passes, then for as long as bytes keep
+/// coming within `quiet` (so a reply longer than expected is seen whole). A loaded machine may
+/// pause the server for longer than any fixed quiet gap; the deadline bounds the wait instead.
+fn read_until(port: &mut TTYPort, done: impl Fn(&[u8]) -> bool) -> Vec<u8> {
+    let start = Instant::now();
+    let mut out = Vec::new();
+    let mut buf = [0u8; 2048];
+    port.set_timeout(Duration::from_millis(10))
+        .expect("timeout");
+    while !done(&out) && start.elapsed() < Duration::from_secs(2) {
+        match port.read(&mut buf) {
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == ErrorKind::TimedOut => {}
+            Err(e) => panic!("read: {e}"),
+        }
+    }
+    out.extend(read_until_quiet(port, Duration::from_millis(30)));
+    out
+}
+
 fn quantile(v: &mut [Duration], q: f64) -> Duration {
     v.sort();
     v[((v.len() - 1) as f64 * q) as usize]
@@ -112,7 +132,7 @@ fn replies_over_the_pty_match_the_fact_sheet_and_respect_latency_and_pacing() {
     port.write_all(&frame(Request::GetParamList, 1))
         .expect("write");
     let start = Instant::now();
-    let list = read_until_quiet(&mut port, Duration::from_millis(30));
+    let list = read_until(&mut port, |b| b.len() >= 4 + 1151);
     assert_eq!(list.len(), 4 + 1151);
     assert_eq!(&list[..4], &[0x3A, 0x3A, 0x01, 0x7F]);
     assert!(
@@ -123,8 +143,10 @@ fn replies_over_the_pty_match_the_fact_sheet_and_respect_latency_and_pacing() {
     // GET_INFO: raw text with the max stiffness.
     port.write_all(&frame(Request::GetInfo(0), 1))
         .expect("write");
-    let info =
-        String::from_utf8(read_until_quiet(&mut port, Duration::from_millis(30))).expect("ascii");
+    let info = String::from_utf8(read_until(&mut port, |b| {
+        b.windows(21).any(|w| w == b"Max stiffness: 3000\r\n")
+    }))
+    .expect("ascii");
     assert!(info.contains("Max stiffness: 3000\r\n"), "{info}");
 
     // Round trips of GET_MEASUREMENTS: never earlier than the model allows (100 µs latency after
@@ -596,7 +618,7 @@ fn replies_queued_for_a_client_that_closed_are_discarded() {
     let mut port = open(&server);
     assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
     port.write_all(&frame(Request::Ping, 1)).expect("write");
-    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), pong);
+    assert_eq!(read_until(&mut port, |b| b.len() >= pong.len()), pong);
     drop(port);
     let c = wait_for(&server, "the second close", |c| c.hangups == 2);
     assert_eq!(c.requests, 3, "{c:?}");
@@ -619,7 +641,7 @@ fn replies_queued_for_a_client_that_closed_are_discarded() {
     let mut port = open(&server);
     assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
     port.write_all(&frame(Request::Ping, 1)).expect("write");
-    assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), pong);
+    assert_eq!(read_until(&mut port, |b| b.len() >= pong.len()), pong);
 }
 
 #[test]
@@ -649,7 +671,7 @@ fn a_client_that_goes_mid_reply_leaves_nothing_for_the_next() {
     assert_eq!(read_until_quiet(&mut port, Duration::from_millis(30)), []);
     port.write_all(&frame(Request::GetParamList, 1))
         .expect("write");
-    let list = read_until_quiet(&mut port, Duration::from_millis(30));
+    let list = read_until(&mut port, |b| b.len() >= 4 + 1151);
     assert_eq!(list.len(), 4 + 1151);
     assert_eq!(&list[..4], &[0x3A, 0x3A, 0x01, 0x7F]);
     assert!(server.is_running());
