@@ -9,6 +9,7 @@ use clap::{ArgMatches, Command};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use vsa_cli::config::{FileError, from_table, from_toml};
+use vsa_cli::experiments::catalog::{ExperimentKind, strip_experiment_key};
 
 /// `table`'s leaves by dotted path (`plant.inertia_kg_m2`).
 fn leaves(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
@@ -88,10 +89,14 @@ pub fn with_defaults<T: Serialize>(mut cmd: Command, defaults: &T) -> Command {
 /// The configuration: the file at `file` (or the defaults), with every flag given on the
 /// command line (`matches`, parsed into `given`) laid over the key of the same path. Unknown
 /// keys and wrong types name the key with its table prefix (and the file's line).
+///
+/// An experiment's file may name its experiment (`experiment = "damp"`, what `--print-config`
+/// prints and `vsa run` reads): with `experiment` given, that key is checked and dropped.
 pub fn merge<T: Serialize + DeserializeOwned>(
     file: Option<&Path>,
     given: &T,
     matches: &ArgMatches,
+    experiment: Option<ExperimentKind>,
 ) -> Result<(T, toml::Table), FileError> {
     let mut table = match file {
         Some(path) => {
@@ -100,6 +105,10 @@ pub fn merge<T: Serialize + DeserializeOwned>(
                 path: origin.clone(),
                 source,
             })?;
+            let text = match experiment {
+                Some(kind) => strip_experiment_key(&text, &origin, Some(kind))?.1,
+                None => text,
+            };
             // Checked as typed first, for errors with the file's lines.
             from_toml::<T>(&text, &origin)?;
             text.parse::<toml::Table>().map_err(|e| FileError::Toml {

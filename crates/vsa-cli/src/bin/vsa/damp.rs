@@ -1,6 +1,5 @@
 //! `vsa damp`: flags and printing around [`vsa_cli::damp`].
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::{ArgMatches, Args};
@@ -22,6 +21,10 @@ pub struct DampArgs {
     /// Print the resolved configuration as TOML (what the run would use) and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Check the configuration (file, flags, device, limits) and exit without running:
+    /// nothing is opened, moved or written.
+    #[arg(long)]
+    pub check: bool,
     /// Run against a virtual bus with the serial device's IDs and the same envelope instead of
     /// the cubes: nothing on the serial port is touched.
     #[arg(long)]
@@ -33,8 +36,13 @@ pub struct DampArgs {
 
 /// The `--print-config` text of the default configuration (for tests and docs).
 pub fn run(args: &DampArgs, matches: &ArgMatches) -> Result<u8, Failure> {
-    let (mut config, table) =
-        crate::args::merge(args.config_file.as_deref(), &args.config, matches).map_err(usage)?;
+    let (mut config, table) = crate::args::merge(
+        args.config_file.as_deref(),
+        &args.config,
+        matches,
+        Some(vsa_cli::experiments::catalog::ExperimentKind::Damp),
+    )
+    .map_err(usage)?;
     // `--port` alone means real cubes on that port.
     if crate::args::given(matches, "device.port")
         && !crate::args::given(matches, "device.kind")
@@ -47,8 +55,18 @@ pub fn run(args: &DampArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         print!("{}", resolved.to_toml().map_err(failure)?);
         return Ok(0);
     }
+    if args.check {
+        return Ok(crate::checked(
+            "damp",
+            resolved.target.kind().name(),
+            &resolved.out,
+        ));
+    }
+    if crate::verbosity::verbose() {
+        crate::verbosity::config(&resolved.to_toml().map_err(failure)?);
+    }
     let stop = crate::interrupt::stop_flag();
-    let mut bar = crate::progress::Bar::new(std::io::stderr().is_terminal());
+    let mut bar = crate::progress::Bar::new(crate::verbosity::progress());
     let report = damp::run(&resolved, stop, &mut bar).map_err(|e| match e {
         damp::DampError::Output { .. } => usage(e),
         other => failure(other),
@@ -61,7 +79,7 @@ pub fn run(args: &DampArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         println!("{v}");
     } else {
         print!("{}", damp::table(&report));
-        eprintln!("log: {}", report.out.display());
+        crate::verbosity::log_written(&report.out);
     }
     for (law, s) in &report.laws {
         if s.status == Status::Failed {

@@ -1,6 +1,5 @@
 //! `vsa kick`: flags and printing around [`vsa_cli::kick`].
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::{ArgMatches, Args, Subcommand};
@@ -23,6 +22,10 @@ pub struct KickArgs {
     /// Print the resolved configuration as TOML (what the run would use) and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Check the configuration (file, flags, device, limits) and exit without running:
+    /// nothing is opened, moved or written.
+    #[arg(long)]
+    pub check: bool,
     /// Print the report as one JSON object on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -89,8 +92,8 @@ pub struct SweepArgs {
 
 /// `vsa kick sweep`: compute, write the CSV and the PNG, print the peaks.
 fn sweep_cmd(args: &SweepArgs, matches: &ArgMatches) -> Result<u8, Failure> {
-    let (file, _) =
-        crate::args::merge(args.config_file.as_deref(), &args.file, matches).map_err(usage)?;
+    let (file, _) = crate::args::merge(args.config_file.as_deref(), &args.file, matches, None)
+        .map_err(usage)?;
     file.sweep.validate().map_err(usage)?;
     if args.print_config {
         print!("{}", toml::to_string(&file).map_err(failure)?);
@@ -149,15 +152,26 @@ pub fn run(args: &KickArgs, matches: &ArgMatches) -> Result<u8, Failure> {
             .ok_or_else(|| failure(anyhow::anyhow!("no sweep arguments")))?;
         return sweep_cmd(s, sub);
     }
-    let (config, _) =
-        crate::args::merge(args.config_file.as_deref(), &args.config, matches).map_err(usage)?;
+    let (config, _) = crate::args::merge(
+        args.config_file.as_deref(),
+        &args.config,
+        matches,
+        Some(vsa_cli::experiments::catalog::ExperimentKind::Kick),
+    )
+    .map_err(usage)?;
     let resolved = config.resolve().map_err(usage)?;
     if args.print_config {
         print!("{}", resolved.to_toml().map_err(failure)?);
         return Ok(0);
     }
+    if args.check {
+        return Ok(crate::checked("kick", "sim", &resolved.out));
+    }
+    if crate::verbosity::verbose() {
+        crate::verbosity::config(&resolved.to_toml().map_err(failure)?);
+    }
     let stop = crate::interrupt::stop_flag();
-    let mut bar = crate::progress::Bar::new(std::io::stderr().is_terminal());
+    let mut bar = crate::progress::Bar::new(crate::verbosity::progress());
     let report = kick::run(&resolved, stop, &mut bar).map_err(|e| match e {
         // No plan for these values, or a path that cannot be written: the input's fault.
         KickRunError::Plan(_) | KickRunError::Output { .. } => usage(e),

@@ -21,6 +21,7 @@ mod interrupt;
 mod kick;
 mod progress;
 mod throw;
+mod verbosity;
 
 #[derive(Parser)]
 #[command(
@@ -32,10 +33,54 @@ mod throw;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Say more on stderr: the resolved configuration before a run, the log's topics with
+    /// their message counts after it.
+    #[arg(short = 'v', long = "verbose", global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Say less on stderr: no progress, status lines or notes; results, warnings and errors
+    /// stay.
+    #[arg(short = 'q', long = "quiet", global = true, conflicts_with = "verbose")]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run an experiment file: any experiment (damp, kick, ilc, energy, throw) on its `[device]`,
+    /// from one TOML file that names it (`experiment = "damp"`; what `vsa <exp> --print-config`
+    /// prints). The same as `vsa <exp> --config FILE`.
+    #[command(
+        after_help = "Examples:\n  vsa run examples/experiments/damp.toml\n  vsa run examples/experiments/kick-vsa.toml --out kick.mcap --json\n  vsa run my-run.toml --check                    # validate only: nothing runs, nothing is written\n  vsa run examples/experiments/damp.toml -- --law switching --duration 2\n  vsa damp --law pid --print-config > pid.toml && vsa run pid.toml\n\nThe file's keys are the experiment's (docs/experiments.md); unknown keys are errors that name\nthe key and the line. Flags after `--` are the experiment's own and override the file's keys."
+    )]
+    Run {
+        /// The experiment file (TOML).
+        #[arg(value_name = "EXPERIMENT.toml")]
+        file: PathBuf,
+        /// Output MCAP file (overrides the file's `out`).
+        #[arg(long, value_name = "PATH")]
+        out: Option<PathBuf>,
+        /// Check the file (keys, values, device) and exit without running: nothing is opened,
+        /// moved or written.
+        #[arg(long)]
+        check: bool,
+        /// Print the resolved configuration (file, flags, defaults) as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Print the summary as one JSON object on stdout instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// The experiment's own flags (as `vsa <exp> --help` lists them), after `--`.
+        #[arg(last = true, value_name = "FLAGS")]
+        flags: Vec<String>,
+    },
+    /// Print a shell completion script for `vsa` (bash, zsh, fish, elvish, powershell).
+    #[command(
+        after_help = "Examples:\n  vsa completions bash > ~/.local/share/bash-completion/completions/vsa\n  vsa completions zsh > ~/.zfunc/_vsa       # with fpath+=~/.zfunc in ~/.zshrc\n  vsa completions fish > ~/.config/fish/completions/vsa.fish"
+    )]
+    Completions {
+        /// The shell.
+        #[arg(value_enum, value_name = "SHELL")]
+        shell: clap_complete::Shell,
+    },
     /// List the serial ports (USB-serial adapters of qbmoves are marked).
     Ports {
         /// Print one JSON object.
@@ -295,7 +340,7 @@ pub(crate) fn report<R: serde::Serialize, C: serde::Serialize>(
         println!("{v}");
     } else {
         print!("{}", table());
-        eprintln!("log: {}", out.display());
+        verbosity::log_written(out);
     }
     if ending.interrupted {
         eprintln!("interrupted: the log holds what ran so far");
@@ -306,6 +351,15 @@ pub(crate) fn report<R: serde::Serialize, C: serde::Serialize>(
         return Ok(1);
     }
     Ok(0)
+}
+
+/// `--check`'s answer: the configuration is good, what would run where, and the log's path.
+pub(crate) fn checked(experiment: &str, device: &str, out: &std::path::Path) -> u8 {
+    println!(
+        "ok: {experiment} on {device}, would write {}",
+        out.display()
+    );
+    0
 }
 
 /// `vsa ports` as a table: one port a line, or a sentence when there is none.
@@ -373,9 +427,80 @@ fn confirm(question: &str) -> Result<(), Failure> {
     }
 }
 
+/// `vsa run FILE`: read the experiment's name from the file, then run `vsa <exp> --config FILE`
+/// with the given flags, so both take one code path.
+fn run_file(
+    file: &std::path::Path,
+    (out, check, print_config, json): (Option<&std::path::Path>, bool, bool, bool),
+    flags: &[String],
+) -> Result<u8, Failure> {
+    let origin = file.display().to_string();
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| usage(anyhow::anyhow!("reading the experiment file {origin}: {e}")))?;
+    let (kind, _) =
+        vsa_cli::experiments::catalog::strip_experiment_key(&text, &origin, None).map_err(usage)?;
+    let kind = kind.ok_or_else(|| usage(anyhow::anyhow!("{origin}: names no experiment")))?;
+    let mut argv: Vec<std::ffi::OsString> = vec![
+        "vsa".into(),
+        kind.name().into(),
+        "--config".into(),
+        file.as_os_str().to_owned(),
+    ];
+    if let Some(out) = out {
+        argv.push("--out".into());
+        argv.push(out.as_os_str().to_owned());
+    }
+    for (given, flag) in [
+        (check, "--check"),
+        (print_config, "--print-config"),
+        (json, "--json"),
+    ] {
+        if given {
+            argv.push(flag.into());
+        }
+    }
+    argv.extend(flags.iter().map(Into::into));
+    let matches = match command().try_get_matches_from(argv) {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = e.print();
+            return Ok(2);
+        }
+    };
+    let cli = Cli::from_arg_matches(&matches).map_err(usage)?;
+    if matches!(cli.command, Command::Run { .. }) {
+        return Err(usage(anyhow::anyhow!(
+            "{origin}: an experiment file cannot run `vsa run`"
+        )));
+    }
+    run(&cli.command, &matches)
+}
+
 fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
+        Command::Completions { shell } => {
+            // Into memory first: the generator panics on a write error (e.g. `| head`).
+            let mut script = Vec::new();
+            clap_complete::generate(*shell, &mut self::command(), "vsa", &mut script);
+            use std::io::Write;
+            let mut stdout = std::io::stdout().lock();
+            if let Err(e) = stdout.write_all(&script).and_then(|()| stdout.flush())
+                && e.kind() != std::io::ErrorKind::BrokenPipe
+            {
+                return Err(failure(e));
+            }
+        }
+        Command::Run {
+            file,
+            out,
+            check,
+            print_config,
+            json,
+            flags,
+        } => {
+            return run_file(file, (out.as_deref(), *check, *print_config, *json), flags);
+        }
         Command::Ports { json } => {
             let v = hw::ports();
             if *json {
@@ -682,6 +807,7 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => e.exit(),
     };
+    verbosity::set(cli.verbose, cli.quiet);
     let result = run(&cli.command, &matches);
     match result {
         Ok(code) => ExitCode::from(code),

@@ -20,12 +20,13 @@ pub struct ThrowArgs {
     /// Print the resolved configuration as TOML (what the run would use) and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Check the configuration (file, flags, device, limits) and exit without running:
+    /// nothing is opened, moved or written.
+    #[arg(long)]
+    pub check: bool,
     /// Print the report as one JSON object on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// Do not print the progress on stderr.
-    #[arg(long)]
-    pub quiet: bool,
     /// Print every iLQR iteration's progress as a line on stderr (by default a terminal shows
     /// it on one updating status line, and only each start's end is a line).
     #[arg(long)]
@@ -34,15 +35,26 @@ pub struct ThrowArgs {
 
 /// Plan, execute, record, plot and print.
 pub fn run(args: &ThrowArgs, matches: &ArgMatches) -> Result<u8, Failure> {
-    let (config, _) =
-        crate::args::merge(args.config_file.as_deref(), &args.config, matches).map_err(usage)?;
+    let (config, _) = crate::args::merge(
+        args.config_file.as_deref(),
+        &args.config,
+        matches,
+        Some(vsa_cli::experiments::catalog::ExperimentKind::Throw),
+    )
+    .map_err(usage)?;
     let resolved = config.resolve().map_err(usage)?;
     if args.print_config {
         print!("{}", resolved.to_toml().map_err(failure)?);
         return Ok(0);
     }
+    if args.check {
+        return Ok(crate::checked("throw", "sim", &resolved.out));
+    }
+    if crate::verbosity::verbose() {
+        crate::verbosity::config(&resolved.to_toml().map_err(failure)?);
+    }
     let stop = crate::interrupt::stop_flag();
-    let quiet = args.quiet;
+    let quiet = crate::verbosity::quiet();
     let lines = args.iterations;
     let status = (!quiet && !lines && std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .then(indicatif::ProgressBar::new_spinner);

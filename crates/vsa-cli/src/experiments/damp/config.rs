@@ -575,10 +575,14 @@ impl DampConfig {
 }
 
 impl Resolved {
-    /// The resolved configuration as TOML: what `--print-config` prints and the log's `config`
+    /// The resolved configuration as an experiment file (its `experiment` key first): what
+    /// `--print-config` prints, `vsa run` runs and the log's `config`
     /// record holds; loading it gives the same run.
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(&self.config)
+        Ok(
+            crate::experiments::catalog::header(crate::experiments::catalog::ExperimentKind::Damp)
+                + &toml::to_string(&self.config)?,
+        )
     }
 }
 
@@ -610,7 +614,12 @@ mod tests {
             let c: DampConfig = from_toml(text, "t").expect("parses");
             let r = c.resolve(false).expect("valid");
             let printed = r.to_toml().expect("toml");
-            let again: DampConfig = from_toml(&printed, "printed").expect("reloads");
+            let again: DampConfig = crate::experiments::catalog::load(
+                &printed,
+                "printed",
+                crate::experiments::catalog::ExperimentKind::Damp,
+            )
+            .expect("reloads");
             let r2 = again.resolve(false).expect("valid again");
             assert_eq!(r2.config, r.config, "{printed}");
             assert_eq!(r2.spec, r.spec);

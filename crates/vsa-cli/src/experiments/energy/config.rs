@@ -22,6 +22,8 @@ use vsa_core::control::energy::trajectory::{FourierSeries, MAX_HARMONICS};
 use vsa_core::error::{non_negative, positive};
 
 use crate::config::Invalid;
+use crate::config::device::DeviceConfig;
+use crate::experiments::catalog::{ExperimentKind, header};
 
 /// The actuator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -250,6 +252,10 @@ pub struct EnergyConfig {
     /// Output MCAP file; default energy.mcap.
     #[cfg_attr(feature = "cli", arg(long = "out", id = "out", value_name = "PATH"))]
     pub out: Option<PathBuf>,
+    /// Where to run (the `[device]` table): only `sim`; the other kinds are refused with the
+    /// reason (docs/experiments.md).
+    #[cfg_attr(feature = "cli", command(flatten))]
+    pub device: DeviceConfig,
 }
 
 impl Default for EnergyConfig {
@@ -276,6 +282,7 @@ impl Default for EnergyConfig {
             cycles: 3,
             steps_per_cycle: 8000,
             out: None,
+            device: DeviceConfig::default(),
         }
     }
 }
@@ -322,9 +329,9 @@ pub struct Resolved {
 }
 
 impl Resolved {
-    /// The configuration as TOML.
+    /// The configuration as an experiment file (its `experiment` key first).
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(&self.config)
+        Ok(header(ExperimentKind::Energy) + &toml::to_string(&self.config)?)
     }
 }
 
@@ -398,6 +405,7 @@ impl EnergyConfig {
     /// Check everything, fill in the model's defaults and load the trajectory; errors name
     /// the key, the value and what is allowed.
     pub fn resolve(&self) -> Result<Resolved, Invalid> {
+        ExperimentKind::Energy.check_device(self.device.resolve()?.kind())?;
         let joints = self.model.joints();
         let d = ModelDefaults::of(self.model);
         let (mass, length, gravity) = (d.mass_kg, d.length_m, d.gravity_m_per_s2);

@@ -8,11 +8,11 @@ use vsa_core::error::{Allowed, ConfigError, positive};
 
 use super::spec::Experiment;
 use crate::config::Invalid;
+use crate::config::device::{DeviceConfig, DeviceKind};
+use crate::experiments::catalog::{ExperimentKind, header};
 
-/// Where the trials run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
+/// Where the trials run (from the `[device]` table's `kind`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IlcDevice {
     /// The in-process simulated chain (`vsa_sim::qbmove::chain`).
     Sim,
@@ -21,19 +21,35 @@ pub enum IlcDevice {
     Virtual,
 }
 
+impl IlcDevice {
+    /// The `device.kind` it came from.
+    pub const fn name(self) -> &'static str {
+        match self {
+            IlcDevice::Sim => "sim",
+            IlcDevice::Virtual => "virtual",
+        }
+    }
+}
+
 /// The whole experiment: the TOML file (every key optional) and the flags of `vsa ilc`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 #[serde(deny_unknown_fields, default)]
 pub struct IlcConfig {
-    /// D3.2.2 §4.7's experiment: 1 (chains of 1-3 cubes, time-varying stiffness), 2 (one cube
+    /// D3.2.2 §4.7's experiment (the TOML key `case`; `experiment = "ilc"` names the
+    /// experiment in an experiment file): 1 (chains of 1-3 cubes, time-varying stiffness), 2 (one cube
     /// crossing the upright, constant stiffness), 3 (two cubes in a horizontal plane meet a
     /// bar after learning, at d = 0 and 0.44 rad unless --preset).
     #[cfg_attr(
         feature = "cli",
-        arg(long = "experiment", id = "experiment", value_name = "N")
+        arg(
+            long = "experiment",
+            visible_alias = "case",
+            id = "case",
+            value_name = "N"
+        )
     )]
-    pub experiment: u8,
+    pub case: u8,
     /// Cubes in the chain: 1, 2 or 3 for Experiment 1; Experiment 2 has one, Experiment 3 two
     /// (any other value is refused).
     #[cfg_attr(
@@ -79,13 +95,12 @@ pub struct IlcConfig {
     /// Control rate (Hz).
     #[cfg_attr(feature = "cli", arg(long = "rate", id = "rate_hz", value_name = "HZ"))]
     pub rate_hz: f64,
-    /// Where the trials run: the simulated chain, or the virtual qbmove bus through the driver
-    /// (Experiments 1 and 2).
-    #[cfg_attr(
-        feature = "cli",
-        arg(long = "device", id = "device", value_enum, value_name = "DEVICE")
-    )]
-    pub device: IlcDevice,
+    /// Where the trials run (the `[device]` table): `sim`, the simulated chain, or `virtual`,
+    /// the same chain behind the emulated firmware through the driver in virtual time
+    /// (Experiments 1 and 2; `device.ids` default 1..n). Real cubes (`serial`) are not
+    /// supported (docs/experiments.md).
+    #[cfg_attr(feature = "cli", command(flatten))]
+    pub device: DeviceConfig,
     /// Output MCAP file; default ilc.mcap.
     #[cfg_attr(feature = "cli", arg(long = "out", id = "out", value_name = "PATH"))]
     pub out: Option<PathBuf>,
@@ -94,7 +109,7 @@ pub struct IlcConfig {
 impl Default for IlcConfig {
     fn default() -> Self {
         Self {
-            experiment: 1,
+            case: 1,
             chain: None,
             iterations: 150,
             r_weight: None,
@@ -103,7 +118,7 @@ impl Default for IlcConfig {
             preset_rad: None,
             inertia_scale: 1.0,
             rate_hz: 200.0,
-            device: IlcDevice::Sim,
+            device: DeviceConfig::default(),
             out: None,
         }
     }
@@ -128,6 +143,10 @@ pub struct Resolved {
     pub samples: usize,
     /// The log.
     pub out: PathBuf,
+    /// Where the trials run.
+    pub device: IlcDevice,
+    /// The cubes' IDs on the virtual chain (joint i is `ids[i]`).
+    pub ids: Vec<u8>,
 }
 
 impl Resolved {
@@ -142,22 +161,23 @@ impl Resolved {
         }
     }
 
-    /// The resolved configuration as TOML.
+    /// The resolved configuration as an experiment file (`experiment = "ilc"` first), what
+    /// `--print-config` prints and `vsa run` runs.
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(&self.config)
+        Ok(header(ExperimentKind::Ilc) + &toml::to_string(&self.config)?)
     }
 }
 
 impl IlcConfig {
     /// Check everything and fill in the defaults; errors name the key, the value and the range.
     pub fn resolve(&self) -> Result<Resolved, Invalid> {
-        let experiment = match self.experiment {
+        let experiment = match self.case {
             1 => Experiment::One,
             2 => Experiment::Two,
             3 => Experiment::Three,
             other => {
                 return Err(Invalid::new(
-                    "experiment",
+                    "case",
                     other,
                     "is not one of D3.2.2 §4.7's experiments run here: 1, 2 or 3",
                 ));
@@ -262,10 +282,31 @@ impl IlcConfig {
             )
             .into());
         }
-        if self.device == IlcDevice::Virtual && experiment == Experiment::Three {
+        let target = self.device.resolve()?;
+        ExperimentKind::Ilc.check_device(target.kind())?;
+        let device = match target.kind() {
+            DeviceKind::Virtual => IlcDevice::Virtual,
+            _ => IlcDevice::Sim,
+        };
+        // The virtual chain's cubes: `device.ids` when it names one per cube, 1..n when left
+        // at its default.
+        let ids: Vec<u8> = match self.device.ids.as_slice() {
+            ids if ids.len() == cubes => ids.to_vec(),
+            [1] => (1..=cubes as u8).collect(),
+            ids => {
+                return Err(Invalid::new(
+                    "device.ids",
+                    format!("{ids:?}"),
+                    format!(
+                        "does not fit the chain: give one ID per cube ({cubes}), or none for 1-{cubes}"
+                    ),
+                ));
+            }
+        };
+        if device == IlcDevice::Virtual && experiment == Experiment::Three {
             return Err(Invalid::new(
-                "device",
-                "virtual",
+                "device.kind",
+                "\"virtual\"",
                 "does not fit Experiment 3: the bar exists in the simulator only (use --device sim)",
             ));
         }
@@ -285,6 +326,8 @@ impl IlcConfig {
             period_ns,
             samples,
             out,
+            device,
+            ids,
         })
     }
 }
@@ -300,17 +343,26 @@ mod tests {
         let r = IlcConfig::default().resolve().unwrap();
         assert_eq!((r.cubes, r.r_weight, r.samples), (1, 3.0, 4001));
         let two = IlcConfig {
-            experiment: 2,
+            case: 2,
             ..IlcConfig::default()
         };
         let r = two.resolve().unwrap();
         assert_eq!((r.cubes, r.r_weight, r.samples), (1, 1.0, 6001));
         assert_eq!(r.preset_rad(0, 3.0), 0.0);
         for (text, key) in [
-            ("experiment = 4", "experiment"),
-            ("experiment = 3\nchain = 3", "chain"),
+            ("case = 4", "case"),
+            ("case = 3\nchain = 3", "chain"),
             ("chain = 4", "chain"),
-            ("experiment = 2\nchain = 2", "chain"),
+            ("case = 2\nchain = 2", "chain"),
+            (
+                "[device]\nkind = \"serial\"\nport = \"/dev/ttyUSB0\"",
+                "device.kind",
+            ),
+            ("case = 3\n[device]\nkind = \"virtual\"", "device.kind"),
+            (
+                "chain = 2\n[device]\nkind = \"virtual\"\nids = [4]",
+                "device.ids",
+            ),
             ("iterations = 0", "iterations"),
             ("r_weight = 0.0", "r_weight"),
             ("epsilon = 1.0", "epsilon"),
@@ -324,6 +376,12 @@ mod tests {
             let c: IlcConfig = from_toml(text, "t").unwrap();
             assert_eq!(c.resolve().expect_err(text).key, key, "{text}");
         }
+        let chain: IlcConfig =
+            from_toml("chain = 2\n[device]\nkind = \"virtual\"\nids = [3, 4]", "t").unwrap();
+        let r = chain.resolve().unwrap();
+        assert_eq!((r.device, r.ids), (IlcDevice::Virtual, vec![3, 4]));
+        let chain: IlcConfig = from_toml("chain = 3\n[device]\nkind = \"virtual\"", "t").unwrap();
+        assert_eq!(chain.resolve().unwrap().ids, vec![1, 2, 3]);
         let off: IlcConfig = from_toml("q_filter_hz = 0.0", "t").unwrap();
         assert_eq!(off.resolve().unwrap().q_filter_hz, None);
     }
@@ -332,7 +390,12 @@ mod tests {
     fn the_printed_configuration_is_a_fixed_point() {
         let r = IlcConfig::default().resolve().unwrap();
         let printed = r.to_toml().unwrap();
-        let again: IlcConfig = from_toml(&printed, "printed").unwrap();
+        let again: IlcConfig = crate::experiments::catalog::load(
+            &printed,
+            "printed",
+            crate::experiments::catalog::ExperimentKind::Ilc,
+        )
+        .unwrap();
         assert_eq!(again.resolve().unwrap().config, r.config);
     }
 }

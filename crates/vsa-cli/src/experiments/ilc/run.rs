@@ -162,14 +162,14 @@ pub fn chain_sim<const N: usize>(
 /// to `start_rad` with `preset_rad` between trials.
 fn virtual_bus<const N: usize>(
     chain: &ChainConfig,
+    ids: &[u8],
     start_rad: &[f64; N],
     preset_rad: &[f64; N],
 ) -> Result<HomedBus<VirtualTransport>, IlcRunError> {
-    let ids: Vec<u8> = (1..=N as u8).collect();
-    let mut cfg = VirtualBusConfig::with_ids(&ids);
+    let mut cfg = VirtualBusConfig::with_ids(ids);
     cfg.chain = Some(chain.clone());
     let transport = VirtualTransport::new(&cfg).map_err(|e| IlcRunError::Bus(e.to_string()))?;
-    let cubes = QbmoveBus::connect(Bus::new(transport), &ids, QbmoveBusConfig::default())
+    let cubes = QbmoveBus::connect(Bus::new(transport), ids, QbmoveBusConfig::default())
         .map_err(|e| IlcRunError::Bus(e.to_string()))?;
     Ok(HomedBus {
         cubes,
@@ -400,13 +400,7 @@ fn run_n<const N: usize>(
         &ConfigRecord::new()
             .with("toml", res.to_toml()?)
             .with("experiment", "ilc")
-            .with(
-                "device",
-                match res.config.device {
-                    super::config::IlcDevice::Sim => "sim",
-                    super::config::IlcDevice::Virtual => "virtual",
-                },
-            )
+            .with("device", res.device.name())
             .with("vsa_version", crate::VERSION),
     )?;
     let logs = Logs {
@@ -432,8 +426,8 @@ fn run_n<const N: usize>(
         core::array::from_fn(|j| nominal_inertia_kg_m2(&chain, j) * res.config.inertia_scale);
     // The static test: Δ of eq. (73) at the trajectory's start.
     let settle_ns = (SETTLE_SECS * 1e9) as u64;
-    let mut bus = match res.config.device {
-        super::config::IlcDevice::Virtual => Some(virtual_bus(&chain, &start, &presets)?),
+    let mut bus = match res.device {
+        super::config::IlcDevice::Virtual => Some(virtual_bus(&chain, &res.ids, &start, &presets)?),
         super::config::IlcDevice::Sim => None,
     };
     let delta = match &mut bus {
@@ -487,7 +481,7 @@ fn run_n<const N: usize>(
             LogLevel::Info,
             format!(
                 "experiment {}, {N} cube(s), R = {}, ε = {}, Q-filter {}; per joint (I, β, Δ, eq. (82) factor): {}",
-                res.config.experiment,
+                res.config.case,
                 res.r_weight,
                 res.config.epsilon,
                 res.q_filter_hz.map_or("off".to_owned(), |f| format!("{f} Hz")),
@@ -591,7 +585,7 @@ fn run_n<const N: usize>(
     let stats = rec.finish()?;
     Ok(IlcReport {
         experiment: "ilc",
-        paper_experiment: res.config.experiment,
+        paper_experiment: res.config.case,
         chain: N,
         error_reduction,
         feedforward_ratio_per_iteration: trials.iter().map(|t| t.feedforward_ratio).collect(),

@@ -15,6 +15,8 @@ use vsa_core::hal::Interval;
 use vsa_sim::SimConfig;
 
 use crate::config::Invalid;
+use crate::config::device::DeviceConfig;
+use crate::experiments::catalog::{ExperimentKind, header};
 use crate::runner::RunSpec;
 
 /// Which kick problem to plan and play back (VSA Kick paper).
@@ -168,6 +170,10 @@ pub struct KickConfig {
     /// Output MCAP file; default kick.mcap.
     #[cfg_attr(feature = "cli", arg(long = "out", id = "out", value_name = "PATH"))]
     pub out: Option<PathBuf>,
+    /// Where to run (the `[device]` table): only `sim`; the other kinds are refused with the
+    /// reason (docs/experiments.md).
+    #[cfg_attr(feature = "cli", command(flatten))]
+    pub device: DeviceConfig,
 }
 
 impl Default for KickConfig {
@@ -189,6 +195,7 @@ impl Default for KickConfig {
             rate_hz: 1000.0,
             dt_secs: None,
             out: None,
+            device: DeviceConfig::default(),
         }
     }
 }
@@ -252,6 +259,7 @@ impl KickConfig {
     /// Validate everything a plan and its playback need; nothing is planned, opened or run
     /// before this succeeds. Errors name the key, the value and the allowed range.
     pub fn resolve(&self) -> Result<Resolved, Invalid> {
+        ExperimentKind::Kick.check_device(self.device.resolve()?.kind())?;
         positive("terminal_time_secs", self.terminal_time_secs)?;
         if self.terminal_time_secs > 60.0 {
             return Err(ConfigError::new(
@@ -369,10 +377,11 @@ impl KickConfig {
 }
 
 impl Resolved {
-    /// The resolved configuration as TOML: what `--print-config` prints and the log's `config`
+    /// The resolved configuration as an experiment file (its `experiment` key first): what
+    /// `--print-config` prints, `vsa run` runs and the log's `config`
     /// record holds; loading it gives the same run.
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(&self.config)
+        Ok(header(ExperimentKind::Kick) + &toml::to_string(&self.config)?)
     }
 
     /// The simulator's settings for a motor range of `±motor_range_rad`.
@@ -414,7 +423,12 @@ mod tests {
             let c: KickConfig = from_toml(text, "t").expect("parses");
             let r = c.resolve().expect("valid");
             let printed = r.to_toml().expect("toml");
-            let again: KickConfig = from_toml(&printed, "printed").expect("reloads");
+            let again: KickConfig = crate::experiments::catalog::load(
+                &printed,
+                "printed",
+                crate::experiments::catalog::ExperimentKind::Kick,
+            )
+            .expect("reloads");
             assert_eq!(
                 again.resolve().expect("valid").config,
                 r.config,

@@ -19,6 +19,8 @@ use vsa_core::integrate::RK4_OMEGA_DT_MAX;
 use vsa_core::model::spring::QbmoveSpring;
 
 use crate::config::Invalid;
+use crate::config::device::DeviceConfig;
+use crate::experiments::catalog::{ExperimentKind, header};
 
 /// Which arm `vsa throw` plans (and executes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
@@ -313,6 +315,10 @@ pub struct ThrowConfig {
     /// Output PNG (stiffness and link-speed profiles); default the MCAP's path with `.png`.
     #[cfg_attr(feature = "cli", arg(long = "plot", id = "plot", value_name = "PATH"))]
     pub plot: Option<PathBuf>,
+    /// Where to run (the `[device]` table): only `sim`; the other kinds are refused with the
+    /// reason (docs/experiments.md).
+    #[cfg_attr(feature = "cli", command(flatten))]
+    pub device: DeviceConfig,
 }
 
 impl Default for ThrowConfig {
@@ -351,6 +357,7 @@ impl Default for ThrowConfig {
             dt_secs: None,
             out: None,
             plot: None,
+            device: DeviceConfig::default(),
         }
     }
 }
@@ -460,6 +467,7 @@ impl ThrowConfig {
     /// opened or run before this succeeds. Errors name the key, the value and the allowed
     /// range.
     pub fn resolve(&self) -> Result<Resolved, Invalid> {
+        ExperimentKind::Throw.check_device(self.device.resolve()?.kind())?;
         QbmoveSpring::new(
             self.spring_a_per_rad,
             self.spring_k_nm,
@@ -637,10 +645,11 @@ impl ThrowConfig {
 }
 
 impl Resolved {
-    /// The resolved configuration as TOML: what `--print-config` prints and the log's `config`
+    /// The resolved configuration as an experiment file (its `experiment` key first): what
+    /// `--print-config` prints, `vsa run` runs and the log's `config`
     /// record holds; loading it gives the same run.
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
-        toml::to_string(&self.config)
+        Ok(header(ExperimentKind::Throw) + &toml::to_string(&self.config)?)
     }
 
     /// The planning problem of `variant`.
@@ -700,7 +709,12 @@ mod tests {
             let c: ThrowConfig = from_toml(text, "t").expect("parses");
             let r = c.resolve().expect("valid");
             let printed = r.to_toml().expect("toml");
-            let again: ThrowConfig = from_toml(&printed, "printed").expect("reloads");
+            let again: ThrowConfig = crate::experiments::catalog::load(
+                &printed,
+                "printed",
+                crate::experiments::catalog::ExperimentKind::Throw,
+            )
+            .expect("reloads");
             assert_eq!(
                 again.resolve().expect("valid").config,
                 r.config,
