@@ -19,6 +19,7 @@ mod plot;
 pub mod progress;
 pub mod runner;
 pub mod safety;
+pub mod sweep;
 
 pub use experiments::{damp, kick};
 

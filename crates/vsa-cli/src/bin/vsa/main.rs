@@ -20,6 +20,7 @@ mod ilc;
 mod interrupt;
 mod kick;
 mod progress;
+mod sweep;
 mod throw;
 mod verbosity;
 
@@ -72,6 +73,12 @@ enum Command {
         #[arg(last = true, value_name = "FLAGS")]
         flags: Vec<String>,
     },
+    /// Run an experiment file over a grid of parameter values on the simulator, in parallel on
+    /// all cores: one CSV row per point, a PNG for 1-D and 2-D grids.
+    #[command(
+        after_help = "Examples:\n  vsa sweep examples/experiments/damp.toml --param plant.inertia_kg_m2=0.002:0.006:9\n  vsa sweep examples/experiments/damp.toml \\\n      --param plant.inertia_kg_m2=0.002:0.006:5 --param plant.k_max_nm_per_rad=0.6:1.4:5 --out grid.csv\n  vsa sweep examples/experiments/kick-vsa.toml --param terminal_time_secs=1:3:11 --metric final_speed_rad_per_sec\n  vsa sweep my.toml --param rate_hz=250,500,1000 --jobs 1      # the serial run\n\nThe columns are the parameters, every number of the experiment's summary (`vsa <exp> --json`)\nby dotted path, then `completed` and `error` (docs/sweep.md)."
+    )]
+    Sweep(Box<sweep::SweepArgs>),
     /// Print a shell completion script for `vsa` (bash, zsh, fish, elvish, powershell).
     #[command(
         after_help = "Examples:\n  vsa completions bash > ~/.local/share/bash-completion/completions/vsa\n  vsa completions zsh > ~/.zfunc/_vsa       # with fpath+=~/.zfunc in ~/.zshrc\n  vsa completions fish > ~/.config/fish/completions/vsa.fish"
@@ -479,6 +486,7 @@ fn run_file(
 fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
+        Command::Sweep(args) => return sweep::run(args),
         Command::Completions { shell } => {
             // Into memory first: the generator panics on a write error (e.g. `| head`).
             let mut script = Vec::new();

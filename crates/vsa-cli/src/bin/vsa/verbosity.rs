@@ -40,6 +40,7 @@ macro_rules! note {
         }
     };
 }
+pub(crate) use note;
 
 /// The log's path (unless `-q`) and, with `-v`, its topics with their message counts.
 pub fn log_written(path: &std::path::Path) {
