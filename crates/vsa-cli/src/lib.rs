@@ -17,6 +17,7 @@ pub mod experiments;
 pub mod hw;
 mod plot;
 pub mod progress;
+pub mod realtime;
 pub mod runner;
 pub mod safety;
 

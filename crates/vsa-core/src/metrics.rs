@@ -328,6 +328,7 @@ mod tests {
                 started_ns: k * 100_000_000,
                 states: &states,
                 commands: Some(&commands),
+                timing: crate::run::TickTiming::default(),
             };
             m.on_tick(&tick).expect("infallible");
         }

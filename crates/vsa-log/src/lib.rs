@@ -95,6 +95,7 @@ mod writer;
 
 pub use config::ConfigRecord;
 pub use message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY, Timestamp};
+pub use messages::LoopTiming;
 pub use messages::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,

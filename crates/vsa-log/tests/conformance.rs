@@ -783,5 +783,60 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     .unwrap();
     assert_eq!(n, 15);
     assert_eq!(summary.topics.len(), 15);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 15);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 16);
+}
+
+fn full_loop_timing() -> vsa_log::LoopTiming {
+    vsa_log::LoopTiming {
+        timestamp: TS,
+        tick: 12_345,
+        period_secs: Some(0.001_02),
+        late_secs: 4.5e-5,
+        read_secs: 2.1e-4,
+        control_secs: 3e-6,
+        write_secs: 1.1e-4,
+        overrun: false,
+    }
+}
+
+#[test]
+fn vsa_loop_timing_conforms() {
+    use vsa_log::LoopTiming;
+    assert_versioned::<LoopTiming>();
+    assert_valid(&full_loop_timing());
+    assert_no_drift(&full_loop_timing(), &[]);
+    // The first tick has no period: absent, not null.
+    let first = LoopTiming {
+        tick: 0,
+        period_secs: None,
+        overrun: true,
+        ..full_loop_timing()
+    };
+    let v = assert_valid(&first);
+    assert!(v.get("period_secs").is_none(), "{v}");
+    let mut bad = serde_json::to_value(full_loop_timing()).unwrap();
+    bad["period_secs"] = Value::Null;
+    assert_invalid::<LoopTiming>(bad);
+    let mut bad = serde_json::to_value(full_loop_timing()).unwrap();
+    bad["read_secs"] = json!(-1e-6);
+    assert_invalid::<LoopTiming>(bad);
+    let mut bad = serde_json::to_value(full_loop_timing()).unwrap();
+    bad["overrun"] = json!(1);
+    assert_invalid::<LoopTiming>(bad);
+    // It is known to readers, and a recorded one validates against the schema in the file.
+    assert!(
+        vsa_log::messages::KNOWN_SCHEMAS
+            .contains(&(LoopTiming::SCHEMA_NAME, LoopTiming::SCHEMA_VERSION))
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("timing.mcap");
+    let mut rec = Recorder::create(&path).unwrap();
+    let ch = rec
+        .channel::<LoopTiming>("/damp/switching/loop_timing")
+        .unwrap();
+    rec.write(ch, 12_345_000_000, &full_loop_timing()).unwrap();
+    rec.finish().unwrap();
+    let back = vsa_log::read_topic::<LoopTiming>(&path, "/damp/switching/loop_timing").unwrap();
+    assert_eq!(back.messages.len(), 1);
+    assert_eq!(back.messages[0].message, full_loop_timing());
 }

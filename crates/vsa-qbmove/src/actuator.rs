@@ -48,6 +48,55 @@ use crate::device::{Device, MOTORS_ON};
 use crate::error::{Command, Error};
 use crate::transport::{BaudRate, Bus, BusConfig, SerialTransport, Transport, TransportInstant};
 
+/// The reply latency assumed of a cube's firmware when the achievable rate is computed: the
+/// time from the request's last byte to the reply's first (100 µs, what `vsa serve` emulates by
+/// default; the firmware polls its UART in its main loop).
+pub const REPLY_LATENCY: Duration = Duration::from_micros(100);
+
+/// How long the wire needs for one control tick on a bus of `cubes` cubes at `baud`: per cube a
+/// GET_MEASUREMENTS request and its reply (and GET_CURRENTS with `read_currents`), each reply
+/// after `reply_latency`, and one SET_POS_STIFF (no reply); 10 bits per byte (8N1). The sizes
+/// are the encoded frames' (GET_MEASUREMENTS 6 + 12 bytes, SET_POS_STIFF 10; docs/hardware.md).
+/// A loop on that bus cannot tick faster than once per this time ([`achievable_rate_hz`]).
+pub fn tick_wire_time(
+    cubes: usize,
+    baud: BaudRate,
+    read_currents: bool,
+    reply_latency: Duration,
+) -> Duration {
+    let mut buf = [0u8; crate::codec::MAX_FRAME];
+    let mut len = |r: Request<'_>| r.encode(1, &mut buf).unwrap_or(crate::codec::MAX_FRAME) as u64;
+    // A reply is framed as a request with the body in place of the payload: `"::"`, ID, LEN,
+    // command, body, checksum.
+    let (meas_req, cmd) = (
+        len(Request::GetMeasurements),
+        len(Request::SetPosStiff {
+            position: 0,
+            stiffness: 0,
+        }),
+    );
+    let meas_reply = len(Request::SetInputs([0, 0])) + 2; // 3 × i16 body
+    let mut bytes = meas_req + meas_reply + cmd;
+    let mut replies = 1;
+    if read_currents {
+        bytes += len(Request::GetCurrents) + len(Request::SetInputs([0, 0])); // 2 × i16 body
+        replies += 1;
+    }
+    let ns_per_byte = 10.0e9 / f64::from(baud.bits_per_sec());
+    let per_cube =
+        Duration::from_nanos((bytes as f64 * ns_per_byte).round() as u64) + reply_latency * replies;
+    per_cube * u32::try_from(cubes).unwrap_or(u32::MAX)
+}
+
+/// The fastest control rate (Hz) a bus of `cubes` cubes at `baud` allows
+/// (1 / [`tick_wire_time`] with [`REPLY_LATENCY`]): 4167 Hz for one cube at 2 Mbaud, 1389 Hz
+/// for three, 471 Hz for three at 460.8 kbaud. Over USB the adapter's latency timer lowers it
+/// further (docs/hardware.md).
+pub fn achievable_rate_hz(cubes: usize, baud: BaudRate, read_currents: bool) -> f64 {
+    let t = tick_wire_time(cubes.max(1), baud, read_currents, REPLY_LATENCY);
+    1.0 / t.as_secs_f64()
+}
+
 /// What to do with a command outside the limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum LimitMode {
@@ -594,6 +643,20 @@ fn shaft_velocity(q0: i16, q1: i16, dt_secs: f64, rad_per_tick: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_achievable_rate_follows_from_the_frames_the_baud_and_the_latency() {
+        // 6 + 12 + 10 bytes at 5 µs plus 100 µs per cube (docs/hardware.md: 720 µs for three).
+        let t = tick_wire_time(3, BaudRate::B2000000, false, REPLY_LATENCY);
+        assert_eq!(t, Duration::from_micros(720));
+        let hz = achievable_rate_hz(1, BaudRate::B2000000, false);
+        assert!((hz - 1e6 / 240.0).abs() < 1e-6, "{hz}");
+        let hz = achievable_rate_hz(3, BaudRate::B460800, false);
+        assert!((470.0..472.0).contains(&hz), "{hz}");
+        // Currents: one more request (6 bytes) and reply (10 bytes) and latency per cube.
+        let t = tick_wire_time(1, BaudRate::B2000000, true, REPLY_LATENCY);
+        assert_eq!(t, Duration::from_micros(240 + 16 * 5 + 100));
+    }
     use crate::units;
 
     #[test]

@@ -14,9 +14,17 @@
 //! wait until start + k·T          (a simulator advances its plant here)
 //! read every joint                (a failed read: tolerated → missed tick, else → Failed)
 //! k < n: controller.step(k·T, states, commands); command every joint
-//! observer.on_tick(Tick { index: k, t_ns: k·T, started_ns, states, commands })
+//! observer.on_tick(Tick { index: k, t_ns: k·T, started_ns, states, commands, timing })
 //! overrun if the clock is now past start + (k + 1)·T
 //! ```
+//!
+//! The schedule is a deadline schedule: tick `k` is due at `start + k·T`, never at "the
+//! previous tick's start + T", so a late wake-up does not shift the ticks after it (no drift);
+//! a tick that starts late is followed by ticks that run at once until the schedule is caught
+//! up, each counted as an overrun if it ends after its successor was due. Each tick's
+//! [`TickTiming`] (the period since the previous tick's start, the time spent reading, in the
+//! controller and commanding, whether it overran) is measured on the device's clock and given
+//! to the observer with the tick.
 //!
 //! The last tick (`k = n`) only reads and observes, so `n` periods give `n + 1` observed ticks
 //! and `n` commands. The motors are switched off after the last tick **whatever happened**: a
@@ -58,7 +66,7 @@ mod error;
 mod observer;
 
 pub use error::{Buffer, DeviceOp, RunError, RunOutcome, StopReason};
-pub use observer::{Either, FailedRead, Observer, Tick};
+pub use observer::{Either, FailedRead, Observer, Tick, TickTiming};
 
 use core::convert::Infallible;
 use core::sync::atomic::{AtomicBool, Ordering};
@@ -250,6 +258,8 @@ where
     };
     let mut failed_in_a_row = 0u32;
     let mut result = Ok(());
+    // The previous tick's start (ns since the run's start), for the period.
+    let mut previous_start_ns: Option<u64> = None;
     for k in 0..=periods {
         if stop.load(Ordering::Relaxed) {
             outcome.stop = StopReason::Interrupted;
@@ -259,8 +269,13 @@ where
         let t_ns = k * spec.period_ns;
         let next_due_ns = start_ns.saturating_add(t_ns).saturating_add(spec.period_ns);
         device.wait_until_ns(start_ns.saturating_add(t_ns));
-        let started_ns = device.now_ns().saturating_sub(start_ns);
-        if let Err(error) = device.read(states) {
+        let started_abs_ns = device.now_ns();
+        let started_ns = started_abs_ns.saturating_sub(start_ns);
+        let period_ns = previous_start_ns.map_or(0, |p| started_ns.saturating_sub(p));
+        previous_start_ns = Some(started_ns);
+        let read_result = device.read(states);
+        let read_end_ns = device.now_ns();
+        if let Err(error) = read_result {
             let in_a_row = failed_in_a_row.saturating_add(1);
             let tolerated =
                 spec.tolerate.covers(error.kind()) && failed_in_a_row < spec.tolerated_read_errors;
@@ -293,6 +308,13 @@ where
         }
         failed_in_a_row = 0;
         let mut sent = None;
+        let mut timing = TickTiming {
+            period_ns,
+            read_ns: read_end_ns.saturating_sub(started_abs_ns),
+            control_ns: 0,
+            write_ns: 0,
+            overrun: false,
+        };
         if let Some((c, commands)) = &mut control
             && k < periods
         {
@@ -300,6 +322,8 @@ where
                 outcome.stop = StopReason::Failed(RunError::Controller { t_ns, error });
                 break;
             }
+            let control_end_ns = device.now_ns();
+            timing.control_ns = control_end_ns.saturating_sub(read_end_ns);
             if let Err(error) = device.command(commands) {
                 outcome.stop = StopReason::Failed(RunError::Device {
                     t_ns,
@@ -308,14 +332,17 @@ where
                 });
                 break;
             }
+            timing.write_ns = device.now_ns().saturating_sub(control_end_ns);
             sent = Some(&**commands);
         }
+        timing.overrun = device.now_ns() > next_due_ns;
         let tick = Tick {
             index: k,
             t_ns,
             started_ns,
             states,
             commands: sent,
+            timing,
         };
         if let Err(e) = observer.on_tick(&tick) {
             result = Err(e);

@@ -20,6 +20,30 @@ pub struct Tick<'a> {
     /// The commands sent this tick; `None` on the final, read-only tick and in [`read_only`](super::read_only)
     /// runs.
     pub commands: Option<&'a [JointCommand]>,
+    /// How long the tick's parts took, on the device's clock.
+    pub timing: TickTiming,
+}
+
+/// How long one tick took, measured with the device's [`Clock`](crate::hal::Clock) (ns). On a
+/// simulator, whose clock only moves when the loop waits, the period is the control period and
+/// every part takes 0 ns (unless the device models a delay); on a bus it is wall-clock time.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct TickTiming {
+    /// Time from the previous tick's start (observed or missed) to this one's (ns); 0 on the
+    /// first tick. The schedule is fixed (`start + k·T`), so a late tick is followed by a short
+    /// period, never by a shifted schedule.
+    pub period_ns: u64,
+    /// Reading every joint (ns).
+    pub read_ns: u64,
+    /// The controller's step (ns); 0 when nothing was commanded (the last tick, read-only
+    /// runs).
+    pub control_ns: u64,
+    /// Commanding every joint (ns); 0 when nothing was commanded.
+    pub write_ns: u64,
+    /// Whether read, control and write ended after the next tick was due, `start + (k + 1)·T`.
+    /// [`RunOutcome::overruns`](super::RunOutcome::overruns) also counts ticks that the
+    /// observers made late.
+    pub overrun: bool,
 }
 
 /// A read that failed, as the observer is told about it.

@@ -34,6 +34,15 @@ struct Counter {
     /// Read number → the kind it fails with.
     fail_reads: &'static [(u64, ErrorKind)],
     lag_ns: u64,
+    /// Clock advance per command (ns).
+    command_lag_ns: u64,
+    /// Wait number → how late (ns) the clock wakes up after that deadline; the other waits
+    /// wake up `jitter_ns · (n mod 7) / 7` late.
+    late_wakeups: &'static [(u64, u64)],
+    jitter_ns: u64,
+    /// The deadlines the loop waited for, in order (the first 256).
+    deadlines: [u64; 256],
+    waits: usize,
 }
 
 impl Counter {
@@ -47,6 +56,11 @@ impl Counter {
             commands: 0,
             fail_reads: &[],
             lag_ns: 0,
+            command_lag_ns: 0,
+            late_wakeups: &[],
+            jitter_ns: 0,
+            deadlines: [0; 256],
+            waits: 0,
         }
     }
 }
@@ -89,6 +103,7 @@ impl Actuator for Counter {
     fn command(&mut self, cmds: &[JointCommand]) -> Result<(), StubError> {
         assert_eq!(cmds.len(), self.joints);
         self.commands += 1;
+        self.now_ns += self.command_lag_ns;
         Ok(())
     }
 }
@@ -98,7 +113,19 @@ impl Clock for Counter {
         self.now_ns
     }
     fn wait_until_ns(&mut self, deadline_ns: u64) {
-        self.now_ns = self.now_ns.max(deadline_ns);
+        let n = self.waits as u64;
+        if let Some(d) = self.deadlines.get_mut(self.waits) {
+            *d = deadline_ns;
+        }
+        self.waits += 1;
+        if self.now_ns >= deadline_ns {
+            return; // a deadline in the past returns at once
+        }
+        let late = match self.late_wakeups.iter().find(|(i, _)| *i == n) {
+            Some(&(_, late)) => late,
+            None => self.jitter_ns * (n % 7) / 7,
+        };
+        self.now_ns = deadline_ns + late;
     }
 }
 
@@ -370,4 +397,94 @@ fn run_error_messages_name_what_failed() {
         core::str::from_utf8(&b.0[..b.1]).expect("utf8"),
         "commanding the joints at t = 5 ns: stub failed (limit)"
     );
+}
+
+/// Records every tick's timing (the first 128) and the ticks' start jitter.
+struct Timings {
+    ticks: usize,
+    timing: [TickTiming; 128],
+    t_ns: [u64; 128],
+    started_ns: [u64; 128],
+}
+impl Default for Timings {
+    fn default() -> Self {
+        Self {
+            ticks: 0,
+            timing: [TickTiming::default(); 128],
+            t_ns: [0; 128],
+            started_ns: [0; 128],
+        }
+    }
+}
+impl Observer for Timings {
+    type Error = Infallible;
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Infallible> {
+        if let (Some(t), Some(due), Some(s)) = (
+            self.timing.get_mut(self.ticks),
+            self.t_ns.get_mut(self.ticks),
+            self.started_ns.get_mut(self.ticks),
+        ) {
+            (*t, *due, *s) = (tick.timing, tick.t_ns, tick.started_ns);
+        }
+        self.ticks += 1;
+        Ok(())
+    }
+}
+
+#[test]
+fn the_schedule_is_a_deadline_schedule_that_does_not_drift_under_jitter_and_late_wakeups() {
+    const T: u64 = 1_000_000;
+    let mut dev = Counter::new(1);
+    // Each wake-up up to 0.6 periods late; wake-up 40 comes 2.5 periods late.
+    dev.jitter_ns = 600_000;
+    dev.late_wakeups = &[(40, 2_500_000)];
+    dev.lag_ns = 100_000; // a read takes 0.1 ms
+    dev.command_lag_ns = 50_000; // a command 0.05 ms
+    let spec = RunSpec::new(T, 100 * T);
+    let mut obs = Timings::default();
+    let (mut st, mut cmd) = ([JointState::default()], cmd0());
+    let stop = AtomicBool::new(false);
+    let out = run(&mut dev, law(), &spec, &stop, &mut st, &mut cmd, &mut obs).expect("ok");
+    assert!(out.completed());
+    assert_eq!(out.ticks, 101);
+    // Tick k waited for start + k·T, whatever the wake-ups before it did.
+    assert_eq!(dev.waits, 101);
+    for (k, &d) in dev.deadlines[..101].iter().enumerate() {
+        assert_eq!(d, k as u64 * T, "deadline of tick {k}");
+    }
+    for k in 0..101 {
+        assert_eq!(obs.t_ns[k], k as u64 * T);
+        let late = obs.started_ns[k] - obs.t_ns[k];
+        let expected = match k {
+            40 => 2_500_000,
+            // Caught up: tick 41 starts when 40 ended (its deadline had passed), 42 likewise.
+            41 => 2_500_000 + 150_000 - T,
+            42 => 2_500_000 + 2 * 150_000 - 2 * T,
+            _ => 600_000 * (k as u64 % 7) / 7,
+        };
+        assert_eq!(late, expected, "start of tick {k}: late by {late} ns");
+        let t = obs.timing[k];
+        assert_eq!(t.read_ns, 100_000, "tick {k}");
+        if k < 100 {
+            assert_eq!((t.control_ns, t.write_ns), (0, 50_000), "tick {k}");
+        } else {
+            assert_eq!(
+                (t.control_ns, t.write_ns),
+                (0, 0),
+                "the last tick only reads"
+            );
+        }
+        // The period is the difference of the starts; over the run they add up to the span.
+        if k == 0 {
+            assert_eq!(t.period_ns, 0);
+        } else {
+            assert_eq!(t.period_ns, obs.started_ns[k] - obs.started_ns[k - 1]);
+        }
+        assert_eq!(t.overrun, matches!(k, 40 | 41), "overrun flag of tick {k}");
+    }
+    let span: u64 = obs.timing[1..101].iter().map(|t| t.period_ns).sum();
+    assert_eq!(span, obs.started_ns[100] - obs.started_ns[0]);
+    // Tick 40 ends 1.65 periods late, tick 41 0.8 periods past its successor's due time; 42
+    // ends before 43 is due.
+    assert_eq!(out.overruns, 2);
 }

@@ -18,14 +18,17 @@
 //! | [`EnergySummary`] | `vsa.EnergySummary` | `schemas/vsa/EnergySummary.json` (with [`EnergyJoint`]) |
 //! | [`ThrowPlanSample`] | `vsa.ThrowPlanSample` | `schemas/vsa/ThrowPlanSample.json` |
 //! | [`ThrowSummary`] | `vsa.ThrowSummary` | `schemas/vsa/ThrowSummary.json` |
+//! | [`LoopTiming`] | `vsa.LoopTiming` | `schemas/vsa/LoopTiming.json` |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
 
 pub mod foxglove;
+pub mod loop_timing;
 pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
+pub use loop_timing::LoopTiming;
 pub use vsa::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
@@ -34,7 +37,7 @@ pub use vsa::{
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 15] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 16] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -58,5 +61,6 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 15] = {
             ThrowPlanSample::SCHEMA_VERSION,
         ),
         (ThrowSummary::SCHEMA_NAME, ThrowSummary::SCHEMA_VERSION),
+        (LoopTiming::SCHEMA_NAME, LoopTiming::SCHEMA_VERSION),
     ]
 };

@@ -29,6 +29,15 @@ pub struct DampArgs {
     /// Print the summary as one JSON object on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Ask the operating system for real-time scheduling of the loop (SCHED_FIFO at priority 80)
+    /// and to lock the process's memory (mlockall); says on stderr and in the log's /log what it
+    /// got, and runs anyway when it is not permitted.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Do not ask for confirmation before moving real cubes (`serial`); without a terminal a
+    /// hardware run needs it.
+    #[arg(long)]
+    pub yes: bool,
 }
 
 /// The `--print-config` text of the default configuration (for tests and docs).
@@ -47,9 +56,39 @@ pub fn run(args: &DampArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         print!("{}", resolved.to_toml().map_err(failure)?);
         return Ok(0);
     }
+    if let vsa_cli::config::device::Target::Serial { bus, ids } = &resolved.target
+        && !args.yes
+    {
+        let laws: Vec<&str> = resolved
+            .config
+            .law
+            .laws()
+            .iter()
+            .map(|l| l.name())
+            .collect();
+        crate::confirm(&format!(
+            "Run {} on cubes {ids:?} on {} ({} s per law at {} Hz): the motors will move. Go?",
+            laws.join(", "),
+            bus.port,
+            resolved.config.duration_secs,
+            resolved.config.rate_hz
+        ))?;
+    }
     let stop = crate::interrupt::stop_flag();
+    let mut notes = Vec::new();
+    if args.realtime {
+        // In the thread that runs the loop (this one).
+        let status = vsa_cli::realtime::enable();
+        eprintln!("{status}");
+        let level = if status.all_enabled() {
+            vsa_log::LogLevel::Info
+        } else {
+            vsa_log::LogLevel::Warning
+        };
+        notes.push((level, status.to_string()));
+    }
     let mut bar = crate::progress::Bar::new(std::io::stderr().is_terminal());
-    let report = damp::run(&resolved, stop, &mut bar).map_err(|e| match e {
+    let report = damp::run_with_notes(&resolved, stop, &mut bar, &notes).map_err(|e| match e {
         damp::DampError::Output { .. } => usage(e),
         other => failure(other),
     })?;
@@ -72,8 +111,26 @@ pub fn run(args: &DampArgs, matches: &ArgMatches) -> Result<u8, Failure> {
         eprintln!("interrupted: the log holds what ran so far");
         return Ok(3);
     }
+    if let Some(refused) = &report.refused {
+        return Err(usage(anyhow::anyhow!(
+            "{refused} (the log {} says so)",
+            report.out.display()
+        )));
+    }
     if report.left_envelope {
         eprintln!("stopped: a run left the safety envelope (motors off, the log is finalized)");
     }
-    Ok(if report.completed { 0 } else { 1 })
+    if !report.completed {
+        return Ok(1);
+    }
+    // Data loss: ticks whose read failed (tolerated on a bus): no sample, no command.
+    let missed: u64 = report.laws.values().map(|l| l.missed_ticks).sum();
+    if missed > 0 {
+        eprintln!(
+            "finished with data loss: {missed} missed ticks (failed reads: no sample was recorded \
+             and nothing commanded on those ticks)"
+        );
+        return Ok(3);
+    }
+    Ok(0)
 }

@@ -1,6 +1,7 @@
 //! `vsa`: run the VSA papers' experiments on the simulator and write MCAP logs.
 //!
-//! Exit codes: 0 ok, 1 error, 2 usage (bad flags or configuration values), 3 interrupted.
+//! Exit codes: 0 ok, 1 error, 2 usage (bad flags or configuration values), 3 interrupted or
+//! finished with data loss (`vsa damp`: missed ticks, i.e. failed reads on a bus).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -27,7 +28,7 @@ mod throw;
     name = "vsa",
     version = vsa_cli::VERSION,
     about = "Optimal control of variable-stiffness actuators: the papers' experiments on a simulator or real qbmoves, logged to MCAP",
-    after_help = "Examples:\n  vsa damp                      # all laws, the paper's §2.4.1 case, writes damp.mcap\n  vsa damp --law switching --json\n  vsa damp --config damp.toml --out run.mcap\n\nExit codes: 0 ok, 1 error, 2 usage, 3 interrupted."
+    after_help = "Examples:\n  vsa damp                      # all laws, the paper's §2.4.1 case, writes damp.mcap\n  vsa damp --law switching --json\n  vsa damp --config damp.toml --out run.mcap\n\nExit codes: 0 ok, 1 error, 2 usage, 3 interrupted or finished with data loss (missed ticks)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -352,7 +353,8 @@ fn emit(json: bool, value: &serde_json::Value) {
     }
 }
 
-fn confirm(question: &str) -> Result<(), Failure> {
+/// Ask `question` with `[y/N]` on the terminal; without a terminal, refuse (usage, exit 2).
+pub(crate) fn confirm(question: &str) -> Result<(), Failure> {
     use std::io::{BufRead, Write};
     if !std::io::stdin().is_terminal() {
         return Err(usage(anyhow::anyhow!(

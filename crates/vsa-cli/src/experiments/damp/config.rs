@@ -291,6 +291,34 @@ fn stiffness_in(key: &'static str, k: f64, range: vsa_core::hal::Interval) -> Re
     Ok(range.clamp(k))
 }
 
+/// Refuse a control rate the bus cannot carry: one tick needs the wire time of every cube's
+/// read and command ([`vsa_qbmove::actuator::achievable_rate_hz`]); above it every tick would
+/// overrun. The simulator has no such bound.
+pub fn check_rate(rate_hz: f64, target: &Target) -> Result<(), Invalid> {
+    let baud = match target {
+        Target::Sim => return Ok(()),
+        Target::Virtual { baud, .. } => *baud,
+        Target::Serial { bus, .. } => bus.baud,
+    };
+    let cubes = target.ids().len();
+    let max_hz = vsa_qbmove::actuator::achievable_rate_hz(cubes, baud, false);
+    if rate_hz > max_hz {
+        return Err(Invalid::new(
+            "rate_hz",
+            rate_hz,
+            format!(
+                "is unreachable on this bus: {cubes} cube(s) at {} baud allow at most {:.0} Hz \
+                 (per cube and tick a GET_MEASUREMENTS request and reply and a SET_POS_STIFF, \
+                 plus {} µs of reply latency); lower --rate or use fewer cubes",
+                baud.bits_per_sec(),
+                max_hz.floor(),
+                vsa_qbmove::actuator::REPLY_LATENCY.as_micros()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `YYYYMMDDTHHMMSSZ` of the current UTC time (for log names that never collide).
 fn utc_stamp() -> String {
     let secs = std::time::SystemTime::now()
@@ -505,6 +533,7 @@ impl DampConfig {
         }
         if on_bus {
             self.safety.validate(target.ids().len())?;
+            check_rate(self.rate_hz, &target)?;
         }
         let mut setup = DeviceSetup::new(Duration::from_nanos(period_ns), self.safety.clone());
         setup.impact = impact;

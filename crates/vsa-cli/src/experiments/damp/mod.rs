@@ -26,6 +26,6 @@ pub mod summary;
 pub mod topics;
 
 pub use config::{AnticipatedConfig, DampConfig, Law, LawChoice, PidConfig, Resolved};
-pub use run::{DampController, DampError, DampSim, run};
-pub use summary::{DampReport, DisturbanceSource, LawSummary, Status, table};
+pub use run::{DampController, DampError, DampSim, run, run_with_notes};
+pub use summary::{DampReport, DisturbanceSource, LawSummary, LoopStats, Status, table};
 pub use topics::{LOG_TOPIC, LawTopics, SUMMARY_TOPIC, law_topics};

@@ -17,7 +17,7 @@ use vsa_log::{ConfigRecord, DampSummary, Log, LogLevel, Recorder, Timestamp, Wri
 use vsa_sim::Sim;
 
 use super::config::{Law, Resolved};
-use super::summary::{DampReport, DisturbanceSource, LawSummary, Status};
+use super::summary::{DampReport, DisturbanceSource, LawSummary, LoopStats, Status};
 use super::topics::{
     Channels, DampObserver, LOG_TOPIC, SUMMARY_TOPIC, law_topics, stiffness_input,
 };
@@ -91,6 +91,75 @@ impl Resolved {
                 .map_err(|e| Invalid::from_core("pid", e))?,
             ),
         })
+    }
+
+    /// Check what `law` would command against a device's `limits` (read from the cubes on a
+    /// bus: GET_PARAM_LIST and GET_INFO): the target equilibrium and every stiffness the law
+    /// commands must lie within them, or the run is refused before anything is enabled (the
+    /// driver would otherwise refuse the first such command mid-run). `device` names the
+    /// device in the message (`cube 1`).
+    pub fn check_limits(
+        &self,
+        law: Law,
+        limits: &JointLimits,
+        device: &str,
+    ) -> Result<(), Invalid> {
+        let within = |key: &str, value: f64, range: vsa_core::hal::Interval, what: &str| {
+            let slack = 1e-9 * range.max.abs().max(1.0);
+            if value >= range.min - slack && value <= range.max + slack {
+                Ok(())
+            } else {
+                Err(Invalid::new(
+                    key,
+                    value,
+                    format!(
+                        "is beyond {device}'s limits: its {what} range is [{}, {}] (read from the                          device); nothing was commanded",
+                        range.min, range.max
+                    ),
+                ))
+            }
+        };
+        within(
+            "target_rad",
+            self.config.target_rad,
+            limits.equilibrium_rad,
+            "equilibrium",
+        )?;
+        let k = limits.stiffness_nm_per_rad;
+        match law {
+            Law::Kmin => within(
+                "plant.k_min_nm_per_rad",
+                self.k_min_nm_per_rad,
+                k,
+                "stiffness",
+            ),
+            Law::Kmax => within(
+                "plant.k_max_nm_per_rad",
+                self.k_max_nm_per_rad,
+                k,
+                "stiffness",
+            ),
+            Law::Switching | Law::Anticipated => {
+                within(
+                    "plant.k_min_nm_per_rad",
+                    self.k_min_nm_per_rad,
+                    k,
+                    "stiffness",
+                )?;
+                within(
+                    "plant.k_max_nm_per_rad",
+                    self.k_max_nm_per_rad,
+                    k,
+                    "stiffness",
+                )
+            }
+            Law::Pid => within(
+                "pid.stiffness_nm_per_rad",
+                self.pid_stiffness_nm_per_rad,
+                k,
+                "stiffness",
+            ),
+        }
     }
 
     /// A fresh simulated plant at rest at the target, soft.
@@ -223,6 +292,7 @@ where
         spring: res.spring,
         last_cmd_k: None,
         progress,
+        timing: LoopStats::default(),
     };
     let (mut states, mut commands) = ([JointState::default()], [HOLD]);
     let outcome: RunOutcome = vsa_core::run::run(
@@ -236,7 +306,9 @@ where
     )
     .map_err(vsa_core::run::Either::into_second)?
     .into();
-    let DampObserver { rec, ch, .. } = obs;
+    let DampObserver {
+        rec, ch, timing, ..
+    } = obs;
     let now_secs = device.now_ns() as f64 * 1e-9;
     let applied = device.applied_impacts(now_secs);
     for a in applied.iter().filter(|a| a.joint == 0) {
@@ -283,6 +355,7 @@ where
         ticks: outcome.ticks,
         missed_ticks: outcome.missed,
         overruns: outcome.overruns,
+        loop_timing: timing,
         completed: outcome.completed(),
         status,
         error_kind: outcome.stop.failure().map(|f| f.kind.as_str()),
@@ -293,6 +366,25 @@ where
         outcome,
         ran: true,
     })
+}
+
+/// Every law of the run against `device`'s limits, every joint ([`Resolved::check_limits`]).
+fn check_device_limits<D: Actuator>(
+    res: &Resolved,
+    laws: &[Law],
+    device: &Device<D>,
+) -> Result<(), Invalid> {
+    for j in 0..device.joints() {
+        let name = match device.target().ids().get(j) {
+            Some(id) => format!("cube {id}"),
+            None => format!("simulated joint {}", j + 1),
+        };
+        let limits = device.limits(j);
+        for &law in laws {
+            res.check_limits(law, &limits, &name)?;
+        }
+    }
+    Ok(())
 }
 
 fn log_line(level: LogLevel, t_ns: u64, message: String) -> Log {
@@ -315,6 +407,17 @@ pub fn run(
     res: &Resolved,
     stop: &AtomicBool,
     progress: &mut dyn Progress,
+) -> Result<DampReport, DampError> {
+    run_with_notes(res, stop, progress, &[])
+}
+
+/// [`run`], with `notes` (level, text) written to `/log` at t = 0 before the first law, e.g.
+/// what `--realtime` got from the operating system.
+pub fn run_with_notes(
+    res: &Resolved,
+    stop: &AtomicBool,
+    progress: &mut dyn Progress,
+    notes: &[(LogLevel, String)],
 ) -> Result<DampReport, DampError> {
     let mut rec = Recorder::create(&res.out).map_err(|source| DampError::Output {
         path: res.out.clone(),
@@ -340,8 +443,12 @@ pub fn run(
         completed: true,
         interrupted: false,
         left_envelope: false,
+        refused: None,
         messages: BTreeMap::new(),
     };
+    for (level, text) in notes {
+        rec.write(log_ch, 0, &log_line(*level, 0, text.clone()))?;
+    }
     if res.dry_run {
         rec.write(
             log_ch,
@@ -367,7 +474,8 @@ pub fn run(
         )?;
     }
     let mut halt: Option<String> = None;
-    for law in laws {
+    let mut limits_checked = false;
+    for &law in &laws {
         report.order.push(law.name().to_owned());
         if let Some(why) = &halt {
             let s = LawSummary::without_run(Status::NotRun, None, format!("not run: {why}"));
@@ -391,6 +499,30 @@ pub fn run(
                 LawSummary::without_run(Status::Failed, kind, format!("failed: {text}"))
             }
             Ok(mut dev) => {
+                if !limits_checked {
+                    // Every law against the first device's limits, before anything is enabled.
+                    limits_checked = true;
+                    if let Err(e) = check_device_limits(res, &laws, &dev) {
+                        let text = e.to_string();
+                        rec.write(
+                            log_ch,
+                            0,
+                            &log_line(LogLevel::Error, 0, format!("refused: {text}")),
+                        )?;
+                        report.refused = Some(e);
+                        halt = Some(format!("refused: {text}"));
+                        report.completed = false;
+                        report.laws.insert(
+                            law.name().to_owned(),
+                            LawSummary::without_run(
+                                Status::NotRun,
+                                Some("limit"),
+                                format!("not run: refused: {text}"),
+                            ),
+                        );
+                        continue;
+                    }
+                }
                 let LawRun {
                     summary,
                     outcome,

@@ -76,6 +76,9 @@ pub struct LawSummary {
     pub missed_ticks: u64,
     /// Ticks that ended after the next was due (on a bus; 0 on the simulator).
     pub overruns: u64,
+    /// The loop's timing over the observed ticks (the per-tick values are on
+    /// `/damp/<law>/loop_timing`).
+    pub loop_timing: LoopStats,
     /// Whether every period ran.
     pub completed: bool,
     /// How the run ended.
@@ -102,6 +105,7 @@ impl LawSummary {
             ticks: 0,
             missed_ticks: 0,
             overruns: 0,
+            loop_timing: LoopStats::default(),
             completed: false,
             status,
             error_kind,
@@ -133,6 +137,60 @@ impl LawSummary {
     }
 }
 
+/// Statistics of a run's loop timing, on the device's clock (simulated time on the simulator:
+/// every period the control period, every part 0 s). `null` in JSON when no tick was observed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct LoopStats {
+    /// Ticks measured.
+    pub ticks: u64,
+    /// Mean time between consecutive tick starts (s); `null` with fewer than two ticks.
+    pub period_mean_secs: Option<f64>,
+    /// Shortest time between consecutive tick starts (s).
+    pub period_min_secs: Option<f64>,
+    /// Longest time between consecutive tick starts (s).
+    pub period_max_secs: Option<f64>,
+    /// Latest start against a tick's deadline `start + k·T` (s).
+    pub late_max_secs: Option<f64>,
+    /// Longest read of every joint (s).
+    pub read_max_secs: Option<f64>,
+    /// Longest controller step (s).
+    pub control_max_secs: Option<f64>,
+    /// Longest command of every joint (s).
+    pub write_max_secs: Option<f64>,
+    /// Ticks whose read, control and write ended after the next tick was due.
+    pub overruns: u64,
+    #[serde(skip)]
+    period_sum_ns: u128,
+    #[serde(skip)]
+    periods: u64,
+}
+
+impl LoopStats {
+    /// Take one observed tick into the statistics.
+    pub fn add(&mut self, tick: &crate::runner::Tick<'_>) {
+        let t = tick.timing;
+        let secs = |ns: u64| ns as f64 * 1e-9;
+        let max = |m: &mut Option<f64>, v: f64| *m = Some(m.map_or(v, |m: f64| m.max(v)));
+        if tick.index > 0 && self.ticks > 0 {
+            self.period_sum_ns += u128::from(t.period_ns);
+            self.periods += 1;
+            self.period_mean_secs = Some(self.period_sum_ns as f64 * 1e-9 / self.periods as f64);
+            max(&mut self.period_max_secs, secs(t.period_ns));
+            let p = secs(t.period_ns);
+            self.period_min_secs = Some(self.period_min_secs.map_or(p, |m| m.min(p)));
+        }
+        max(
+            &mut self.late_max_secs,
+            secs(tick.started_ns.saturating_sub(tick.t_ns)),
+        );
+        max(&mut self.read_max_secs, secs(t.read_ns));
+        max(&mut self.control_max_secs, secs(t.control_ns));
+        max(&mut self.write_max_secs, secs(t.write_ns));
+        self.overruns += u64::from(t.overrun);
+        self.ticks += 1;
+    }
+}
+
 /// The result of the whole experiment.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DampReport {
@@ -154,8 +212,22 @@ pub struct DampReport {
     pub interrupted: bool,
     /// Whether a run left the safety envelope (the experiment stopped there).
     pub left_envelope: bool,
+    /// A configuration the device's limits refuse (checked before anything is enabled; no law
+    /// ran): the key, the value and the device's range.
+    #[serde(serialize_with = "refused_text")]
+    pub refused: Option<crate::config::Invalid>,
     /// Messages written per topic.
     pub messages: BTreeMap<String, u64>,
+}
+
+fn refused_text<S: serde::Serializer>(
+    r: &Option<crate::config::Invalid>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match r {
+        Some(e) => s.serialize_some(&e.to_string()),
+        None => s.serialize_none(),
+    }
 }
 
 /// The summary table printed on the terminal.

@@ -11,11 +11,12 @@ use vsa_core::hal::{JointCommand, JointState};
 use vsa_core::model::spring::{Spring, SpringModel};
 use vsa_log::topics::{self, Device, JOINT_STATES, STIFFNESS, Topic};
 use vsa_log::{
-    Channel, ImpactKind as LogImpactKind, JointStates, Recorder, Stiffness, StiffnessSwitch,
-    Timestamp, WriteError,
+    Channel, ImpactKind as LogImpactKind, JointStates, LoopTiming, Recorder, Stiffness,
+    StiffnessSwitch, Timestamp, WriteError,
 };
 
 use super::config::Law;
+use super::summary::LoopStats;
 use crate::device::AppliedImpact;
 use crate::progress::Progress;
 use crate::runner::{Observer, Tick};
@@ -37,6 +38,9 @@ pub struct LawTopics {
     /// `/damp/<law>/impact`: each disturbance the device applied (none on real cubes, which
     /// cannot tell).
     pub impact: Topic<vsa_log::Impact>,
+    /// `/damp/<law>/loop_timing`: every tick's timing (period, lateness, read / control / write
+    /// time, overrun) on the device's clock.
+    pub loop_timing: Topic<LoopTiming>,
 }
 
 /// The topics of `law`'s run on `device`.
@@ -47,6 +51,7 @@ pub fn law_topics(law: Law, device: Device) -> LawTopics {
         stiffness: topics::device_topic(device, STIFFNESS).scoped(&scope),
         switches: Topic::new(format!("{scope}/switches")),
         impact: Topic::new(format!("{scope}/impact")),
+        loop_timing: Topic::new(format!("{scope}/loop_timing")),
     }
 }
 
@@ -56,6 +61,7 @@ pub(super) struct Channels {
     pub stiffness: Channel<Stiffness>,
     pub switches: Channel<StiffnessSwitch>,
     pub impact: Channel<vsa_log::Impact>,
+    pub loop_timing: Channel<LoopTiming>,
 }
 
 impl Channels {
@@ -65,6 +71,7 @@ impl Channels {
             stiffness: rec.channel(&t.stiffness)?,
             switches: rec.channel(&t.switches)?,
             impact: rec.channel(&t.impact)?,
+            loop_timing: rec.channel(&t.loop_timing)?,
         })
     }
 
@@ -116,6 +123,8 @@ pub(super) struct DampObserver<'a> {
     pub spring: SpringModel,
     pub last_cmd_k: Option<f64>,
     pub progress: &'a mut dyn Progress,
+    /// The loop's timing statistics, from every observed tick.
+    pub timing: LoopStats,
 }
 
 impl Observer for DampObserver<'_> {
@@ -189,6 +198,23 @@ impl Observer for DampObserver<'_> {
             }
             self.last_cmd_k = Some(k);
         }
+        let tm = tick.timing;
+        self.timing.add(tick);
+        let secs = |ns: u64| ns as f64 * 1e-9;
+        self.rec.write(
+            self.ch.loop_timing,
+            tick.t_ns,
+            &LoopTiming {
+                timestamp: ts,
+                tick: tick.index,
+                period_secs: (tick.index > 0).then(|| secs(tm.period_ns)),
+                late_secs: secs(tick.started_ns.saturating_sub(tick.t_ns)),
+                read_secs: secs(tm.read_ns),
+                control_secs: secs(tm.control_ns),
+                write_secs: secs(tm.write_ns),
+                overrun: tm.overrun,
+            },
+        )?;
         self.progress.tick();
         Ok(())
     }
