@@ -8,7 +8,7 @@ use serde_json::Value;
 use vsa_log::{Log, read_summary, read_topic};
 
 mod common;
-use common::{finalized_summary, json, out_arg, run, stderr, tmp, vsa};
+use common::{bus_json, finalized_summary, json, out_arg, run, stderr, tmp, vsa};
 
 /// The anticipated law, the one made for the qbmove's slow stiffness actuation, on a virtual
 /// bus: the impact is the experiment's, applied by the virtual cube 0.2 s after its motors go
@@ -17,7 +17,7 @@ use common::{finalized_summary, json, out_arg, run, stderr, tmp, vsa};
 fn a_virtual_bus_applies_and_records_the_experiments_impact() {
     let dir = tmp();
     let out = out_arg(dir.path(), "virtual.mcap");
-    let v = json(&run(&[
+    let v = bus_json(&run(&[
         "damp",
         "--device",
         "virtual",
@@ -179,7 +179,7 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
 #[test]
 fn a_dry_run_never_touches_the_serial_port() {
     let dir = tmp();
-    let v = json(
+    let v = bus_json(
         &vsa()
             .current_dir(dir.path())
             .args([

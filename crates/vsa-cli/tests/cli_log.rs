@@ -392,7 +392,7 @@ fn damp_on_a_bus_killed_with_sigkill_keeps_all_but_the_last_second() {
     // 100 Hz: a 10 ms period gives each request an 8 ms deadline, so the run survives the other
     // tests of this file running at full speed beside it (at 500 Hz, 1.6 ms deadlines, ten
     // missed replies in a row ended it before its first second of log).
-    cmd.args(["damp", "--port", s.path(), "--law", "switching"])
+    cmd.args(["damp", "--port", s.path(), "--yes", "--law", "switching"])
         .args(["--duration", "100", "--rate", "100", "--out"])
         .arg(&path);
     let k = kill_mid_run(

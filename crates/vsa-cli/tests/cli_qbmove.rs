@@ -9,7 +9,7 @@ use serde_json::Value;
 use vsa_sim::qbmove::{FaultConfig, ServeConfig, VirtualBusServer, serve};
 
 mod common;
-use common::{ctrl_c, finalized_summary, json, out_arg, run, stderr, tmp, vsa};
+use common::{bus_json, ctrl_c, finalized_summary, json, out_arg, run, stderr, tmp, vsa};
 
 fn server(ids: &[u8], faults: &str) -> VirtualBusServer {
     let mut config = ServeConfig::with_ids(ids);
@@ -341,10 +341,11 @@ fn the_damping_experiment_runs_through_the_wire() {
     let dir = tmp();
     let out_s = out_arg(dir.path(), "bus.mcap");
     let out = Path::new(&out_s);
-    let v = json(&run(&[
+    let v = bus_json(&run(&[
         "damp",
         "--port",
         s.path(),
+        "--yes",
         "--law",
         "switching",
         "--duration",
@@ -605,7 +606,7 @@ fn ctrl_c_on_a_bus_run_switches_the_motors_off_and_finalizes_the_log() {
     let dir = tmp();
     let out = dir.path().join("int.mcap");
     let child = vsa()
-        .args(["damp", "--port", s.path(), "--law", "switching"])
+        .args(["damp", "--port", s.path(), "--yes", "--law", "switching"])
         .args(["--duration", "100", "--rate", "500", "--json", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())

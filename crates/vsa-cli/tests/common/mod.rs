@@ -35,6 +35,34 @@ pub fn json(o: &Output) -> Value {
     serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
 }
 
+/// The one JSON object of a `vsa damp` run on a bus: exit 0, or 3 ("finished with data loss")
+/// exactly when a law missed ticks (failed reads, which a loaded machine causes now and then).
+pub fn bus_json(o: &Output) -> Value {
+    let code = o.status.code();
+    assert!(matches!(code, Some(0 | 3)), "exit {code:?}: {}", stderr(o));
+    let v: Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
+    let missed: u64 = v["laws"]
+        .as_object()
+        .expect("laws")
+        .values()
+        .map(|l| l["missed_ticks"].as_u64().expect("missed_ticks"))
+        .sum();
+    assert_eq!(
+        code,
+        Some(if missed > 0 { 3 } else { 0 }),
+        "{missed} missed ticks: {}",
+        stderr(o)
+    );
+    if missed > 0 {
+        assert!(
+            stderr(o).contains("finished with data loss"),
+            "{}",
+            stderr(o)
+        );
+    }
+    v
+}
+
 pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
 }
