@@ -12,11 +12,13 @@
 //!
 //! # The loop every runner follows
 //! ```text
-//! set_enabled(true)
-//! loop { t = now_ns(); read(&mut states); cmds = controller(t, &states); command(&cmds);
-//!        wait_until_ns(t + period) }
+//! set_enabled(true); start = now_ns()
+//! for k in 0.. { wait_until_ns(start + k·period); read(&mut states);
+//!                cmds = controller(k·period, &states); command(&cmds) }
 //! set_enabled(false)
 //! ```
+//! Tick `k` is due at `start + k·period` (a deadline schedule: a late tick does not shift the
+//! ones after it); [`crate::run`] is that loop.
 //! A command holds until the next one (zero-order hold).
 //!
 //! # Conventions
