@@ -229,6 +229,7 @@ fn a_failed_connect_reports_every_law_and_logs_why() {
             "damp",
             "--port",
             "/dev/no-such-cube",
+            "--yes",
             "--law",
             "all",
             "--json",

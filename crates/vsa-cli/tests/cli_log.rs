@@ -28,6 +28,10 @@ fn known_schemas() -> HashMap<&'static str, &'static str> {
         (StiffnessSwitch::SCHEMA_NAME, StiffnessSwitch::JSON_SCHEMA),
         (Impact::SCHEMA_NAME, Impact::JSON_SCHEMA),
         (DampSummary::SCHEMA_NAME, DampSummary::JSON_SCHEMA),
+        (
+            vsa_log::LoopTiming::SCHEMA_NAME,
+            vsa_log::LoopTiming::JSON_SCHEMA,
+        ),
     ])
 }
 

@@ -113,7 +113,8 @@ impl Resolved {
                     key,
                     value,
                     format!(
-                        "is beyond {device}'s limits: its {what} range is [{}, {}] (read from the                          device); nothing was commanded",
+                        "is beyond {device}'s limits: its {what} range is [{}, {}] (read from the \
+                         device); nothing was commanded",
                         range.min, range.max
                     ),
                 ))
@@ -580,4 +581,67 @@ pub fn run_with_notes(
         .map(|(t, s)| (t.clone(), s.message_count))
         .collect();
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vsa_core::hal::Interval;
+
+    fn limits(stiffness: Interval, equilibrium: Interval) -> JointLimits {
+        JointLimits {
+            motor_rad: Interval::new(-2.9, 2.9),
+            equilibrium_rad: equilibrium,
+            preset_rad: Interval::new(0.0, 0.5),
+            stiffness_nm_per_rad: stiffness,
+            stiffness_change_time_secs: 0.1,
+        }
+    }
+
+    #[test]
+    fn each_law_is_checked_against_the_limits_it_would_command_beyond() {
+        // The paper's case: k in [0.3, 1] N m/rad, PID at 0.65, target 0.
+        let res = super::super::DampConfig::default()
+            .resolve(false)
+            .expect("valid");
+        let eq = Interval::new(-2.0, 2.0);
+        let narrow = limits(Interval::new(0.3, 0.8), eq);
+        for law in [Law::Kmin, Law::Pid] {
+            assert_eq!(res.check_limits(law, &narrow, "cube 1"), Ok(()), "{law:?}");
+        }
+        for law in [Law::Kmax, Law::Switching, Law::Anticipated] {
+            let e = res
+                .check_limits(law, &narrow, "cube 1")
+                .expect_err("k_max beyond");
+            assert_eq!(e.key, "plant.k_max_nm_per_rad", "{law:?}");
+            assert_eq!(
+                e.to_string(),
+                "plant.k_max_nm_per_rad = 1 is beyond cube 1's limits: its stiffness range is \
+                 [0.3, 0.8] (read from the device); nothing was commanded"
+            );
+        }
+        let stiff = limits(Interval::new(0.7, 2.0), eq);
+        assert_eq!(
+            res.check_limits(Law::Pid, &stiff, "cube 2")
+                .expect_err("pid below")
+                .key,
+            "pid.stiffness_nm_per_rad"
+        );
+        assert_eq!(
+            res.check_limits(Law::Kmin, &stiff, "cube 2")
+                .expect_err("k_min below")
+                .key,
+            "plant.k_min_nm_per_rad"
+        );
+        // The target, for every law.
+        let off = limits(Interval::new(0.1, 2.0), Interval::new(0.5, 1.0));
+        let e = res
+            .check_limits(Law::Kmin, &off, "cube 3")
+            .expect_err("target");
+        assert_eq!(e.key, "target_rad");
+        assert!(
+            e.to_string().contains("equilibrium range is [0.5, 1]"),
+            "{e}"
+        );
+    }
 }
