@@ -453,3 +453,73 @@ fn missed_ticks_finish_the_run_with_exit_code_3() {
     let t = timings(Path::new(&out), "/damp/kmax/loop_timing");
     assert_eq!(t.len() as u64, law["ticks"].as_u64().unwrap());
 }
+
+/// Run `vsa args…` on a terminal (util-linux `script` gives it a pty), answering `answer`.
+fn on_a_terminal(args: &[&str], answer: &str) -> Option<std::process::Output> {
+    use std::io::Write;
+    if !have("script") {
+        return None;
+    }
+    let line = std::iter::once(env!("CARGO_BIN_EXE_vsa"))
+        .chain(args.iter().copied())
+        .collect::<Vec<_>>()
+        .join(" ");
+    let mut child = Command::new("script")
+        .args(["-qec", &line, "/dev/null"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .ok()?;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(answer.as_bytes())
+        .unwrap();
+    Some(child.wait_with_output().unwrap())
+}
+
+#[test]
+fn on_a_terminal_a_real_cube_run_asks_and_moves_only_on_yes() {
+    let s = serve(ServeConfig::with_ids(&[1])).unwrap();
+    let dir = tmp();
+    let out = out_arg(dir.path(), "asked.mcap");
+    let args = [
+        "damp",
+        "--port",
+        s.path(),
+        "--timeout-ms",
+        TIMEOUT,
+        "--law",
+        "kmax",
+        "--rate",
+        "100",
+        "--duration",
+        "0.2",
+        "--out",
+        &out,
+    ];
+    let Some(o) = on_a_terminal(&args, "n\n") else {
+        eprintln!("skipped: util-linux `script` is missing");
+        return;
+    };
+    // `script` puts the terminal's output (both streams) on its stdout.
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{text}");
+    assert!(
+        text.contains("Run kmax on cubes [1] on ")
+            && text.contains("the motors will move. Go? [y/N]"),
+        "{text}"
+    );
+    assert!(text.contains("not confirmed: nothing sent"), "{text}");
+    assert!(!Path::new(&out).exists());
+    assert_eq!(s.counters().requests, 0, "nothing sent on no");
+    let o = on_a_terminal(&args, "y\n").unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{text}");
+    assert!(s.counters().requests > 0);
+    let t = timings(Path::new(&out), "/damp/kmax/loop_timing");
+    assert!(!t.is_empty(), "it ran on yes");
+    assert!(!s.snapshot()[0].motors_on, "and switched the motors off");
+}
