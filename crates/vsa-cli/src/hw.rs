@@ -255,12 +255,17 @@ pub enum ReadError {
     Bus(#[from] QbError),
 }
 
+/// Topic of `vsa read`'s loop timing (`vsa.LoopTiming`, one per successful sample).
+pub const READ_LOOP_TIMING_TOPIC: &str = "/read/loop_timing";
+
 /// `vsa read`'s observer: counts, jitter, the samples and the MCAP messages of every tick.
 struct ReadObserver<'a> {
     ids: &'a [u8],
     rec: Option<&'a mut Recorder>,
     channels: &'a [Channel<JointStates>],
     log: Option<Channel<Log>>,
+    /// `/read/loop_timing`: every successful sample's loop timing.
+    timing: Option<Channel<vsa_log::LoopTiming>>,
     /// Whether the motor currents are read (else they are not recorded as efforts).
     currents: bool,
     keep_samples: bool,
@@ -326,6 +331,9 @@ impl Observer for ReadObserver<'_> {
                 };
                 r.write(self.channels[i], tick.t_ns, &msg)?;
             }
+        }
+        if let (Some(r), Some(ch)) = (self.rec.as_deref_mut(), self.timing) {
+            r.write(ch, tick.t_ns, &crate::runner::loop_timing(tick))?;
         }
         if self.keep_samples {
             self.report.samples.push(sample);
@@ -398,6 +406,7 @@ pub fn read(
     let mut cubes = QbmoveBus::connect(b, &opts.ids, config)?;
     let mut channels = Vec::new();
     let mut log = None;
+    let mut timing = None;
     if let Some(r) = rec.as_mut() {
         let config = ConfigRecord::new()
             .with("port", bus.port.clone())
@@ -410,6 +419,7 @@ pub fn read(
             channels.push(r.channel(topics::device_topic(device, JOINT_STATES))?);
         }
         log = Some(r.channel(topics::log())?);
+        timing = Some(r.channel::<vsa_log::LoopTiming>(READ_LOOP_TIMING_TOPIC)?);
     }
     let mut states = vec![JointState::default(); cubes.joints()];
     let mut obs = ReadObserver {
@@ -417,6 +427,7 @@ pub fn read(
         rec: rec.as_mut(),
         channels: &channels,
         log,
+        timing,
         currents: opts.currents,
         keep_samples: opts.keep_samples,
         report: ReadReport {

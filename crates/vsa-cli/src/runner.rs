@@ -27,7 +27,7 @@ use std::sync::atomic::AtomicBool;
 use vsa_core::control::{JointController, PerJoint};
 use vsa_core::hal::{Actuator, Clock, ErrorKind, JointCommand, JointState};
 use vsa_core::run::{DeviceOp, RunError};
-pub use vsa_core::run::{FailedRead, Observer, RunSpec, Tick, Tolerate};
+pub use vsa_core::run::{FailedRead, Observer, RunSpec, Tick, TickTiming, Tolerate};
 
 /// Why a run failed, typed: when, which kind, in which device operation, and the error itself.
 #[derive(Clone, Debug)]
@@ -183,6 +183,23 @@ where
             overruns: o.overruns,
             missed: o.missed,
         }
+    }
+}
+
+/// The `vsa.LoopTiming` message of `tick` (its [`Tick::timing`] in seconds, its lateness
+/// against its deadline), for the experiments' `…/loop_timing` topics.
+pub fn loop_timing(tick: &Tick<'_>) -> vsa_log::LoopTiming {
+    let t = tick.timing;
+    let secs = |ns: u64| ns as f64 * 1e-9;
+    vsa_log::LoopTiming {
+        timestamp: vsa_log::Timestamp::from_ns(tick.t_ns),
+        tick: tick.index,
+        period_secs: (tick.index > 0).then(|| secs(t.period_ns)),
+        late_secs: secs(tick.started_ns.saturating_sub(tick.t_ns)),
+        read_secs: secs(t.read_ns),
+        control_secs: secs(t.control_ns),
+        write_secs: secs(t.write_ns),
+        overrun: t.overrun,
     }
 }
 

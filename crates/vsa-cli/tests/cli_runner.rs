@@ -523,3 +523,34 @@ fn on_a_terminal_a_real_cube_run_asks_and_moves_only_on_yes() {
     assert!(!t.is_empty(), "it ran on yes");
     assert!(!s.snapshot()[0].motors_on, "and switched the motors off");
 }
+
+#[test]
+fn vsa_read_logs_every_samples_loop_timing() {
+    let s = serve(ServeConfig::with_ids(&[1, 2])).unwrap();
+    let dir = tmp();
+    let out = out_arg(dir.path(), "read.mcap");
+    let v = json(&run(&[
+        "read",
+        "--port",
+        s.path(),
+        "--timeout-ms",
+        TIMEOUT,
+        "--ids",
+        "1,2",
+        "--rate",
+        "100",
+        "--samples",
+        "20",
+        "--out",
+        &out,
+        "--json",
+    ]));
+    let ok = v["ok"].as_u64().unwrap();
+    let t = timings(Path::new(&out), "/read/loop_timing");
+    assert_eq!(t.len() as u64, ok, "one timing per successful sample");
+    let js = read_topic::<vsa_log::JointStates>(Path::new(&out), "/qbmove/2/joint_states").unwrap();
+    assert_eq!(js.messages.len(), t.len());
+    // Two cubes' requests per read; nothing is commanded.
+    assert!(t.iter().all(|m| m.read_secs > 0.0 && m.write_secs == 0.0));
+    assert!(t.iter().all(|m| m.control_secs == 0.0));
+}

@@ -198,22 +198,11 @@ impl Observer for DampObserver<'_> {
             }
             self.last_cmd_k = Some(k);
         }
-        let tm = tick.timing;
         self.timing.add(tick);
-        let secs = |ns: u64| ns as f64 * 1e-9;
         self.rec.write(
             self.ch.loop_timing,
             tick.t_ns,
-            &LoopTiming {
-                timestamp: ts,
-                tick: tick.index,
-                period_secs: (tick.index > 0).then(|| secs(tm.period_ns)),
-                late_secs: secs(tick.started_ns.saturating_sub(tick.t_ns)),
-                read_secs: secs(tm.read_ns),
-                control_secs: secs(tm.control_ns),
-                write_secs: secs(tm.write_ns),
-                overrun: tm.overrun,
-            },
+            &crate::runner::loop_timing(tick),
         )?;
         self.progress.tick();
         Ok(())
