@@ -313,15 +313,16 @@ impl<S: Actuator> Actuator for Device<S> {
         match &mut self.inner {
             Inner::Sim(s) => s.set_enabled(on).map_err(DeviceError::Sim),
             Inner::Bus { cubes, .. } => {
-                // Switching on is idempotent and happens once per run: a reply lost to a stall
-                // of the port (a transient kind) is tried again, twice at most, rather than
-                // losing the run. Switching off is the driver's (it tries every cube).
+                // Switching on and off are idempotent and happen once per run: a reply lost to
+                // a stall of the port (a transient kind; at the end of a run the deadline is
+                // still the control period's) is tried again, twice at most, rather than losing
+                // the run or reporting motors that are off as a failure (the driver tries every
+                // cube each time).
                 let mut attempt = 0;
                 loop {
                     match cubes.set_enabled(on) {
                         Err(e)
-                            if on
-                                && attempt < 2
+                            if attempt < 2
                                 && matches!(
                                     vsa_core::hal::Error::kind(&e),
                                     ErrorKind::Timeout | ErrorKind::Protocol
