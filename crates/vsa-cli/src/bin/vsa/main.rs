@@ -90,12 +90,16 @@ enum Command {
         shell: clap_complete::Shell,
     },
     /// List the serial ports (USB-serial adapters of qbmoves are marked).
+    #[command(after_help = "Examples:\n  vsa ports\n  vsa ports --json")]
     Ports {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
     },
     /// Find the cubes on a bus (pings IDs 1-254, or the given ones).
+    #[command(
+        after_help = "Examples:\n  vsa scan --port /dev/ttyUSB0\n  vsa scan --port /dev/ttyUSB0 --ids 1-10 --json"
+    )]
     Scan {
         #[command(flatten)]
         bus: BusArgs,
@@ -107,8 +111,14 @@ enum Command {
         json: bool,
     },
     /// Ping one cube and report the round trip.
+    #[command(
+        after_help = "Examples:\n  vsa ping --port /dev/ttyUSB0 --id 1\n  vsa ping --port /dev/pts/3 --id 2 --json"
+    )]
     Ping(CubeArgs),
     /// Show a cube's GET_INFO text, its limits and parameters.
+    #[command(
+        after_help = "Examples:\n  vsa info --port /dev/ttyUSB0 --id 1\n  vsa info --port /dev/ttyUSB0 --id 1 --json"
+    )]
     Info(CubeArgs),
     /// Stream the cubes' states (motors, shaft, currents) to the terminal or an MCAP file.
     #[command(
@@ -144,7 +154,10 @@ enum Command {
     },
     /// Command one cube: `--position RAD --stiffness FRACTION` (SET_POS_STIFF) or
     /// `--motors RAD,RAD` (SET_INPUTS). Asks before moving unless `--yes`.
-    #[command(allow_negative_numbers = true)]
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa set --port /dev/ttyUSB0 --id 1 --position 0.2 --stiffness 0.5\n  vsa set --port /dev/ttyUSB0 --id 1 --motors 0.1,-0.1 --yes\n\nThe values are checked against the cube's limits before anything is sent."
+    )]
     Set {
         #[command(flatten)]
         cube: CubeArgs,
@@ -173,6 +186,7 @@ enum Command {
         yes: bool,
     },
     /// Switch a cube's motors on (references first set to the measured positions).
+    #[command(after_help = "Examples:\n  vsa activate --port /dev/ttyUSB0 --id 1")]
     Activate(CubeArgs),
     /// Serve a virtual qbmove bus on a pseudo-terminal (prints its path; Ctrl-C stops it).
     #[command(
@@ -213,6 +227,7 @@ enum Command {
         json: bool,
     },
     /// Switch a cube's motors off.
+    #[command(after_help = "Examples:\n  vsa deactivate --port /dev/ttyUSB0 --id 1")]
     Deactivate(CubeArgs),
     /// Oscillation damping by stiffness switching (D3.2.2 §2): hit a link, compare the laws.
     #[command(
@@ -825,5 +840,42 @@ fn main() -> ExitCode {
             eprintln!("error: {error:#}");
             ExitCode::from(code)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every subcommand (and sub-subcommand) shows examples, and every flag and argument has a
+    /// help text.
+    #[test]
+    fn every_command_has_examples_and_every_flag_a_help() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for sub in cmd.get_subcommands() {
+                let name = format!("{path} {}", sub.get_name());
+                if sub.get_name() == "help" {
+                    continue;
+                }
+                let after = sub
+                    .get_after_help()
+                    .map(|h| h.to_string())
+                    .unwrap_or_default();
+                if !after.contains("Examples:") {
+                    missing.push(format!("{name}: no examples"));
+                }
+                for arg in sub.get_arguments() {
+                    let id = arg.get_id().as_str();
+                    if matches!(id, "help" | "version") {
+                        continue;
+                    }
+                    if arg.get_help().is_none() && arg.get_long_help().is_none() {
+                        missing.push(format!("{name}: {id} has no help"));
+                    }
+                }
+                walk(sub, &name, missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&super::command(), "vsa", &mut missing);
+        assert!(missing.is_empty(), "{missing:#?}");
     }
 }
