@@ -15,6 +15,7 @@ pub mod config;
 pub mod device;
 pub mod experiments;
 pub mod hw;
+pub mod play;
 mod plot;
 pub mod progress;
 pub mod realtime;

@@ -95,12 +95,12 @@ mod writer;
 
 pub use config::ConfigRecord;
 pub use message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY, Timestamp};
-pub use messages::LoopTiming;
 pub use messages::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
     LogLevel, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
 };
+pub use messages::{LoopTiming, PlaySummary};
 pub use reader::{
     ChunkSummary, Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind,
     Stamped, TopicMessages, TopicSummary, Truncated, for_each_message, read_summary, read_topic,

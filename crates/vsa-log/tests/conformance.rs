@@ -783,7 +783,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     .unwrap();
     assert_eq!(n, 15);
     assert_eq!(summary.topics.len(), 15);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 16);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 17);
 }
 
 fn full_loop_timing() -> vsa_log::LoopTiming {
@@ -839,4 +839,47 @@ fn vsa_loop_timing_conforms() {
     let back = vsa_log::read_topic::<LoopTiming>(&path, "/damp/switching/loop_timing").unwrap();
     assert_eq!(back.messages.len(), 1);
     assert_eq!(back.messages[0].message, full_loop_timing());
+}
+
+fn full_play_summary() -> vsa_log::PlaySummary {
+    vsa_log::PlaySummary {
+        timestamp: TS,
+        program: "motors.csv".into(),
+        mode: "motors".into(),
+        joints: 2,
+        rows: 101,
+        duration_secs: 1.0,
+        rate_hz: 200.0,
+        device: "virtual".into(),
+        ticks: 201,
+        missed_ticks: 1,
+        overruns: 3,
+        max_deflection_rad: Some(0.12),
+        completed: true,
+        stop: "completed".into(),
+    }
+}
+
+#[test]
+fn vsa_play_summary_conforms() {
+    use vsa_log::PlaySummary;
+    assert_versioned::<PlaySummary>();
+    assert_valid(&full_play_summary());
+    assert_no_drift(&full_play_summary(), &[]);
+    let none = PlaySummary {
+        max_deflection_rad: None,
+        ..full_play_summary()
+    };
+    let v = assert_valid(&none);
+    assert!(v.get("max_deflection_rad").is_none(), "{v}");
+    let mut bad = serde_json::to_value(full_play_summary()).unwrap();
+    bad["mode"] = json!("torque");
+    assert_invalid::<PlaySummary>(bad);
+    let mut bad = serde_json::to_value(full_play_summary()).unwrap();
+    bad["rate_hz"] = json!(0.0);
+    assert_invalid::<PlaySummary>(bad);
+    assert!(
+        vsa_log::messages::KNOWN_SCHEMAS
+            .contains(&(PlaySummary::SCHEMA_NAME, PlaySummary::SCHEMA_VERSION))
+    );
 }

@@ -19,16 +19,19 @@
 //! | [`ThrowPlanSample`] | `vsa.ThrowPlanSample` | `schemas/vsa/ThrowPlanSample.json` |
 //! | [`ThrowSummary`] | `vsa.ThrowSummary` | `schemas/vsa/ThrowSummary.json` |
 //! | [`LoopTiming`] | `vsa.LoopTiming` | `schemas/vsa/LoopTiming.json` |
+//! | [`PlaySummary`] | `vsa.PlaySummary` | `schemas/vsa/PlaySummary.json` |
 //!
 //! The resolved configuration is not a message but a metadata record:
 //! [`ConfigRecord`](crate::ConfigRecord).
 
 pub mod foxglove;
 pub mod loop_timing;
+pub mod play;
 pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use loop_timing::LoopTiming;
+pub use play::PlaySummary;
 pub use vsa::{
     DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
     ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
@@ -37,7 +40,7 @@ pub use vsa::{
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 16] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 17] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -62,5 +65,6 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 16] = {
         ),
         (ThrowSummary::SCHEMA_NAME, ThrowSummary::SCHEMA_VERSION),
         (LoopTiming::SCHEMA_NAME, LoopTiming::SCHEMA_VERSION),
+        (PlaySummary::SCHEMA_NAME, PlaySummary::SCHEMA_VERSION),
     ]
 };

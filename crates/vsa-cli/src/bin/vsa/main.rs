@@ -20,6 +20,7 @@ mod energy;
 mod ilc;
 mod interrupt;
 mod kick;
+mod play;
 mod progress;
 mod sweep;
 mod throw;
@@ -80,6 +81,13 @@ enum Command {
         after_help = "Examples:\n  vsa sweep examples/experiments/damp.toml --param plant.inertia_kg_m2=0.002:0.006:9\n  vsa sweep examples/experiments/damp.toml \\\n      --param plant.inertia_kg_m2=0.002:0.006:5 --param plant.k_max_nm_per_rad=0.6:1.4:5 --out grid.csv\n  vsa sweep examples/experiments/kick-vsa.toml --param terminal_time_secs=1:3:11 --metric final_speed_rad_per_sec\n  vsa sweep my.toml --param rate_hz=250,500,1000 --jobs 1      # the serial run\n\nThe columns are the parameters, every number of the experiment's summary (`vsa <exp> --json`)\nby dotted path, then `completed` and `error` (docs/sweep.md)."
     )]
     Sweep(Box<sweep::SweepArgs>),
+    /// Play a motor program planned elsewhere (a CSV of time and, per cube, both motor angles
+    /// or the equilibrium and preset) on any device, within its limits, and log the run.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  vsa play program.csv                                   # on the simulated chain\n  vsa play program.csv --device virtual --ids 1,2\n  vsa play program.csv --port /dev/ttyUSB0 --ids 1,2 --rate 200 --out run.mcap\n  vsa play program.csv --check\n\nThe program (docs/play.md):\n  time_secs,joint_1.motor_1_rad,joint_1.motor_2_rad\n  0,0,0\n  1,0.4,0.2\nEvery row is checked against the device's limits before the motors go on."
+    )]
+    Play(Box<play::PlayArgs>),
     /// Print a shell completion script for `vsa` (bash, zsh, fish, elvish, powershell).
     #[command(
         after_help = "Examples:\n  vsa completions bash > ~/.local/share/bash-completion/completions/vsa\n  vsa completions zsh > ~/.zfunc/_vsa       # with fpath+=~/.zfunc in ~/.zshrc\n  vsa completions fish > ~/.config/fish/completions/vsa.fish"
@@ -504,6 +512,7 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
     use vsa_cli::hw;
     match command {
         Command::Sweep(args) => return sweep::run(args),
+        Command::Play(args) => return play::run(args),
         Command::Completions { shell } => {
             // Into memory first: the generator panics on a write error (e.g. `| head`).
             let mut script = Vec::new();
@@ -824,6 +833,9 @@ fn command() -> clap::Command {
             })
         })
         .mut_subcommand("throw", |s| args::with_defaults(s, &ThrowConfig::default()))
+        .mut_subcommand("play", |s| {
+            args::with_defaults(s, &play::PlayDefaults::default())
+        })
 }
 
 fn main() -> ExitCode {
