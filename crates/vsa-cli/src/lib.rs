@@ -17,6 +17,7 @@ pub mod experiments;
 pub mod hw;
 mod plot;
 pub mod progress;
+pub mod report;
 pub mod runner;
 pub mod safety;
 

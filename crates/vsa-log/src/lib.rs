@@ -10,7 +10,8 @@
 //! - [`Recorder`]: the writer, with typed [`Channel<T>`]s (a topic takes only its own type), a
 //!   chunk finished at least once per second of log time (a killed run loses at most about a
 //!   second: see [Durability](Recorder#durability)), `null` never written.
-//! - The reader: [`read_topic`] (typed messages of one topic), [`read_summary`] (topics, counts,
+//! - The reader: [`read_topic`] (typed messages of one topic), [`read_topics`] (of every
+//!   topic a predicate selects, in one pass), [`read_summary`] (topics, counts,
 //!   metadata), [`for_each_message`] (raw payloads); linear, so a log cut short reads up to its
 //!   last complete chunk and says so ([`Truncated`]); typed errors ([`ReadError`]) naming the
 //!   file, the record and the byte offset.
@@ -96,13 +97,14 @@ mod writer;
 pub use config::ConfigRecord;
 pub use message::{MESSAGE_ENCODING, Message, SCHEMA_ENCODING, SCHEMA_VERSION_KEY, Timestamp};
 pub use messages::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
-    ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
-    LogLevel, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
+    DampSummary, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, IlcIteration,
+    IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary,
+    KickSwitch, Log, LogLevel, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
 };
 pub use reader::{
     ChunkSummary, Corruption, Cut, LogSummary, MetadataRecord, RawMessage, ReadError, RecordKind,
     Stamped, TopicMessages, TopicSummary, Truncated, for_each_message, read_summary, read_topic,
+    read_topics,
 };
 pub use writer::{
     Channel, Compression, Recorder, RecorderOptions, RecordingStats, TopicStats, WriteError,

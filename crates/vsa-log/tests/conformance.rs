@@ -11,10 +11,10 @@ use std::collections::BTreeSet;
 
 use serde_json::{Value, json};
 use vsa_log::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
-    ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
-    LogLevel, Message, Recorder, Stiffness, StiffnessSwitch, ThrowPlanSample, ThrowSummary,
-    Timestamp, for_each_message,
+    DampSummary, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, IlcIteration,
+    IlcSample, Impact, ImpactKind, JointState, JointStates, KickInput, KickPlanSample, KickSummary,
+    KickSwitch, Log, LogLevel, Message, Recorder, Stiffness, StiffnessSwitch, ThrowPlanSample,
+    ThrowSummary, Timestamp, for_each_message,
 };
 
 /// A type's schema, checked against its meta-schema and compiled.
@@ -636,6 +636,41 @@ fn vsa_energy_messages_conform() {
     assert_invalid::<EnergySummary>(bad);
 }
 
+fn full_energy_cost_sample() -> EnergyCostSample {
+    EnergyCostSample {
+        timestamp: TS,
+        joint: "joint_1".into(),
+        stiffness_nm_per_rad: 0.8,
+        preset_rad: Some(0.3),
+        preload_rad: Some(1.5),
+        computed_j1: 1.2e-4,
+        computed_j2: 2.5e-3,
+    }
+}
+
+#[test]
+fn vsa_energy_cost_sample_conforms() {
+    assert_versioned::<EnergyCostSample>();
+    assert_valid(&full_energy_cost_sample());
+    assert_no_drift(&full_energy_cost_sample(), &[]);
+    let linear_sea = EnergyCostSample {
+        preset_rad: None,
+        preload_rad: None,
+        ..full_energy_cost_sample()
+    };
+    let v = assert_valid(&linear_sea);
+    assert!(v.get("preset_rad").is_none() && v.get("preload_rad").is_none());
+    let mut bad = serde_json::to_value(full_energy_cost_sample()).unwrap();
+    bad["stiffness_nm_per_rad"] = json!(0.0);
+    assert_invalid::<EnergyCostSample>(bad);
+    let mut bad = serde_json::to_value(full_energy_cost_sample()).unwrap();
+    bad["computed_j2"] = json!(-1.0);
+    assert_invalid::<EnergyCostSample>(bad);
+    let mut bad = serde_json::to_value(full_energy_cost_sample()).unwrap();
+    bad["joint"] = json!("elbow");
+    assert_invalid::<EnergyCostSample>(bad);
+}
+
 fn full_throw_plan_sample() -> ThrowPlanSample {
     ThrowPlanSample {
         timestamp: TS,
@@ -743,6 +778,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
     put!("/ii", full_ilc_iteration());
     put!("/es", full_energy_sample());
     put!("/ey", full_energy_summary());
+    put!("/ec", full_energy_cost_sample());
     put!("/tp", full_throw_plan_sample());
     put!("/ty", full_throw_summary());
     rec.finish().unwrap();
@@ -761,6 +797,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         (IlcIteration::SCHEMA_NAME, IlcIteration::JSON_SCHEMA),
         (EnergySample::SCHEMA_NAME, EnergySample::JSON_SCHEMA),
         (EnergySummary::SCHEMA_NAME, EnergySummary::JSON_SCHEMA),
+        (EnergyCostSample::SCHEMA_NAME, EnergyCostSample::JSON_SCHEMA),
         (ThrowPlanSample::SCHEMA_NAME, ThrowPlanSample::JSON_SCHEMA),
         (ThrowSummary::SCHEMA_NAME, ThrowSummary::JSON_SCHEMA),
     ];
@@ -781,7 +818,7 @@ fn what_the_recorder_writes_validates_against_the_schemas_in_the_file() {
         n += 1;
     })
     .unwrap();
-    assert_eq!(n, 15);
-    assert_eq!(summary.topics.len(), 15);
-    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 15);
+    assert_eq!(n, 16);
+    assert_eq!(summary.topics.len(), 16);
+    assert_eq!(vsa_log::messages::KNOWN_SCHEMAS.len(), 16);
 }

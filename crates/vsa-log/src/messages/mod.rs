@@ -16,6 +16,7 @@
 //! | [`IlcIteration`] | `vsa.IlcIteration` | `schemas/vsa/IlcIteration.json` |
 //! | [`EnergySample`] | `vsa.EnergySample` | `schemas/vsa/EnergySample.json` |
 //! | [`EnergySummary`] | `vsa.EnergySummary` | `schemas/vsa/EnergySummary.json` (with [`EnergyJoint`]) |
+//! | [`EnergyCostSample`] | `vsa.EnergyCostSample` | `schemas/vsa/EnergyCostSample.json` |
 //! | [`ThrowPlanSample`] | `vsa.ThrowPlanSample` | `schemas/vsa/ThrowPlanSample.json` |
 //! | [`ThrowSummary`] | `vsa.ThrowSummary` | `schemas/vsa/ThrowSummary.json` |
 //!
@@ -27,14 +28,14 @@ pub mod vsa;
 
 pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use vsa::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
-    ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
-    ThrowPlanSample, ThrowSummary,
+    DampSummary, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, IlcIteration,
+    IlcSample, Impact, ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness,
+    StiffnessSwitch, ThrowPlanSample, ThrowSummary,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 15] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 16] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -53,6 +54,10 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 15] = {
         (IlcIteration::SCHEMA_NAME, IlcIteration::SCHEMA_VERSION),
         (EnergySample::SCHEMA_NAME, EnergySample::SCHEMA_VERSION),
         (EnergySummary::SCHEMA_NAME, EnergySummary::SCHEMA_VERSION),
+        (
+            EnergyCostSample::SCHEMA_NAME,
+            EnergyCostSample::SCHEMA_VERSION,
+        ),
         (
             ThrowPlanSample::SCHEMA_NAME,
             ThrowPlanSample::SCHEMA_VERSION,

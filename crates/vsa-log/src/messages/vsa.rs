@@ -457,6 +457,36 @@ impl Message for EnergySummary {
     const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/EnergySummary.json");
 }
 
+/// `vsa.EnergyCostSample`: one point of `vsa energy`'s cost curve, `J₁` and `J₂` of one
+/// joint's cycle computed at one spring (the stiffness swept over its range; the PEA's pre-load
+/// held at the optimum's), so a plot shows the optimum against the stiffness (D3.2.2 Fig. 10).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergyCostSample {
+    /// The start of the run (the curve is computed before the cycle runs).
+    pub timestamp: Timestamp,
+    /// The joint (`joint_1`, …).
+    pub joint: Cow<'static, str>,
+    /// The spring's stiffness (N m/rad): `K` for a linear spring, the qbmove's stiffness at zero
+    /// deflection at [`preset_rad`](Self::preset_rad).
+    pub stiffness_nm_per_rad: f64,
+    /// The qbmove's preset `d` (rad); absent for a linear spring.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preset_rad: Option<f64>,
+    /// The PEA's pre-load `q_e` (rad), held at the optimum's; absent for the SEA.
+    #[serde(default, skip_serializing_if = "absent")]
+    pub preload_rad: Option<f64>,
+    /// `J₁ = ∫(τ θ̇)² dt` of the cycle with this spring (W² s).
+    pub computed_j1: f64,
+    /// `J₂ = ∫τ² dt` of the cycle with this spring (N² m² s).
+    pub computed_j2: f64,
+}
+
+impl Message for EnergyCostSample {
+    const SCHEMA_NAME: &'static str = "vsa.EnergyCostSample";
+    const SCHEMA_VERSION: u32 = 1;
+    const JSON_SCHEMA: &'static str = include_str!("../../schemas/vsa/EnergyCostSample.json");
+}
+
 /// `vsa.ThrowPlanSample`: one joint of a planned throw (`vsa throw`) at one control step: the
 /// link state the iLQR's model predicts and, for the VSA and the SEA, the embedded servo states
 /// and the commands held over the step. The commands are absent on the last step (`T`, which

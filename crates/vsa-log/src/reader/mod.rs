@@ -369,17 +369,54 @@ pub fn read_topic<T: Message>(
     let path = path.as_ref();
     let topic: Topic<T> = topic.into();
     let topic = topic.name();
-    let mut ids = BTreeSet::new();
-    let mut version = None;
-    let mut messages = Vec::new();
+    let (mut found, all_topics, truncated) = read_selected::<T>(path, &mut |t| t == topic)?;
+    match found.pop() {
+        Some(messages) => Ok(messages),
+        None => Err(ReadError::NoSuchTopic {
+            path: path.to_owned(),
+            topic: topic.to_owned(),
+            topics: all_topics.into_iter().collect(),
+            truncated,
+        }),
+    }
+}
+
+/// Reads, in one pass over the file, every topic whose name `select` accepts, each as `T`,
+/// in the order their channels appear: `read_topics::<Stiffness>(path, |t| t.ends_with("/stiffness"))`.
+/// A file without such a topic gives an empty list (not an error).
+///
+/// Refuses a selected topic whose schema is not `T`'s ([`ReadError::SchemaMismatch`]) or whose
+/// schema version is newer than `T::SCHEMA_VERSION` ([`ReadError::NewerSchema`]), like
+/// [`read_topic`]; a file cut short gives each topic's messages of its complete records and
+/// [`TopicMessages::truncated`].
+pub fn read_topics<T: Message>(
+    path: impl AsRef<Path>,
+    mut select: impl FnMut(&str) -> bool,
+) -> Result<Vec<TopicMessages<T>>, ReadError> {
+    read_selected::<T>(path.as_ref(), &mut select).map(|(found, _, _)| found)
+}
+
+/// What [`read_selected`] found: the selected topics' messages, every topic of the file, and
+/// whether it was cut short.
+type Selected<T> = (Vec<TopicMessages<T>>, BTreeSet<String>, bool);
+
+/// The selected topics' messages, every topic of the file, and whether it was cut short.
+fn read_selected<T: Message>(
+    path: &Path,
+    select: &mut dyn FnMut(&str) -> bool,
+) -> Result<Selected<T>, ReadError> {
+    // Channel id -> index into `found`.
+    let mut ids: HashMap<u16, usize> = HashMap::new();
+    let mut found: Vec<TopicMessages<T>> = Vec::new();
     let mut all_topics = BTreeSet::new();
     let end = scan(path, &mut |event| {
         match event {
             Event::Channel { channel, offset } => {
                 all_topics.insert(channel.topic.clone());
-                if channel.topic != topic {
+                if !select(&channel.topic) {
                     return Ok(());
                 }
+                let topic = &channel.topic;
                 if channel.schema_name != T::SCHEMA_NAME {
                     return Err(ReadError::SchemaMismatch {
                         path: path.to_owned(),
@@ -402,51 +439,56 @@ pub fn read_topic<T: Message>(
                         supported: T::SCHEMA_VERSION,
                     });
                 }
-                version = v;
-                ids.insert(channel.id);
+                // Two channels on one topic (not written by us) share its entry.
+                let index = match found.iter().position(|m| &m.topic == topic) {
+                    Some(i) => i,
+                    None => {
+                        found.push(TopicMessages {
+                            path: path.to_owned(),
+                            topic: topic.to_owned(),
+                            schema_version: v,
+                            messages: Vec::new(),
+                            truncated: None,
+                        });
+                        found.len() - 1
+                    }
+                };
+                ids.insert(channel.id, index);
             }
             Event::Message {
                 channel,
                 message,
                 offset,
                 ..
-            } if ids.contains(&channel.id) => {
-                let decoded = serde_json::from_slice::<T>(message.data).map_err(|source| {
-                    ReadError::Decode {
-                        path: path.to_owned(),
-                        topic: topic.to_owned(),
-                        offset,
+            } => {
+                if let Some(&index) = ids.get(&channel.id) {
+                    let decoded = serde_json::from_slice::<T>(message.data).map_err(|source| {
+                        ReadError::Decode {
+                            path: path.to_owned(),
+                            topic: channel.topic.clone(),
+                            offset,
+                            sequence: message.sequence,
+                            schema_name: T::SCHEMA_NAME,
+                            source,
+                        }
+                    })?;
+                    found[index].messages.push(Stamped {
+                        log_time_ns: message.log_time,
+                        publish_time_ns: message.publish_time,
                         sequence: message.sequence,
-                        schema_name: T::SCHEMA_NAME,
-                        source,
-                    }
-                })?;
-                messages.push(Stamped {
-                    log_time_ns: message.log_time,
-                    publish_time_ns: message.publish_time,
-                    sequence: message.sequence,
-                    message: decoded,
-                });
+                        message: decoded,
+                    });
+                }
             }
             _ => {}
         }
         Ok(())
     })?;
-    if ids.is_empty() {
-        return Err(ReadError::NoSuchTopic {
-            path: path.to_owned(),
-            topic: topic.to_owned(),
-            topics: all_topics.into_iter().collect(),
-            truncated: end.truncated.is_some(),
-        });
+    let truncated = end.truncated.is_some();
+    for m in &mut found {
+        m.truncated.clone_from(&end.truncated);
     }
-    Ok(TopicMessages {
-        path: path.to_owned(),
-        topic: topic.to_owned(),
-        schema_version: version,
-        messages,
-        truncated: end.truncated,
-    })
+    Ok((found, all_topics, truncated))
 }
 
 /// What the file holds: topics with their schemas, versions and message counts, metadata

@@ -20,6 +20,7 @@ mod ilc;
 mod interrupt;
 mod kick;
 mod progress;
+mod report;
 mod throw;
 
 #[derive(Parser)]
@@ -199,6 +200,12 @@ enum Command {
         after_help = "Examples:\n  vsa throw                                   # VSA, SEA at 5 presets, rigid; throw.mcap and throw.png\n  vsa throw --json\n  vsa throw --bandwidth paper --variants vsa,sea\n  vsa throw --steps 50 --sea-presets 0.3,0.575 --max-iterations 60 --out quick.mcap\n\nThe defaults are the issue's arm: link 1 0.10 m with the elbow cube (0.6 kg), link 2 a 0.15 m rod\n(0.05 kg) with a 0.06 kg ball, hanging at q = 0, shoulder 1.0 m above the floor; motors ±2.876 rad\nand 8 rad/s, presets in [0, 0.575] rad; T = 1 s in 200 steps (docs/throw-cli.md)."
     )]
     Throw(Box<throw::ThrowArgs>),
+    /// Report an experiment's log: print its summary (read back from the log), write PNG plots
+    /// of what the experiment is about and, with `--html`, one self-contained page.
+    #[command(
+        after_help = "Examples:\n  vsa report damp.mcap                  # the table; damp_report/damp_response.png\n  vsa report kick.mcap --out plots --html\n  vsa report throw.mcap --json\n\nA log cut short (Ctrl-C, SIGKILL) is reported with what it holds and a warning (exit 0).\nExit codes: 0 ok, 1 error, 2 not an experiment's log (or a newer schema, or no such file)."
+    )]
+    Report(report::ReportArgs),
 }
 
 /// How to reach a qbmove bus.
@@ -543,6 +550,7 @@ fn run(command: &Command, matches: &clap::ArgMatches) -> Result<u8, Failure> {
                 .ok_or_else(|| failure(anyhow::anyhow!("no kick arguments")))?;
             return kick::run(args, sub);
         }
+        Command::Report(args) => return report::run(args),
         Command::Throw(args) => {
             let sub = matches
                 .subcommand_matches("throw")

@@ -33,7 +33,7 @@ use vsa_core::control::energy::coefficients::cycle_coefficients;
 use vsa_core::control::energy::dynamics::{arm_cycle_fdd, arm_inverse_dynamics, sample_arm_cycle};
 use vsa_core::control::energy::error::EnergyError;
 use vsa_core::control::energy::optimal::{
-    Cost, CycleSamples, PreloadBounds, StiffnessBounds, pea_nonlinear_cost,
+    Cost, CycleSamples, PreloadBounds, SpringCurve, StiffnessBounds, pea_nonlinear_cost,
     pea_nonlinear_optimum_with_preload, pea_optimum, sea_nonlinear_cost, sea_nonlinear_motor,
     sea_nonlinear_optimum, sea_optimum,
 };
@@ -43,8 +43,8 @@ use vsa_core::control::energy::{PeaCoefficients, SeaCoefficients};
 use vsa_core::model::arm::{Link, PlanarArm};
 use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 use vsa_log::{
-    ConfigRecord, EnergyJoint, EnergySample, EnergySummary, Log, LogLevel, Recorder, Timestamp,
-    WriteError,
+    ConfigRecord, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, Log, LogLevel,
+    Recorder, Timestamp, WriteError,
 };
 use vsa_sim::energy::{
     Actuation, Desired, Effort, Gains, Run, TORQUE_CONSTANT_NM_PER_A, TrackSample, track_observed,
@@ -553,6 +553,71 @@ fn peak_torques(
     Ok((with_spring, rigid))
 }
 
+/// Points of the cost curves on `/energy/cost/joint_<n>`.
+pub const COST_CURVE_POINTS: usize = 201;
+
+/// Joint `j`'s `J₁` and `J₂` over [`COST_CURVE_POINTS`] springs: a linear spring's stiffness
+/// spaced geometrically over `[k_min, k_max]` (from the cycle's coefficients `coeffs`), or the
+/// qbmove's preset spaced evenly over its range (the nonlinear cost of Remark 4); the PEA's
+/// pre-load held at the optimum's.
+fn cost_curve(
+    res: &Resolved,
+    cycle: &Cycle,
+    j: usize,
+    answer: &JointAnswer,
+    coeffs: Option<&(SeaCoefficients, PeaCoefficients)>,
+) -> Result<Vec<EnergyCostSample>, EnergyRunError> {
+    let cfg = &res.config;
+    let qe = answer.optimal_preload_rad;
+    let joint = format!("joint_{}", j + 1);
+    let last = (COST_CURVE_POINTS - 1) as f64;
+    let mut out = Vec::with_capacity(COST_CURVE_POINTS);
+    match (cfg.spring, coeffs) {
+        (SpringKind::Linear, Some((sea, pea))) => {
+            let (lo, hi) = (cfg.k_min_nm_per_rad, cfg.k_max_nm_per_rad);
+            for i in 0..COST_CURVE_POINTS {
+                let k = lo * (hi / lo).powf(i as f64 / last);
+                let (j1, j2) = match (cfg.actuation, qe) {
+                    (ActuationKind::Pea, Some(q)) => (pea.j1(k, q), pea.j2(k, q)),
+                    _ => (sea.j1(k), sea.j2(k)),
+                };
+                out.push(EnergyCostSample {
+                    timestamp: Timestamp::from_ns(0),
+                    joint: joint.clone().into(),
+                    stiffness_nm_per_rad: k,
+                    preset_rad: None,
+                    preload_rad: qe,
+                    computed_j1: j1,
+                    computed_j2: j2,
+                });
+            }
+        }
+        _ => {
+            let spring = QbmoveSpring::PAPER_EQ_87;
+            let (lo, hi) = spring.parameter_range();
+            let s = cycle.joint(j);
+            let jm = res.motor_inertia_kg_m2[j];
+            for i in 0..COST_CURVE_POINTS {
+                let d = lo + (hi - lo) * i as f64 / last;
+                let at = |cost| match (cfg.actuation, qe) {
+                    (ActuationKind::Pea, Some(q)) => pea_nonlinear_cost(&spring, d, q, &s, cost),
+                    _ => sea_nonlinear_cost(&spring, d, &s, jm, cost),
+                };
+                out.push(EnergyCostSample {
+                    timestamp: Timestamp::from_ns(0),
+                    joint: joint.clone().into(),
+                    stiffness_nm_per_rad: spring.stiffness_at_zero(d),
+                    preset_rad: Some(d),
+                    preload_rad: qe,
+                    computed_j1: at(Cost::SquaredPower)?,
+                    computed_j2: at(Cost::SquaredTorque)?,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn log_line(level: LogLevel, t_ns: u64, message: String) -> Log {
     Log {
         timestamp: Timestamp::from_ns(t_ns),
@@ -757,6 +822,14 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
         .map(|j| rec.channel::<EnergySample>(format!("/energy/joint_{j}")))
         .collect::<Result<Vec<_>, _>>()?;
     let summary_ch = rec.channel::<EnergySummary>("/energy/summary")?;
+    let cost_ch = (1..=N)
+        .map(|j| rec.channel::<EnergyCostSample>(format!("/energy/cost/joint_{j}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    for (j, ch) in cost_ch.iter().enumerate() {
+        for sample in cost_curve(res, cycle, j, &answers[j], coeffs.get(j))? {
+            rec.write(*ch, 0, &sample)?;
+        }
+    }
     for (name, j) in &report.joints {
         let a = &j.answer;
         let mut line = format!(

@@ -1,0 +1,204 @@
+//! The HTML page of a report: one self-contained file, the PNGs embedded as base64 data URIs,
+//! the summary tables and the warnings, every text escaped.
+//!
+//! The layout is fixed so that where each plot lands on the page is known (and checked in a
+//! headless browser's screenshot by the tests): the page has no margin, a header box of
+//! [`HEADER_HEIGHT_PX`] (title, file, warnings; scrolls if longer), then each PNG at its own
+//! size, one under the other, from the left edge; the tables follow.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{PixelRect, PlotFile, Report, ReportError};
+
+/// The header box's height (px).
+pub const HEADER_HEIGHT_PX: i32 = 220;
+
+/// Where a PNG's plotting areas land on the page (CSS px from its top left), from
+/// [`write_html`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HtmlLayout {
+    /// The page's width needed to show the plots (px).
+    pub width_px: u32,
+    /// Where the tables start (px): the height the plots need.
+    pub plots_end_px: i32,
+    /// Every plotting area of every PNG, in page coordinates, in order.
+    pub plot_areas_px: Vec<PixelRect>,
+}
+
+/// `s` escaped for HTML text and attribute values.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Standard base64 (RFC 4648 §4, with `=` padding).
+pub fn base64(bytes: &[u8]) -> String {
+    const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            chunk.get(1).copied().unwrap_or(0),
+            chunk.get(2).copied().unwrap_or(0),
+        ];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        let sextet = |shift: u32| char::from(ABC[((n >> shift) & 63) as usize]);
+        out.push(sextet(18));
+        out.push(sextet(12));
+        out.push(if chunk.len() > 1 { sextet(6) } else { '=' });
+        out.push(if chunk.len() > 2 { sextet(0) } else { '=' });
+    }
+    out
+}
+
+/// Writes the page of `report` with the PNGs `pngs` (from [`write_pngs`](super::write_pngs))
+/// to `path`; returns where the plots are on it.
+pub fn write_html(
+    report: &Report,
+    pngs: &[PlotFile],
+    path: &Path,
+) -> Result<HtmlLayout, ReportError> {
+    let title = format!(
+        "vsa report: {} ({})",
+        report.experiment,
+        report.path.display()
+    );
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n\
+         <style>\n\
+         html, body {{ margin: 0; padding: 0; background: #fff; color: #111; font-family: sans-serif; }}\n\
+         #header {{ box-sizing: border-box; height: {HEADER_HEIGHT_PX}px; overflow: auto; padding: 12px 16px; border-bottom: 1px solid #ccc; }}\n\
+         h1 {{ font-size: 20px; margin: 0 0 6px 0; }}\n\
+         .meta {{ font-size: 13px; color: #444; margin: 0 0 6px 0; }}\n\
+         .warnings {{ background: #fff4d6; border: 1px solid #e0a800; padding: 6px 10px; margin: 6px 0; font-size: 13px; }}\n\
+         .warnings li {{ margin: 2px 0; }}\n\
+         img.plot {{ display: block; margin: 0; padding: 0; border: 0; }}\n\
+         #tables {{ padding: 12px 16px; }}\n\
+         table {{ border-collapse: collapse; margin: 8px 0 18px 0; font-size: 13px; }}\n\
+         caption {{ text-align: left; font-weight: bold; padding: 4px 0; }}\n\
+         th, td {{ border: 1px solid #bbb; padding: 3px 8px; text-align: right; }}\n\
+         th:first-child, td:first-child {{ text-align: left; }}\n\
+         th {{ background: #eee; }}\n\
+         </style>\n</head>\n<body>\n<div id=\"header\">\n<h1>{}</h1>\n",
+        escape(&title),
+        escape(&title)
+    );
+    let _ = writeln!(
+        h,
+        "<p class=\"meta\">{} messages read{}{}</p>",
+        report.message_count,
+        report
+            .vsa_version
+            .as_deref()
+            .map(|v| format!("; written by vsa {}", escape(v)))
+            .unwrap_or_default(),
+        if report.truncated {
+            "; <strong>the log was cut short</strong>"
+        } else {
+            ""
+        }
+    );
+    if !report.warnings.is_empty() {
+        h.push_str("<div class=\"warnings\"><strong>Warnings</strong><ul>\n");
+        for w in &report.warnings {
+            let _ = writeln!(h, "<li>{}</li>", escape(w));
+        }
+        h.push_str("</ul></div>\n");
+    }
+    h.push_str("</div>\n<div id=\"plots\">\n");
+    let mut layout = HtmlLayout {
+        width_px: 0,
+        plots_end_px: HEADER_HEIGHT_PX,
+        plot_areas_px: Vec::new(),
+    };
+    for (png, fig) in pngs.iter().zip(&report.figures) {
+        let bytes = std::fs::read(&png.path).map_err(|source| ReportError::Write {
+            path: png.path.clone(),
+            source,
+        })?;
+        let _ = writeln!(
+            h,
+            "<img class=\"plot\" width=\"{}\" height=\"{}\" alt=\"{}\" src=\"data:image/png;base64,{}\">",
+            png.width_px,
+            png.height_px,
+            escape(&fig.title),
+            base64(&bytes)
+        );
+        let top = layout.plots_end_px;
+        layout
+            .plot_areas_px
+            .extend(png.plot_areas_px.iter().map(|r| PixelRect {
+                y0: r.y0 + top,
+                y1: r.y1 + top,
+                ..*r
+            }));
+        layout.plots_end_px += png.height_px as i32;
+        layout.width_px = layout.width_px.max(png.width_px);
+    }
+    h.push_str("</div>\n<div id=\"tables\">\n");
+    for t in &report.tables {
+        let _ = write!(h, "<table>\n<caption>{}</caption>\n<tr>", escape(&t.title));
+        for c in &t.columns {
+            let _ = write!(h, "<th>{}</th>", escape(c));
+        }
+        h.push_str("</tr>\n");
+        for r in &t.rows {
+            h.push_str("<tr>");
+            for c in r {
+                let _ = write!(h, "<td>{}</td>", escape(c));
+            }
+            h.push_str("</tr>\n");
+        }
+        h.push_str("</table>\n");
+    }
+    h.push_str("</div>\n</body>\n</html>\n");
+    std::fs::write(path, h).map_err(|source| ReportError::Write {
+        path: path.to_owned(),
+        source,
+    })?;
+    Ok(layout)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_rfc_4648_test_vectors() {
+        for (input, want) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(input.as_bytes()), want, "{input:?}");
+        }
+        assert_eq!(base64(&[0xff, 0xfe, 0x00]), "//4A");
+    }
+
+    #[test]
+    fn escape_covers_markup_and_quotes() {
+        assert_eq!(
+            escape(r#"<b a="1">x & 'y'</b>"#),
+            "&lt;b a=&quot;1&quot;&gt;x &amp; &#39;y&#39;&lt;/b&gt;"
+        );
+    }
+}
