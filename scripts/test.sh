@@ -4,19 +4,21 @@
 #   scripts/test.sh
 #
 # Installs what it needs when missing (rustfmt/clippy components, the thumbv7em-none-eabihf
-# target, qemu-system-arm, a Python venv with the `mcap` reader, `jsonschema`, `control` and
+# target, qemu-system-arm, chromium, a Python venv with the `mcap` reader, `jsonschema`, `control` and
 # `scipy` in .venv), then runs, building
 # each thing once and reusing it:
 #   1. cargo fmt --check (workspace and firmware)
 #   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target), and
 #      cargo doc with warnings denied (no broken intra-doc links)
-#   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end)
+#   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end,
+#      `vsa report`'s HTML page rendered in headless Chromium)
 #   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
 #      the no_std build of vsa-core for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
 #   6. `vsa damp`, `vsa kick`, `vsa ilc`, `vsa energy` and `vsa throw` write MCAPs that Python's `mcap` package reads back with the
 #      expected topics, schemas and message counts, every message valid against its schema file
-#      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas)
+#      (Python's `jsonschema`: Foxglove's official schemas, our vsa.* schemas); the logs of
+#      `vsa damp` runs stopped by SIGINT and SIGKILL are read by it too
 #   7. the steady-state LQR of vsa-core against python-control's `control.lqr` (K, S and the
 #      closed-loop eigenvalues on systems of every size up to 8 states x 4 inputs)
 #   8. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
@@ -42,6 +44,11 @@ if ! command -v qemu-system-arm >/dev/null; then
     as_root apt-get update -qq
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends qemu-system-arm
 fi
+# Headless Chromium renders `vsa report --html` in cli_report.rs (VSA_REQUIRE_CHROMIUM below).
+if ! command -v chromium >/dev/null; then
+    as_root apt-get update -qq
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core
+fi
 VENV="$ROOT/.venv"
 if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
@@ -60,8 +67,8 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo doc -D warnings (every crate, every feature: no broken links)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --all-features --no-deps -q
 
-step "cargo test (workspace)"
-cargo test --workspace
+step "cargo test (workspace; the HTML report in headless Chromium is required)"
+VSA_REQUIRE_CHROMIUM=1 cargo test --workspace
 
 step "vsa-core with its alloc feature (Box<T> controllers, Vec<J> in PerJoint)"
 cargo clippy -p vsa-core --features alloc --all-targets -- -D warnings
@@ -104,6 +111,10 @@ step "vsa throw -> MCAP read back by Python's mcap, every message validated with
 cargo run -q -p vsa-cli --bin vsa -- throw --steps 200 --sea-presets 0.575 --max-iterations 30 --quiet \
     --out target/ci/throw.mcap --plot target/ci/throw.png > /dev/null
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/throw.mcap --expect tests/python/throw_expect.json
+
+step "logs cut short by SIGINT and SIGKILL (kept by cli_report.rs) read by Python's mcap"
+"$VENV/bin/python" tests/python/check_cut_logs.py \
+    --interrupted target/ci/report/interrupted.mcap --killed target/ci/report/killed.mcap
 
 step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m 1..4)"
 cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json

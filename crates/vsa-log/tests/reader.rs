@@ -426,3 +426,53 @@ fn logs_of_the_old_recorder_still_read() {
     let j = &got.messages[0].message.joints[0];
     assert_eq!((j.position, j.velocity, j.effort), (Some(0.5), None, None));
 }
+
+#[test]
+fn read_topics_reads_every_selected_topic_in_one_pass_like_read_topic() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("many.mcap");
+    let mut rec = Recorder::create(&path).unwrap();
+    let a = rec.channel::<JointStates>("/a/joint_states").unwrap();
+    let b = rec.channel::<JointStates>("/b/joint_states").unwrap();
+    let s = rec.channel::<Stiffness>("/a/stiffness").unwrap();
+    for i in 0..2500_u64 {
+        rec.write(a, i * 1_000_000, &joint_states(i)).unwrap();
+        if i % 2 == 0 {
+            rec.write(b, i * 1_000_000, &joint_states(i)).unwrap();
+        }
+        rec.write(s, i * 1_000_000, &Stiffness::default()).unwrap();
+    }
+    rec.finish().unwrap();
+    let got = vsa_log::read_topics::<JointStates>(&path, |t| t.ends_with("/joint_states")).unwrap();
+    let names: Vec<&str> = got.iter().map(|t| t.topic.as_str()).collect();
+    assert_eq!(names, ["/a/joint_states", "/b/joint_states"]);
+    assert_eq!(
+        got[0],
+        read_topic::<JointStates>(&path, "/a/joint_states").unwrap()
+    );
+    assert_eq!(
+        got[1],
+        read_topic::<JointStates>(&path, "/b/joint_states").unwrap()
+    );
+    assert_eq!(got[1].messages.len(), 1250);
+    // Nothing selected: an empty list; a selected topic of another type: the typed error.
+    assert!(
+        vsa_log::read_topics::<JointStates>(&path, |t| t == "/c")
+            .unwrap()
+            .is_empty()
+    );
+    match vsa_log::read_topics::<JointStates>(&path, |t| t.starts_with("/a/")) {
+        Err(ReadError::SchemaMismatch { topic, found, .. }) => {
+            assert_eq!(topic, "/a/stiffness");
+            assert_eq!(found, "vsa.Stiffness");
+        }
+        other => panic!("{other:?}"),
+    }
+    // Cut short: every topic says so.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let got = vsa_log::read_topics::<JointStates>(&cut, |t| t.ends_with("/joint_states")).unwrap();
+    assert!(got.iter().all(|t| t.truncated.is_some()));
+    assert!(got[0].messages.len() < 2500);
+}

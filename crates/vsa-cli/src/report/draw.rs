@@ -201,10 +201,10 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<PixelRect, String> {
                 .map_err(err)?,
             Stroke::Dots => {
                 chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(1)))
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                     .map_err(err)?;
                 chart
-                    .draw_series(pts.into_iter().map(|q| Circle::new(q, 4, c.filled())))
+                    .draw_series(pts.into_iter().map(|q| Circle::new(q, 5, c.filled())))
                     .map_err(err)?
             }
         };

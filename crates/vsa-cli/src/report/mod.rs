@@ -206,7 +206,7 @@ pub enum Stroke {
     Solid,
     /// A dashed line.
     Dashed,
-    /// Dots at the points (with a thin line between them).
+    /// Dots at the points, joined by a line.
     Dots,
 }
 
