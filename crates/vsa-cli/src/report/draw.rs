@@ -156,7 +156,11 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<PixelRect, String> {
         .y_label_area_size(80)
         .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)
         .map_err(err)?;
-    let log_fmt = |v: &f64| format!("{:.1e}", 10f64.powf(*v));
+    // Tick labels of a logarithmic axis: more digits when the axis spans under a decade.
+    let digits = |lo: f64, hi: f64| if hi - lo < 1.0 { 2 } else { 1 };
+    let (dx, dy) = (digits(x_lo, x_hi), digits(y_lo, y_hi));
+    let log_x_fmt = move |v: &f64| format!("{:.*e}", dx, 10f64.powf(*v));
+    let log_y_fmt = move |v: &f64| format!("{:.*e}", dy, 10f64.powf(*v));
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
@@ -165,10 +169,10 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<PixelRect, String> {
         .light_line_style(RGBColor(238, 238, 238))
         .bold_line_style(RGBColor(215, 215, 215));
     if p.log_y {
-        mesh.y_label_formatter(&log_fmt);
+        mesh.y_label_formatter(&log_y_fmt);
     }
     if p.log_x {
-        mesh.x_label_formatter(&log_fmt);
+        mesh.x_label_formatter(&log_x_fmt);
     }
     mesh.draw().map_err(err)?;
     if let Some(b) = &p.band {

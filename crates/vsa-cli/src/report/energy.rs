@@ -82,9 +82,14 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
     let mut cost_panels = Vec::new();
     for (i, c) in curves.iter().enumerate() {
         let joint = c.topic.trim_start_matches("/energy/cost/");
+        let qbmove = c.messages.iter().any(|m| m.message.preset_rad.is_some());
         let mut p = Panel::new(
             format!("{joint}: the cost {index_name} against the spring's stiffness"),
-            "stiffness K (N m/rad)",
+            if qbmove {
+                "qbmove stiffness at zero deflection over its preset range (N m/rad)"
+            } else {
+                "stiffness K (N m/rad)"
+            },
             &format!("{} ({unit})", if j2 { "J2" } else { "J1" }),
         );
         p.log_x = true;

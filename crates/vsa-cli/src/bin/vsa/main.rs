@@ -270,7 +270,7 @@ pub(crate) fn failure(error: impl Into<anyhow::Error>) -> Failure {
     }
 }
 
-/// How an experiment's run ended, for [`report`].
+/// How an experiment's run ended, for [`report()`].
 pub(crate) struct Ending<'a> {
     /// The stop flag ended it.
     pub interrupted: bool,
