@@ -135,6 +135,10 @@ pub struct Table {
     pub columns: Vec<String>,
     /// Rows, each as long as `columns`.
     pub rows: Vec<Vec<String>>,
+    /// In the text form, numbers right-aligned (a table of columns) or every cell left-aligned
+    /// (a list of key/value pairs).
+    #[serde(skip)]
+    pub numbers_right: bool,
 }
 
 impl Table {
@@ -143,12 +147,14 @@ impl Table {
             title: title.into(),
             columns: columns.iter().map(|c| (*c).to_owned()).collect(),
             rows: Vec::new(),
+            numbers_right: true,
         }
     }
 
     /// A two-column table of ordered key/value pairs.
     fn pairs(title: impl Into<String>, pairs: Vec<(&str, String)>) -> Self {
         let mut t = Self::new(title, &["quantity", "value"]);
+        t.numbers_right = false;
         t.rows = pairs
             .into_iter()
             .map(|(k, v)| vec![k.to_owned(), v])
@@ -176,7 +182,7 @@ impl Table {
                     .chars()
                     .next()
                     .is_some_and(|ch| ch.is_ascii_digit() || ch == '-' || ch == '+');
-                if i == 0 || !numeric {
+                if i == 0 || !numeric || !self.numbers_right {
                     s.push_str(c);
                     s.extend(std::iter::repeat_n(' ', pad));
                 } else {
@@ -535,4 +541,46 @@ fn fixed(v: Option<f64>, digits: usize) -> String {
 /// A number for a table in scientific notation: `-` when absent.
 fn sci(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_owned(), |x| format!("{x:.3e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_align_numbers_right_and_pairs_left() {
+        let mut t = Table::new("laws", &["law", "settling (s)", "stop"]);
+        t.rows
+            .push(vec!["kmin".into(), "2.240".into(), "completed".into()]);
+        t.rows
+            .push(vec!["switching".into(), "-".into(), "interrupted".into()]);
+        assert_eq!(
+            t.to_text(),
+            "laws\nlaw        settling (s)  stop\nkmin              2.240  completed\nswitching             -  interrupted\n"
+        );
+        let p = Table::pairs(
+            "kick",
+            vec![("rate (Hz)", "1000".into()), ("stop", "completed".into())],
+        );
+        assert_eq!(
+            p.to_text(),
+            "kick\nquantity   value\nrate (Hz)  1000\nstop       completed\n"
+        );
+    }
+
+    #[test]
+    fn a_log_that_is_not_an_experiments_is_a_usage_error() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("read.mcap");
+        let mut rec = vsa_log::Recorder::create(&path).expect("create");
+        rec.config(&vsa_log::ConfigRecord::new().with("port", "/dev/ttyUSB0"))
+            .expect("config");
+        rec.finish().expect("finish");
+        let e = load(&path).expect_err("no experiment");
+        assert!(e.is_usage());
+        assert!(matches!(&e, ReportError::NoExperiment { keys, .. } if keys == &["port"]));
+        assert!(e.to_string().contains(&*path.to_string_lossy()));
+        let e = load(dir.path().join("none.mcap")).expect_err("no file");
+        assert!(e.is_usage(), "{e}");
+    }
 }
