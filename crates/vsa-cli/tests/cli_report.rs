@@ -491,8 +491,10 @@ fn damp_on_the_virtual_bus(path: &Path) -> Child {
             // Not this test's concern (a stalled reply can spike the velocity estimate).
             "--max-shaft-speed",
             "500",
+            // Constant stiffness: at 200 Hz over the bus the switching law's delayed switches
+            // pump energy in (seen: 0.8 rad swings growing within a second).
             "--law",
-            "switching",
+            "kmin",
             "--duration",
             "20",
             "--rate",
@@ -536,7 +538,7 @@ fn interrupted_and_killed_runs_are_reported_with_a_warning() {
     assert_eq!(v["summaries"][0]["stop"], "interrupted");
     let warnings = v["warnings"].to_string();
     assert!(
-        warnings.contains("law switching: the run did not complete (interrupted)"),
+        warnings.contains("law kmin: the run did not complete (interrupted)"),
         "{warnings}"
     );
     assert_plots(d, &v, &["damp_response"]);

@@ -1,6 +1,6 @@
 //! `vsa energy`'s report: the optimum and what the simulated cycle measured
 //! (`vsa.EnergySummary`), the cost of the index minimized against the stiffness per joint
-//! (`vsa.EnergyCostSample`, D3.2.2 Fig. 10) with the optimum marked, and the measured cycle
+//! (`vsa.EnergyCostSample`) with the optimum marked, and the measured cycle
 //! (`vsa.EnergySample`: tracking and motor power).
 
 use vsa_log::{EnergyCostSample, EnergySample, EnergySummary, read_topics};

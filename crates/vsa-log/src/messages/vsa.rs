@@ -459,7 +459,7 @@ impl Message for EnergySummary {
 
 /// `vsa.EnergyCostSample`: one point of `vsa energy`'s cost curve, `J₁` and `J₂` of one
 /// joint's cycle computed at one spring (the stiffness swept over its range; the PEA's pre-load
-/// held at the optimum's), so a plot shows the optimum against the stiffness (D3.2.2 Fig. 10).
+/// held at the optimum's), so a plot shows the optimum against the stiffness.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct EnergyCostSample {
     /// The start of the run (the curve is computed before the cycle runs).

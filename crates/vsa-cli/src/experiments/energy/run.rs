@@ -20,7 +20,9 @@
 //!
 //! # Log
 //! `/energy/joint_<n>` (`vsa.EnergySample`, the measured cycle, at most
-//! [`MAX_LOGGED_PER_CYCLE`] samples per joint), `/energy/summary` (`vsa.EnergySummary`), `/log`
+//! [`MAX_LOGGED_PER_CYCLE`] samples per joint), `/energy/cost/joint_<n>` (`vsa.EnergyCostSample`,
+//! the cost curve: [`COST_CURVE_POINTS`] springs over the range, for `vsa report`),
+//! `/energy/summary` (`vsa.EnergySummary`), `/log`
 //! (`foxglove.Log`) and the resolved configuration as the `config` metadata record.
 
 use std::collections::BTreeMap;
