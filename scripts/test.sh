@@ -112,6 +112,11 @@ cargo run -q -p vsa-cli --bin vsa -- throw --steps 200 --sea-presets 0.575 --max
     --out target/ci/throw.mcap --plot target/ci/throw.png > /dev/null
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/throw.mcap --expect tests/python/throw_expect.json
 
+step "vsa report on the five logs above (tables, PNGs, the HTML page)"
+for e in damp kick ilc energy throw; do
+    cargo run -q -p vsa-cli --bin vsa -- report "target/ci/$e.mcap" --html --out "target/ci/${e}_report" >/dev/null
+done
+
 step "logs cut short by SIGINT and SIGKILL (kept by cli_report.rs) read by Python's mcap"
 "$VENV/bin/python" tests/python/check_cut_logs.py \
     --interrupted target/ci/report/interrupted.mcap --killed target/ci/report/killed.mcap
