@@ -19,6 +19,7 @@ pub mod play;
 mod plot;
 pub mod progress;
 pub mod realtime;
+pub mod report;
 pub mod runner;
 pub mod safety;
 pub mod sweep;

@@ -16,6 +16,7 @@
 //! | [`IlcIteration`] | `vsa.IlcIteration` | `schemas/vsa/IlcIteration.json` |
 //! | [`EnergySample`] | `vsa.EnergySample` | `schemas/vsa/EnergySample.json` |
 //! | [`EnergySummary`] | `vsa.EnergySummary` | `schemas/vsa/EnergySummary.json` (with [`EnergyJoint`]) |
+//! | [`EnergyCostSample`] | `vsa.EnergyCostSample` | `schemas/vsa/EnergyCostSample.json` |
 //! | [`ThrowPlanSample`] | `vsa.ThrowPlanSample` | `schemas/vsa/ThrowPlanSample.json` |
 //! | [`ThrowSummary`] | `vsa.ThrowSummary` | `schemas/vsa/ThrowSummary.json` |
 //! | [`LoopTiming`] | `vsa.LoopTiming` | `schemas/vsa/LoopTiming.json` |
@@ -33,14 +34,14 @@ pub use foxglove::{JointState, JointStates, Log, LogLevel};
 pub use loop_timing::LoopTiming;
 pub use play::PlaySummary;
 pub use vsa::{
-    DampSummary, EnergyJoint, EnergySample, EnergySummary, IlcIteration, IlcSample, Impact,
-    ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, StiffnessSwitch,
-    ThrowPlanSample, ThrowSummary,
+    DampSummary, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, IlcIteration,
+    IlcSample, Impact, ImpactKind, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness,
+    StiffnessSwitch, ThrowPlanSample, ThrowSummary,
 };
 
 /// Schema name and version of every message type of this crate, for readers that report what
 /// they know (`vsa report`, Python).
-pub const KNOWN_SCHEMAS: [(&str, u32); 17] = {
+pub const KNOWN_SCHEMAS: [(&str, u32); 18] = {
     use crate::Message;
     [
         (JointStates::SCHEMA_NAME, JointStates::SCHEMA_VERSION),
@@ -59,6 +60,10 @@ pub const KNOWN_SCHEMAS: [(&str, u32); 17] = {
         (IlcIteration::SCHEMA_NAME, IlcIteration::SCHEMA_VERSION),
         (EnergySample::SCHEMA_NAME, EnergySample::SCHEMA_VERSION),
         (EnergySummary::SCHEMA_NAME, EnergySummary::SCHEMA_VERSION),
+        (
+            EnergyCostSample::SCHEMA_NAME,
+            EnergyCostSample::SCHEMA_VERSION,
+        ),
         (
             ThrowPlanSample::SCHEMA_NAME,
             ThrowPlanSample::SCHEMA_VERSION,
