@@ -1,5 +1,5 @@
-//! `vsa run EXPERIMENT.toml` (issue 15 item 1): every example of `examples/experiments/` runs on
-//! the simulator and writes its log; `--check` validates without running or writing; the file's
+//! `vsa run EXPERIMENT.toml` (issue 15 items 1 and 7): every example of `examples/experiments/`
+//! runs on the simulator, writes its log and `vsa report` plots it; `--check` validates without running or writing; the file's
 //! errors name the key and the line; a device an experiment does not support is refused with
 //! the matrix's reason, and `docs/experiments.md`'s matrix is the code's; `--print-config` is an
 //! experiment file that `vsa run` runs unchanged.
@@ -57,6 +57,19 @@ fn shorter(kind: ExperimentKind) -> &'static [&'static str] {
     }
 }
 
+/// Pixels that are clearly not white.
+fn inked(path: &Path) -> usize {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).unwrap();
+    let bytes = frame.color_type.samples();
+    buf[..frame.buffer_size()]
+        .chunks_exact(bytes)
+        .filter(|p| p[..3].iter().any(|&c| c < 200))
+        .count()
+}
+
 fn kind_of(file: &Path) -> ExperimentKind {
     let text = std::fs::read_to_string(file).unwrap();
     let (kind, _) = vsa_cli::experiments::catalog::strip_experiment_key(
@@ -106,6 +119,25 @@ fn every_example_experiment_checks_and_runs_on_the_simulator() {
             toml.starts_with(&format!("experiment = \"{kind}\"")),
             "{name}: {toml}"
         );
+        // Its report: the summary read back from the log, and PNGs that are not blank.
+        let report_dir = dir.path().join("report");
+        let (code, out, err) = vsa(
+            &["report", log.to_str().unwrap(), "--out", report_dir.to_str().unwrap()],
+            dir.path(),
+        );
+        assert_eq!(code, 0, "{name}: report: {err}");
+        assert!(!out.trim().is_empty(), "{name}: an empty report");
+        let pngs: Vec<PathBuf> = std::fs::read_dir(&report_dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "png"))
+            .collect();
+        assert!(!pngs.is_empty(), "{name}: no plots");
+        for png in &pngs {
+            let inked = inked(png);
+            assert!(inked > 5_000, "{name}: {} has {inked} inked pixels", png.display());
+        }
+        std::fs::remove_dir_all(&report_dir).unwrap();
         for entry in std::fs::read_dir(dir.path()).unwrap() {
             std::fs::remove_file(entry.unwrap().path()).unwrap();
         }
