@@ -122,7 +122,12 @@ fn every_example_experiment_checks_and_runs_on_the_simulator() {
         // Its report: the summary read back from the log, and PNGs that are not blank.
         let report_dir = dir.path().join("report");
         let (code, out, err) = vsa(
-            &["report", log.to_str().unwrap(), "--out", report_dir.to_str().unwrap()],
+            &[
+                "report",
+                log.to_str().unwrap(),
+                "--out",
+                report_dir.to_str().unwrap(),
+            ],
             dir.path(),
         );
         assert_eq!(code, 0, "{name}: report: {err}");
@@ -135,7 +140,11 @@ fn every_example_experiment_checks_and_runs_on_the_simulator() {
         assert!(!pngs.is_empty(), "{name}: no plots");
         for png in &pngs {
             let inked = inked(png);
-            assert!(inked > 5_000, "{name}: {} has {inked} inked pixels", png.display());
+            assert!(
+                inked > 5_000,
+                "{name}: {} has {inked} inked pixels",
+                png.display()
+            );
         }
         std::fs::remove_dir_all(&report_dir).unwrap();
         for entry in std::fs::read_dir(dir.path()).unwrap() {
