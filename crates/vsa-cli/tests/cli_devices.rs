@@ -170,7 +170,18 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
         }
         other => panic!("{other:?}"),
     }
-    let cube = &dev.virtual_bus().expect("virtual").snapshot()[0];
+    // The switch-off was sent (and verified by the driver, or tried again on a lost reply);
+    // the in-process virtual cube handles it when its server thread runs, which on a loaded
+    // machine can be after the run returned: wait for it, up to 2 s.
+    let bus = dev.virtual_bus().expect("virtual");
+    let t0 = std::time::Instant::now();
+    let cube = loop {
+        let cube = bus.snapshot()[0].clone();
+        if !cube.motors_on || t0.elapsed() > std::time::Duration::from_secs(2) {
+            break cube;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
     assert!(!cube.motors_on, "motors off: {cube:?}");
 }
 
