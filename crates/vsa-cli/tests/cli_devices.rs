@@ -176,7 +176,7 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
     let bus = dev.virtual_bus().expect("virtual");
     let t0 = std::time::Instant::now();
     let cube = loop {
-        let cube = bus.snapshot()[0].clone();
+        let cube = bus.snapshot()[0];
         if !cube.motors_on || t0.elapsed() > std::time::Duration::from_secs(2) {
             break cube;
         }
