@@ -280,43 +280,14 @@ pub struct PlayConfig {
 /// What a play did.
 #[derive(Clone, Debug, Serialize)]
 pub struct PlayReport {
-    /// The summary as logged.
-    pub summary: PlaySummaryJson,
+    /// The summary, as logged on `/play/summary`.
+    pub summary: PlaySummary,
     /// The log.
     pub out: PathBuf,
     /// The stop flag ended it.
     pub interrupted: bool,
     /// Every tick ran.
     pub completed: bool,
-}
-
-/// [`PlaySummary`] for JSON (the same fields, `null` for absent ones).
-#[derive(Clone, Debug, Serialize)]
-pub struct PlaySummaryJson {
-    /// The program's file.
-    pub program: String,
-    /// `motors` or `equilibrium_preset`.
-    pub mode: String,
-    /// Joints.
-    pub joints: u32,
-    /// Rows.
-    pub rows: u64,
-    /// The program's length (s).
-    pub duration_secs: f64,
-    /// Rate (Hz).
-    pub rate_hz: f64,
-    /// Device kind.
-    pub device: String,
-    /// Ticks.
-    pub ticks: u64,
-    /// Missed ticks.
-    pub missed_ticks: u64,
-    /// Overruns.
-    pub overruns: u64,
-    /// Largest `|q − r|` (rad).
-    pub max_deflection_rad: Option<f64>,
-    /// Why it ended.
-    pub stop: String,
 }
 
 /// Why a play could not run.
@@ -583,24 +554,15 @@ fn play_on<const N: usize>(
     };
     rec.write(summary_ch, t_end, &summary)?;
     rec.finish()?;
+    let (interrupted, completed) = (
+        matches!(outcome.stop, crate::runner::StopReason::Interrupted),
+        outcome.completed(),
+    );
     Ok(PlayReport {
-        summary: PlaySummaryJson {
-            program: summary.program,
-            mode: summary.mode,
-            joints: summary.joints,
-            rows: summary.rows,
-            duration_secs: summary.duration_secs,
-            rate_hz: summary.rate_hz,
-            device: summary.device,
-            ticks: summary.ticks,
-            missed_ticks: summary.missed_ticks,
-            overruns: summary.overruns,
-            max_deflection_rad: summary.max_deflection_rad,
-            stop: summary.stop,
-        },
+        summary,
         out: config.out.clone(),
-        interrupted: matches!(outcome.stop, crate::runner::StopReason::Interrupted),
-        completed: outcome.completed(),
+        interrupted,
+        completed,
     })
 }
 

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde_json::Value;
 
 use crate::config::device::DeviceKind;
-use crate::config::{FileError, Invalid, from_table};
+use crate::config::{FileError, Invalid, from_table, lookup_key, set_key};
 use crate::experiments::catalog::{ExperimentKind, strip_experiment_key};
 
 /// Largest grid `vsa sweep` runs (points).
@@ -186,8 +186,13 @@ impl SweepSpec {
         let mut table = self.base.clone();
         let defaults = default_table(self.kind);
         for (p, &v) in self.params.iter().zip(point) {
-            let integer = matches!(lookup(&defaults, &p.path), Some(toml::Value::Integer(_)))
-                || matches!(lookup(&self.base, &p.path), Some(toml::Value::Integer(_)));
+            let integer = matches!(
+                lookup_key(&defaults, &p.path),
+                Some(toml::Value::Integer(_))
+            ) || matches!(
+                lookup_key(&self.base, &p.path),
+                Some(toml::Value::Integer(_))
+            );
             let value = if integer {
                 if v.fract() != 0.0 || v.abs() > 2f64.powi(53) {
                     return Err(Invalid::new(
@@ -200,7 +205,7 @@ impl SweepSpec {
             } else {
                 toml::Value::Float(v)
             };
-            set(&mut table, &p.path, value).map_err(|why| Invalid::new(&p.path, v, why))?;
+            set_key(&mut table, &p.path, value).map_err(|why| Invalid::new(&p.path, v, why))?;
         }
         Ok(table)
     }
@@ -356,35 +361,6 @@ fn default_table(kind: ExperimentKind) -> toml::Table {
         ExperimentKind::Throw => toml::Table::try_from(throw::ThrowConfig::default()),
     };
     t.unwrap_or_default()
-}
-
-fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
-    let mut parts = path.split('.').peekable();
-    let mut t = table;
-    while let Some(p) = parts.next() {
-        let v = t.get(p)?;
-        if parts.peek().is_none() {
-            return Some(v);
-        }
-        t = v.as_table()?;
-    }
-    None
-}
-
-fn set(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
-    let mut parts: Vec<&str> = path.split('.').collect();
-    let last = parts.pop().ok_or("names no key")?;
-    let mut t = table;
-    for p in parts {
-        let entry = t
-            .entry(p.to_owned())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry
-            .as_table_mut()
-            .ok_or_else(|| format!("cannot be set: `{p}` is not a table"))?;
-    }
-    t.insert(last.to_owned(), value);
-    Ok(())
 }
 
 /// Parse and resolve one point (nothing runs): the keys, the values, and that the device is the

@@ -4,23 +4,14 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Stdio};
 
 use vsa_log::{JointStates, PlaySummary, read_summary, read_topic};
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
+    common::run_in(args, dir)
 }
 
 const TWO: &str = "time_secs,joint_1.motor_1_rad,joint_1.motor_2_rad,joint_2.equilibrium_rad,joint_2.preset_rad\n";

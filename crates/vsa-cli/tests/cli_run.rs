@@ -6,8 +6,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 use vsa_cli::config::device::DeviceKind;
 use vsa_cli::experiments::catalog::ExperimentKind;
@@ -17,17 +18,7 @@ fn root() -> PathBuf {
 }
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
+    common::run_in(args, dir)
 }
 
 fn examples() -> Vec<PathBuf> {
@@ -57,18 +48,7 @@ fn shorter(kind: ExperimentKind) -> &'static [&'static str] {
     }
 }
 
-/// Pixels that are clearly not white.
-fn inked(path: &Path) -> usize {
-    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    let bytes = frame.color_type.samples();
-    buf[..frame.buffer_size()]
-        .chunks_exact(bytes)
-        .filter(|p| p[..3].iter().any(|&c| c < 200))
-        .count()
-}
+use common::inked;
 
 fn kind_of(file: &Path) -> ExperimentKind {
     let text = std::fs::read_to_string(file).unwrap();

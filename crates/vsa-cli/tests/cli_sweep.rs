@@ -4,35 +4,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Stdio};
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8(out.stdout).unwrap(),
-        String::from_utf8(out.stderr).unwrap(),
-    )
+    common::run_in(args, dir)
 }
 
-/// Pixels that are not white.
-fn inked(path: &Path) -> usize {
-    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    let bytes = frame.color_type.samples();
-    buf[..frame.buffer_size()]
-        .chunks_exact(bytes)
-        .filter(|p| p[..3].iter().any(|&c| c < 235))
-        .count()
-}
+use common::inked;
 
 fn column(csv: &str, name: &str) -> Vec<String> {
     let mut lines = csv.lines();

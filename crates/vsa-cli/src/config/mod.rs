@@ -144,6 +144,38 @@ pub fn from_table<T: DeserializeOwned>(table: toml::Table, origin: &str) -> Resu
     from_toml(&text, origin)
 }
 
+/// The value at a dotted key path (`plant.inertia_kg_m2`) of a TOML table.
+pub fn lookup_key<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut parts = path.split('.').peekable();
+    let mut t = table;
+    while let Some(p) = parts.next() {
+        let v = t.get(p)?;
+        if parts.peek().is_none() {
+            return Some(v);
+        }
+        t = v.as_table()?;
+    }
+    None
+}
+
+/// Set the value at a dotted key path, creating the tables on the way; an error when a part of
+/// the path is a value, not a table.
+pub fn set_key(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
+    let mut parts: Vec<&str> = path.split('.').collect();
+    let last = parts.pop().ok_or("names no key")?;
+    let mut t = table;
+    for p in parts {
+        let entry = t
+            .entry(p.to_owned())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("cannot be set: `{p}` is not a table"))?;
+    }
+    t.insert(last.to_owned(), value);
+    Ok(())
+}
+
 /// Whether two configuration numbers are the same value: equal within a relative `1e-9` (so a
 /// typed `0.00326` and the default computed as `0.001 + 0.226·0.1²` compare equal).
 pub fn approx_eq(a: f64, b: f64) -> bool {

@@ -88,3 +88,31 @@ pub fn ctrl_c(child: &Child) {
         .expect("kill");
     assert!(status.success());
 }
+
+/// Run `vsa args…` in `dir` (stdin closed): the exit code, stdout and stderr.
+pub fn run_in(args: &[&str], dir: &Path) -> (i32, String, String) {
+    let out = vsa()
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the vsa binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8(out.stdout).expect("utf-8 stdout"),
+        String::from_utf8(out.stderr).expect("utf-8 stderr"),
+    )
+}
+
+/// Pixels of a PNG that are clearly not white (any channel below 200).
+pub fn inked(path: &Path) -> usize {
+    let decoder = png::Decoder::new(std::fs::File::open(path).expect("open the PNG"));
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).expect("decodes");
+    let bytes = frame.color_type.samples();
+    buf[..frame.buffer_size()]
+        .chunks_exact(bytes)
+        .filter(|p| p[..3].iter().any(|&c| c < 200))
+        .count()
+}

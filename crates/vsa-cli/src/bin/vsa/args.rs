@@ -8,7 +8,7 @@ use clap::parser::ValueSource;
 use clap::{ArgMatches, Command};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use vsa_cli::config::{FileError, from_table, from_toml};
+use vsa_cli::config::{FileError, from_table, from_toml, lookup_key, set_key};
 use vsa_cli::experiments::catalog::{ExperimentKind, strip_experiment_key};
 
 /// `table`'s leaves by dotted path (`plant.inertia_kg_m2`).
@@ -24,38 +24,6 @@ fn leaves(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)
             other => out.push((path, other.clone())),
         }
     }
-}
-
-fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
-    let mut parts = path.split('.').peekable();
-    let mut t = table;
-    while let Some(p) = parts.next() {
-        let v = t.get(p)?;
-        if parts.peek().is_none() {
-            return Some(v);
-        }
-        t = v.as_table()?;
-    }
-    None
-}
-
-fn set(table: &mut toml::Table, path: &str, value: toml::Value) {
-    let mut parts: Vec<&str> = path.split('.').collect();
-    let Some(last) = parts.pop() else { return };
-    let mut t = table;
-    for p in parts {
-        let entry = t
-            .entry(p.to_owned())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        if !entry.is_table() {
-            *entry = toml::Value::Table(toml::Table::new());
-        }
-        let toml::Value::Table(next) = entry else {
-            return;
-        };
-        t = next;
-    }
-    t.insert(last.to_owned(), value);
 }
 
 /// A flag's text for a TOML value: numbers in shortest round-trip form, lists comma-separated.
@@ -129,9 +97,10 @@ pub fn merge<T: Serialize + DeserializeOwned>(
     for id in matches.ids() {
         let id = id.as_str();
         if matches.value_source(id) == Some(ValueSource::CommandLine)
-            && let Some(v) = lookup(&flags, id)
+            && let Some(v) = lookup_key(&flags, id)
         {
-            set(&mut table, id, v.clone());
+            // A path through a value is the file's type error, reported when it is parsed.
+            let _ = set_key(&mut table, id, v.clone());
         }
     }
     let config = from_table::<T>(table.clone(), "flags")?;
