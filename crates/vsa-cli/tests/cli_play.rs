@@ -49,11 +49,16 @@ fn a_program_plays_on_the_simulator_and_the_virtual_bus_and_is_logged() {
             (s["joints"].as_u64(), s["rows"].as_u64()),
             (Some(2), Some(3))
         );
-        // 1 s at 200 Hz: 201 ticks.
-        assert_eq!(s["ticks"], 201, "{device}");
+        // 1 s at 200 Hz: 201 ticks, observed or missed (a late reply on a loaded machine's
+        // virtual bus is a missed tick, not observed).
+        let missed = s["missed_ticks"].as_u64().unwrap() as usize;
+        assert_eq!(
+            s["ticks"].as_u64().unwrap() as usize + missed,
+            201,
+            "{device}"
+        );
         let log = dir.path().join(&out);
         let states = read_topic::<JointStates>(&log, &format!("{path}/joint_states")).unwrap();
-        let missed = s["missed_ticks"].as_u64().unwrap() as usize;
         assert_eq!(states.messages.len() + missed, 201, "{device}");
         let cmds = read_topic::<JointStates>(&log, &format!("{path}/command")).unwrap();
         // The command at 0.5 s: r = 0, d = 0.3 on joint 2: motors at ±0.3.
