@@ -4,7 +4,10 @@
 //! - `sim`: the experiment's own simulator (it knows its plant), behind [`Actuator`] + [`Clock`];
 //! - `virtual`: [`vsa_sim::qbmove::serve`] started in this process, the cubes given the
 //!   experiment's link ([`DeviceSetup::cube`]) and impact, reached through the real driver over
-//!   the pseudo-terminal, in real time: what a run on real cubes does, minus the cubes;
+//!   the pseudo-terminal, in real time: what a run on real cubes does, minus the cubes; with
+//!   `clock = "virtual"` ([`BusClock::Virtual`]) the same firmware emulation and driver meet in
+//!   this process through [`VirtualTransport`], in virtual time (deterministic, as fast as it
+//!   computes; the bytes still take their time on the wire);
 //! - `serial`: the driver on a serial port.
 //!
 //! On the two bus devices every reading is checked against the safety envelope
@@ -18,10 +21,10 @@ use vsa_core::model::spring::QbmoveSpring;
 use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 use vsa_qbmove::transport::{Bus, BusConfig, SerialTransport};
 use vsa_sim::SimError;
-use vsa_sim::qbmove::{ServeConfig, VirtualBusServer};
+use vsa_sim::qbmove::{ServeConfig, VirtualBusConfig, VirtualBusServer, VirtualTransport};
 
 use crate::config::Invalid;
-use crate::config::device::Target;
+use crate::config::device::{BusClock, Target};
 use crate::config::safety::SafetyConfig;
 use crate::safety::{Envelope, EnvelopeViolation};
 
@@ -74,6 +77,8 @@ enum Inner<S> {
         /// The in-process virtual bus (`virtual`), kept running while the device lives.
         server: Option<VirtualBusServer>,
     },
+    /// The virtual bus in virtual time.
+    VirtualTime(Box<QbmoveBus<VirtualTransport>>),
 }
 
 /// A device from [`open`]: the simulator `S`, or cubes on a (virtual or real) bus.
@@ -140,13 +145,13 @@ where
         spring: setup.spring,
         ..QbmoveBusConfig::default()
     };
+    let bus_config = |timeout, retries| BusConfig {
+        reply_timeout: timeout,
+        max_repeats: retries,
+        ..BusConfig::default()
+    };
     let connect = |port: &str, ids: &[u8], baud, timeout, retries| {
-        let config = BusConfig {
-            reply_timeout: timeout,
-            max_repeats: retries,
-            ..BusConfig::default()
-        };
-        let bus = Bus::open_with(port, baud, config)?;
+        let bus = Bus::open_with(port, baud, bus_config(timeout, retries))?;
         let mut cubes = QbmoveBus::connect(bus, ids, driver)?;
         cubes.fit_to_period(setup.period);
         Ok::<_, vsa_qbmove::error::Error>(cubes)
@@ -161,6 +166,35 @@ where
             baud,
             timeout,
             retries,
+            clock: BusClock::Virtual,
+        } => {
+            let mut config = VirtualBusConfig::with_ids(ids);
+            for cube in &mut config.cubes {
+                cube.plant = setup.cube;
+            }
+            config.baud_rate = baud.bits_per_sec();
+            if setup.impact.kind != DisturbanceKind::None
+                && let Some(&id) = ids.get(setup.impact.joint)
+                && let Some(cube) = config.cubes.iter_mut().find(|c| c.id == id)
+            {
+                cube.plant.impact = Impact {
+                    joint: 0,
+                    ..setup.impact
+                };
+            }
+            let transport = VirtualTransport::new(&config)
+                .map_err(|e| OpenError::Config(Invalid::new("device", "virtual", e.to_string())))?;
+            let bus = Bus::with_config(transport, bus_config(*timeout, *retries));
+            let mut cubes = QbmoveBus::connect(bus, ids, driver)?;
+            cubes.fit_to_period(setup.period);
+            Inner::VirtualTime(Box::new(cubes))
+        }
+        Target::Virtual {
+            ids,
+            baud,
+            timeout,
+            retries,
+            clock: BusClock::Real,
         } => {
             let mut config = ServeConfig::with_ids(ids);
             for cube in &mut config.bus.cubes {
@@ -193,6 +227,10 @@ where
     let envelope = match &inner {
         Inner::Sim(_) => None,
         Inner::Bus { cubes, .. } => {
+            let limits: Vec<JointLimits> = (0..cubes.joints()).map(|j| cubes.limits(j)).collect();
+            Some(Envelope::new(&setup.safety, &limits, target.ids()))
+        }
+        Inner::VirtualTime(cubes) => {
             let limits: Vec<JointLimits> = (0..cubes.joints()).map(|j| cubes.limits(j)).collect();
             Some(Envelope::new(&setup.safety, &limits, target.ids()))
         }
@@ -263,14 +301,35 @@ impl<S> Device<S> {
                 })
                 .collect(),
             Inner::Bus { server: None, .. } => Vec::new(),
+            Inner::VirtualTime(cubes) => cubes
+                .bus()
+                .transport()
+                .bus()
+                .applied_impacts()
+                .into_iter()
+                .filter_map(|a| {
+                    let joint = self.target.ids().iter().position(|&id| id == a.id)?;
+                    Some(AppliedImpact {
+                        joint,
+                        at_secs: a.since_activation_secs,
+                        kind: a.impact.kind,
+                    })
+                })
+                .collect(),
         }
+    }
+
+    /// Whether this device is a qbmove bus (virtual or real): its reads can fail now and then
+    /// (a late or corrupted reply) without the cube being gone.
+    pub fn is_bus(&self) -> bool {
+        !matches!(self.inner, Inner::Sim(_))
     }
 
     /// The simulator, if this is one.
     pub fn simulator(&self) -> Option<&S> {
         match &self.inner {
             Inner::Sim(s) => Some(s),
-            Inner::Bus { .. } => None,
+            Inner::Bus { .. } | Inner::VirtualTime(_) => None,
         }
     }
 
@@ -279,15 +338,24 @@ impl<S> Device<S> {
     pub fn virtual_bus(&self) -> Option<&VirtualBusServer> {
         match &self.inner {
             Inner::Bus { server, .. } => server.as_ref(),
-            Inner::Sim(_) => None,
+            Inner::Sim(_) | Inner::VirtualTime(_) => None,
         }
     }
 
-    /// The qbmove bus, if this is one.
+    /// The qbmove bus on a serial port (real cubes, or the virtual bus in real time), if this
+    /// is one.
     pub fn cubes(&self) -> Option<&QbmoveBus<SerialTransport>> {
         match &self.inner {
             Inner::Bus { cubes, .. } => Some(cubes),
-            Inner::Sim(_) => None,
+            Inner::Sim(_) | Inner::VirtualTime(_) => None,
+        }
+    }
+
+    /// The virtual bus in virtual time, if this is one.
+    pub fn virtual_time_bus(&self) -> Option<&QbmoveBus<VirtualTransport>> {
+        match &self.inner {
+            Inner::VirtualTime(cubes) => Some(cubes),
+            Inner::Sim(_) | Inner::Bus { .. } => None,
         }
     }
 }
@@ -299,6 +367,7 @@ impl<S: Actuator> Actuator for Device<S> {
         match &self.inner {
             Inner::Sim(s) => s.joints(),
             Inner::Bus { cubes, .. } => cubes.joints(),
+            Inner::VirtualTime(cubes) => cubes.joints(),
         }
     }
 
@@ -306,6 +375,7 @@ impl<S: Actuator> Actuator for Device<S> {
         match &self.inner {
             Inner::Sim(s) => s.limits(joint),
             Inner::Bus { cubes, .. } => cubes.limits(joint),
+            Inner::VirtualTime(cubes) => cubes.limits(joint),
         }
     }
 
@@ -334,6 +404,8 @@ impl<S: Actuator> Actuator for Device<S> {
                     }
                 }
             }
+            // In virtual time a reply is late only if the virtual wire makes it so: no retry.
+            Inner::VirtualTime(cubes) => Ok(cubes.set_enabled(on)?),
         }
     }
 
@@ -341,6 +413,7 @@ impl<S: Actuator> Actuator for Device<S> {
         match &mut self.inner {
             Inner::Sim(s) => s.read(out).map_err(DeviceError::Sim)?,
             Inner::Bus { cubes, .. } => cubes.read(out)?,
+            Inner::VirtualTime(cubes) => cubes.read(out)?,
         }
         if let Some(env) = self.envelope.as_mut() {
             env.check(out)?;
@@ -352,6 +425,7 @@ impl<S: Actuator> Actuator for Device<S> {
         match &mut self.inner {
             Inner::Sim(s) => s.command(cmds).map_err(DeviceError::Sim),
             Inner::Bus { cubes, .. } => Ok(cubes.command(cmds)?),
+            Inner::VirtualTime(cubes) => Ok(cubes.command(cmds)?),
         }
     }
 }
@@ -364,6 +438,7 @@ impl<S: Reset> Reset for Device<S> {
         match &mut self.inner {
             Inner::Sim(s) => s.reset().map_err(DeviceError::Sim)?,
             Inner::Bus { cubes, .. } => cubes.reset()?,
+            Inner::VirtualTime(cubes) => cubes.reset()?,
         }
         if let Some(env) = self.envelope.as_mut() {
             env.restart();
@@ -377,6 +452,7 @@ impl<S: Clock> Clock for Device<S> {
         match &self.inner {
             Inner::Sim(s) => s.now_ns(),
             Inner::Bus { cubes, .. } => cubes.now_ns(),
+            Inner::VirtualTime(cubes) => cubes.now_ns(),
         }
     }
 
@@ -384,6 +460,7 @@ impl<S: Clock> Clock for Device<S> {
         match &mut self.inner {
             Inner::Sim(s) => s.wait_until_ns(deadline_ns),
             Inner::Bus { cubes, .. } => cubes.wait_until_ns(deadline_ns),
+            Inner::VirtualTime(cubes) => cubes.wait_until_ns(deadline_ns),
         }
     }
 }

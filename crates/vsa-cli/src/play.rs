@@ -505,7 +505,7 @@ fn play_on<const N: usize>(
             .map(|joint| Follow { program, joint })
             .collect();
         let mut spec = RunSpec::new(period_ns, duration_ns.max(period_ns));
-        if dev.cubes().is_some() {
+        if dev.is_bus() {
             // As `vsa damp`: on a bus a late or corrupted reply is a missed tick (counted, and
             // the exit code says so), a cube that stops answering ends the run after 10 in a row.
             spec.tolerated_read_errors = 10;

@@ -7,6 +7,10 @@
 //! - **Encoder quantization** (optional): positions are reported on a grid of
 //!   `counts_per_turn`; the velocity is then the backward difference of quantized shaft positions
 //!   between reads, as a real cube (which measures no velocity) would give it.
+//!   [`Sim::with_encoder_noise`] adds the virtual qbmove's sensor noise to each reading of each
+//!   encoder (shaft and both motors): `−N … N` counts, the sum of two uniform draws (¼, ½, ¼
+//!   for `N = 1`), from a seeded [`qbmove::SplitMix64`], as `vsa_sim::qbmove`'s cubes draw it,
+//!   so the simulator can be the same sensor as the virtual bus.
 //! - [`Sim::joint`] / [`Sim::arm`]: the 1-DoF joint and the N-link arm
 //!   ([`vsa_core::model::joint::JointPlant`], [`vsa_core::model::arm::ArmPlant`]).
 //! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server), and the chains of cubes
@@ -77,6 +81,32 @@ pub struct Sim<P, const N: usize = 1> {
     device: PlantDevice<P, N>,
     counts_per_turn: Option<u32>,
     last_read: [Option<(u64, f64)>; N],
+    noise: EncoderNoise,
+}
+
+/// The encoder noise of a quantized [`Sim`] ([`Sim::with_encoder_noise`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct EncoderNoise {
+    counts: u8,
+    seed: u64,
+    rng: qbmove::SplitMix64,
+}
+
+impl EncoderNoise {
+    const NONE: Self = Self {
+        counts: 0,
+        seed: 0,
+        rng: qbmove::SplitMix64::new(0),
+    };
+
+    /// One offset in counts: `−N … N`, the sum of two uniform draws in `0..=N`, minus `N`.
+    fn draw(&mut self) -> f64 {
+        let n = u64::from(self.counts);
+        if n == 0 {
+            return 0.0;
+        }
+        (self.rng.below(n + 1) + self.rng.below(n + 1)) as f64 - n as f64
+    }
 }
 
 impl<S: Spring + Clone> Sim<JointPlant<S>, 1> {
@@ -109,7 +139,39 @@ impl<P: Plant<N> + Clone, const N: usize> Sim<P, N> {
             device,
             counts_per_turn: config.counts_per_turn,
             last_read: [None; N],
+            noise: EncoderNoise::NONE,
         })
+    }
+
+    /// The same simulator with `counts` counts of encoder noise on every reading of every
+    /// encoder, drawn from a generator seeded with `seed` (see the [crate docs](crate)); 0
+    /// counts is none. Needs a quantized encoder ([`SimConfig::counts_per_turn`]) and
+    /// `counts ≤ 8` (the virtual qbmove's range).
+    pub fn with_encoder_noise(mut self, counts: u8, seed: u64) -> Result<Self, SimError> {
+        if counts > 8 {
+            return Err(SimError::Config(vsa_core::ConfigError::new(
+                "encoder_noise_counts",
+                f64::from(counts),
+                vsa_core::error::Allowed::Range { min: 0.0, max: 8.0 },
+            )));
+        }
+        if counts > 0 && self.counts_per_turn.is_none() {
+            return Err(SimError::Config(vsa_core::ConfigError::new(
+                "encoder_noise_counts",
+                f64::from(counts),
+                vsa_core::error::Allowed::AtMost {
+                    max: 0.0,
+                    reason: "without a quantized encoder (counts_per_turn), which the noise \
+                             is counted in",
+                },
+            )));
+        }
+        self.noise = EncoderNoise {
+            counts,
+            seed,
+            rng: qbmove::SplitMix64::new(seed),
+        };
+        Ok(self)
     }
 }
 
@@ -134,12 +196,13 @@ impl<P: Plant<N>, const N: usize> Sim<P, N> {
         &self.device
     }
 
-    fn quantize(&self, x: f64) -> f64 {
+    /// `x` on the encoder's grid, plus its noise.
+    fn quantize(&mut self, x: f64) -> f64 {
         match self.counts_per_turn {
             None => x,
             Some(c) => {
                 let res = core::f64::consts::TAU / f64::from(c);
-                libm::round(x / res) * res
+                (libm::round(x / res) + self.noise.draw()) * res
             }
         }
     }
@@ -194,11 +257,12 @@ impl<P: Plant<N>, const N: usize> Clock for Sim<P, N> {
 }
 
 impl<P: Plant<N> + Clone, const N: usize> Reset for Sim<P, N> {
-    /// The core device's reset (the initial plant, exactly), and the encoder's velocity
-    /// estimate forgets its last reading.
+    /// The core device's reset (the initial plant, exactly), the encoder's velocity estimate
+    /// forgets its last reading, and its noise starts again from its seed.
     fn reset(&mut self) -> Result<(), SimError> {
         self.device.reset()?;
         self.last_read = [None; N];
+        self.noise.rng = qbmove::SplitMix64::new(self.noise.seed);
         Ok(())
     }
 }

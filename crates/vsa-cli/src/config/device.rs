@@ -37,6 +37,33 @@ impl DeviceKind {
     }
 }
 
+/// The clock a virtual bus runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum BusClock {
+    /// Real time: the emulated cubes answer over a pseudo-terminal from their own thread, and
+    /// the loop waits on the wall clock, as on real cubes (the operating system's scheduling
+    /// included).
+    #[default]
+    Real,
+    /// Virtual time: the same emulated firmware and the same driver, connected in this process
+    /// ([`vsa_sim::qbmove::VirtualTransport`]); time moves only when the driver waits, the
+    /// bytes still take their time on the wire at the bus's baud rate, and a run is
+    /// deterministic and as fast as it computes.
+    Virtual,
+}
+
+impl BusClock {
+    /// The TOML / flag name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BusClock::Real => "real",
+            BusClock::Virtual => "virtual",
+        }
+    }
+}
+
 /// Cube IDs: `1,2,3` or `1-3` on the command line, `[1, 2, 3]` in TOML; each in 1–254, each once.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(try_from = "Vec<u8>", into = "Vec<u8>")]
@@ -137,6 +164,13 @@ pub struct DeviceConfig {
         arg(long = "retries", id = "device.retries", value_name = "N")
     )]
     pub retries: u32,
+    /// The clock of a `virtual` bus: `real` (a pseudo-terminal, in real time) or `virtual`
+    /// (in this process, in virtual time: deterministic).
+    #[cfg_attr(
+        feature = "cli",
+        arg(long = "clock", id = "device.clock", value_enum, value_name = "CLOCK")
+    )]
+    pub clock: Option<BusClock>,
 }
 
 impl Default for DeviceConfig {
@@ -148,6 +182,7 @@ impl Default for DeviceConfig {
             ids: Ids(vec![1]),
             timeout_ms: 4.0,
             retries: 0,
+            clock: None,
         }
     }
 }
@@ -167,6 +202,8 @@ pub enum Target {
         timeout: Duration,
         /// Extra attempts of a request without side effects.
         retries: u32,
+        /// Real or virtual time.
+        clock: BusClock,
     },
     /// Cubes on a serial port.
     Serial {
@@ -204,6 +241,7 @@ impl Target {
                 baud: bus.baud,
                 timeout: bus.timeout,
                 retries: bus.retries,
+                clock: BusClock::Real,
             },
             other => other.clone(),
         }
@@ -248,6 +286,19 @@ impl DeviceConfig {
             ));
         }
         let timeout = Duration::from_secs_f64(self.timeout_ms * 1e-3);
+        if let Some(clock) = self.clock
+            && kind != DeviceKind::Virtual
+        {
+            return Err(Invalid::new(
+                "device.clock",
+                clock.name(),
+                format!(
+                    "is only for virtual devices (device.kind = {}): the simulator has its own \
+                     stepped clock and real cubes run in real time; drop it or set kind = \"virtual\"",
+                    kind.name()
+                ),
+            ));
+        }
         match (kind, &self.port) {
             (DeviceKind::Serial, None) => Err(Invalid::new(
                 "device.port",
@@ -268,6 +319,7 @@ impl DeviceConfig {
                 baud,
                 timeout,
                 retries: self.retries,
+                clock: self.clock.unwrap_or_default(),
             }),
             (DeviceKind::Serial, Some(port)) => Ok(Target::Serial {
                 bus: BusOptions {

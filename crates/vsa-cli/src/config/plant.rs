@@ -160,6 +160,18 @@ pub struct PlantConfig {
         )
     )]
     pub counts_per_turn: Option<u32>,
+    /// Encoder noise on every reading, in counts (the virtual qbmove's sensor: 1 gives −1, 0, +1
+    /// count with ¼, ½, ¼; at most 8); absent: none on the simulator (which then needs
+    /// counts_per_turn), the virtual cube's 1 count on a virtual bus.
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            long = "encoder-noise",
+            id = "plant.encoder_noise_counts",
+            value_name = "COUNTS"
+        )
+    )]
+    pub encoder_noise_counts: Option<u8>,
     /// Largest deflection the RK4 stability check assumes (rad; the qbmove spring stiffens
     /// with it; TOML only).
     #[cfg_attr(feature = "cli", arg(skip = PlantConfig::default().max_deflection_rad))]
@@ -179,6 +191,7 @@ impl Default for PlantConfig {
             stiffness_actuation: ActuationKind::Instant,
             stiffness_change_time_secs: 0.1,
             counts_per_turn: None,
+            encoder_noise_counts: None,
             max_deflection_rad: 0.5,
         }
     }
@@ -201,6 +214,7 @@ impl PlantConfig {
                 o.stiffness_change_time_secs,
             )
             && self.counts_per_turn == o.counts_per_turn
+            && self.encoder_noise_counts == o.encoder_noise_counts
             && eq(self.max_deflection_rad, o.max_deflection_rad)
     }
 }

@@ -28,6 +28,19 @@
 //! estimated model-free, from successive velocity samples. The default `τ_a` is half the stiffness
 //! actuator's min-to-max time ([`AnticipatedDamping::default_horizon_secs`]), roughly the delay
 //! the actuator adds on the way to its new value.
+//!
+//! **On a real encoder** (our addition; the paper gives no estimator) the velocity is itself a
+//! difference of quantized positions, and their second difference is mostly noise: on the
+//! qbmove's 4096-count encoder at 500 Hz one count is 383 rad/s² of `q̈`, 19 rad/s of predicted
+//! velocity at `τ_a = 0.05` s, against the few rad/s of a decaying swing. An optional first-order
+//! low-pass on the estimate ([`AnticipatedDamping::with_accel_filter`], time constant `T_f`),
+//!
+//! `a_k = a_{k−1} + (â_k − a_{k−1})·Δt/(T_f + Δt)`, `â_k = (q̇_k − q̇_{k−1})/Δt`,
+//!
+//! keeps the anticipation and drops most of that noise: on the simulated qbmove with the virtual
+//! cube's sensor (4096 counts, ±1 count of noise) the settling time falls from 1.0 s to 0.58 s
+//! with `T_f = 0.02` s (`crates/vsa-cli/tests/cli_devices.rs`). `T_f = 0` (the default) is the
+//! raw difference, exactly.
 
 use crate::control::JointController;
 use crate::error::{ConfigError, finite, non_negative, stiffness_pair};
@@ -115,6 +128,8 @@ pub struct AnticipatedDamping {
     pub law: DampingLaw,
     /// The anticipation horizon `τ_a` (s); 0 gives eq. (23) exactly.
     pub horizon_secs: f64,
+    /// Time constant of the low-pass on the `q̈` estimate (s); 0: the raw difference.
+    pub accel_filter_secs: f64,
     prev: Option<(f64, f64)>,
     accel: f64,
 }
@@ -131,9 +146,18 @@ impl AnticipatedDamping {
         Ok(Self {
             law,
             horizon_secs,
+            accel_filter_secs: 0.0,
             prev: None,
             accel: 0.0,
         })
+    }
+
+    /// The same law with a first-order low-pass of time constant `accel_filter_secs ≥ 0` on its
+    /// acceleration estimate (see the [module docs](self)); 0 is the raw difference.
+    pub fn with_accel_filter(mut self, accel_filter_secs: f64) -> Result<Self, ConfigError> {
+        non_negative("accel_filter_secs", accel_filter_secs)?;
+        self.accel_filter_secs = accel_filter_secs;
+        Ok(self)
     }
 
     /// Whether the predicted state selects `k_max`.
@@ -150,7 +174,14 @@ impl JointController for AnticipatedDamping {
         if let Some((t0, v0)) = self.prev
             && t_secs > t0
         {
-            self.accel = (v - v0) / (t_secs - t0);
+            let dt = t_secs - t0;
+            let raw = (v - v0) / dt;
+            let tf = self.accel_filter_secs;
+            self.accel = if tf > 0.0 {
+                self.accel + (raw - self.accel) * dt / (tf + dt)
+            } else {
+                raw
+            };
         }
         self.prev = Some((t_secs, v));
         let k = if self.is_stiff(state.deflection_rad(), v, self.accel) {

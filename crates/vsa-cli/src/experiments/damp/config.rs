@@ -120,6 +120,18 @@ pub struct AnticipatedConfig {
         )
     )]
     pub horizon_secs: Option<f64>,
+    /// Time constant of the `anticipated` law's low-pass on its acceleration estimate (s); 0
+    /// (default): the raw difference of successive velocities. On a quantized, noisy encoder
+    /// (a qbmove's) 0.02 roughly halves the settling time.
+    #[cfg_attr(
+        feature = "cli",
+        arg(
+            long = "accel-filter",
+            id = "anticipated.accel_filter_secs",
+            value_name = "SECS"
+        )
+    )]
+    pub accel_filter_secs: f64,
 }
 
 /// The PID baseline (the `[pid]` table).
@@ -442,6 +454,10 @@ impl DampConfig {
         } else {
             stiffness_actuation.transition_secs(width)
         };
+        non_negative(
+            "anticipated.accel_filter_secs",
+            self.anticipated.accel_filter_secs,
+        )?;
         let horizon_secs = match self.anticipated.horizon_secs {
             Some(h) => non_negative("anticipated.horizon_secs", h)?,
             None => AnticipatedDamping::default_horizon_secs(change_time),
@@ -497,6 +513,23 @@ impl DampConfig {
                 "is out of range: must be an integer > 0",
             ));
         }
+        if let Some(n) = p.encoder_noise_counts {
+            if n > 8 {
+                return Err(Invalid::new(
+                    "plant.encoder_noise_counts",
+                    n,
+                    "is out of range: must be in [0, 8] counts",
+                ));
+            }
+            if n > 0 && !on_bus && p.counts_per_turn.is_none() {
+                return Err(Invalid::new(
+                    "plant.encoder_noise_counts",
+                    n,
+                    "needs a quantized encoder on the simulator: the noise is counted in encoder \
+                     counts, so set plant.counts_per_turn (--counts-per-turn; the qbmove's is 4096)",
+                ));
+            }
+        }
         non_negative("plant.max_deflection_rad", p.max_deflection_rad)?;
         let impact = self.impact.impact(0);
         impact
@@ -539,6 +572,9 @@ impl DampConfig {
         setup.impact = impact;
         setup.cube.inertia_kg_m2 = p.inertia_kg_m2;
         setup.cube.damping_nm_s_per_rad = p.damping_nm_s_per_rad;
+        if let Some(n) = p.encoder_noise_counts {
+            setup.cube.encoder_noise_counts = n;
+        }
         if let SpringModel::Qbmove(s) = spring {
             setup.spring = s;
             setup.cube.spring = s;

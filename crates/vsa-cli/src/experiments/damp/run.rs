@@ -58,6 +58,10 @@ impl JointController for DampController {
     }
 }
 
+/// The seed of the simulator's encoder noise (`plant.encoder_noise_counts`): every run of a
+/// configuration draws the same noise.
+pub const ENCODER_NOISE_SEED: u64 = 0x5EED_DA4D;
+
 /// The simulator `vsa damp` runs on.
 pub type DampSim = Sim<JointPlant<SpringModel>>;
 
@@ -79,6 +83,7 @@ impl Resolved {
             Law::Switching => DampController::Switching(law_),
             Law::Anticipated => DampController::Anticipated(
                 AnticipatedDamping::new(law_, self.horizon_secs)
+                    .and_then(|l| l.with_accel_filter(self.config.anticipated.accel_filter_secs))
                     .map_err(|e| Invalid::from_core("anticipated", e))?,
             ),
             Law::Pid => DampController::Pid(
@@ -176,7 +181,10 @@ impl Resolved {
             [self.config.target_rad],
             [u0],
         );
-        Sim::joint(plant, self.sim, self.impact)
+        Sim::joint(plant, self.sim, self.impact)?.with_encoder_noise(
+            self.config.plant.encoder_noise_counts.unwrap_or(0),
+            ENCODER_NOISE_SEED,
+        )
     }
 
     /// The resolved configuration as JSON (recorded as MCAP metadata and printed with `--json`).
@@ -281,7 +289,7 @@ where
         ResponseMeters::from_departure(0, res.config.target_rad, res.config.band_rad)
     };
     let mut spec = res.spec;
-    if device.cubes().is_some() {
+    if device.is_bus() {
         // On a bus a late or corrupted reply now and then is a missed tick, not the end of the
         // run; a cube that stops answering still ends it after 10 in a row.
         spec.tolerated_read_errors = 10;
