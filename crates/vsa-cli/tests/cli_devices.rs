@@ -348,6 +348,22 @@ fn bad_device_tables_name_the_key() {
             "[safety]\nmax_deflection_rad = [-1.0]\n[device]\nkind = \"virtual\"\n",
             "safety.max_deflection_rad = -1",
         ),
+        (
+            "[device]\nkind = \"sim\"\nclock = \"virtual\"\n",
+            "device.clock = virtual is only for virtual devices",
+        ),
+        (
+            "[plant]\nencoder_noise_counts = 1\n",
+            "plant.encoder_noise_counts = 1 needs a quantized encoder",
+        ),
+        (
+            "[plant]\ncounts_per_turn = 4096\nencoder_noise_counts = 9\n",
+            "plant.encoder_noise_counts = 9 is out of range: must be in [0, 8]",
+        ),
+        (
+            "[anticipated]\naccel_filter_secs = -0.1\n",
+            "anticipated.accel_filter_secs = -0.1 is out of range",
+        ),
     ] {
         std::fs::write(&cfg, text).expect("write");
         let o = run(&["damp", "--config", cfg.to_str().expect("utf8")]);
@@ -407,4 +423,56 @@ fn a_device_from_the_factory_resets_for_the_next_trial() {
     dev.read(&mut again).expect("reads");
     assert_eq!(again[0].shaft_rad, start[0].shaft_rad);
     assert_eq!(again[0].motor_1_rad, start[0].motor_1_rad);
+}
+
+/// Issue 15: the same damping experiment (`examples/experiments/damp-qbmove.toml`: the
+/// anticipated law on the qbmove spring and servo, 1 kHz) on the virtual bus settles within
+/// 10 % of the simulator run of the same plant with the same sensor: the cube's 4096-count
+/// encoder with its ±1 count of noise on the simulator, the impact injected by the virtual
+/// cube. The law chatters on that noise, so one run's settling time depends on where the noise
+/// falls; the comparison is of the means over five impact instants (0.2 s + 0-2 ms), each run
+/// deterministic: the virtual bus in virtual time (the same firmware emulation, driver and wire
+/// timing as the pseudo-terminal, without the host's scheduling, which on a loaded machine loses
+/// ticks and then measures the load).
+#[test]
+fn the_virtual_bus_settles_as_the_simulator_of_the_same_plant() {
+    let file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/experiments/damp-qbmove.toml");
+    let file = file.to_str().expect("utf-8 path");
+    let dir = tmp();
+    let settling = |device: &[&str], at: &str| -> f64 {
+        let out = out_arg(dir.path(), "cmp.mcap");
+        let mut args = vec![
+            "run",
+            file,
+            "--json",
+            "--out",
+            &out,
+            "--",
+            "--duration",
+            "2",
+            "--impact-at",
+            at,
+        ];
+        args.extend_from_slice(device);
+        let v = json(&run(&args));
+        let law = &v["laws"]["anticipated"];
+        assert_eq!(law["status"], "completed", "{law}");
+        assert_eq!(law["disturbance"], "applied", "{law}");
+        assert_eq!(law["missed_ticks"], 0, "{law}");
+        assert!(
+            law["stiffness_switches"].as_u64().expect("switches") > 100,
+            "it chatters on the noise: {law}"
+        );
+        law["settling_time_secs"].as_f64().expect("settled")
+    };
+    let ats = ["0.2", "0.2005", "0.201", "0.2015", "0.202"];
+    let mean =
+        |device: &[&str]| ats.iter().map(|at| settling(device, at)).sum::<f64>() / ats.len() as f64;
+    let sim = mean(&["--counts-per-turn", "4096", "--encoder-noise", "1"]);
+    let bus = mean(&["--device", "virtual", "--clock", "virtual"]);
+    assert!(
+        (bus - sim).abs() <= 0.1 * sim,
+        "virtual bus {bus:.3} s against simulator {sim:.3} s"
+    );
 }

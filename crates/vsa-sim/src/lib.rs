@@ -389,6 +389,64 @@ mod tests {
         }
     }
 
+    /// The virtual qbmove's sensor noise: whole counts, −1, 0, +1 with ¼, ½, ¼ on each encoder,
+    /// the same sequence after a reset; refused without a quantized encoder or above 8 counts.
+    #[test]
+    fn encoder_noise_is_the_virtual_cubes_and_restarts_with_a_reset() {
+        let cfg = SimConfig {
+            counts_per_turn: Some(4096),
+            ..SimConfig::default()
+        };
+        let res = core::f64::consts::TAU / 4096.0;
+        let mut sim = Sim::joint(JointPlant::paper_2_4_1(), cfg, Impact::NONE)
+            .expect("valid")
+            .with_encoder_noise(1, 7)
+            .expect("valid");
+        let mut hist = [0u32; 3];
+        let mut first = Vec::new();
+        let mut st = [JointState::default()];
+        for k in 0..4000u64 {
+            sim.wait_until_ns(k * 1_000_000);
+            sim.read(&mut st).expect("read");
+            // At rest at 0: every reading is the noise alone.
+            for x in [st[0].shaft_rad, st[0].motor_1_rad, st[0].motor_2_rad] {
+                let c = x / res;
+                assert!(
+                    (c - libm::round(c)).abs() < 1e-9 && c.abs() <= 1.0 + 1e-9,
+                    "{c}"
+                );
+                hist[(libm::round(c) + 1.0) as usize] += 1;
+            }
+            if k < 20 {
+                first.push(st[0].shaft_rad);
+            }
+        }
+        let n = 12000.0;
+        for (got, p) in hist.iter().zip([0.25, 0.5, 0.25]) {
+            // 5 standard deviations of a binomial count.
+            let sd = (n * p * (1.0 - p) as f64).sqrt();
+            assert!((f64::from(*got) - n * p).abs() < 5.0 * sd, "{hist:?}");
+        }
+        sim.reset().expect("reset");
+        for (k, want) in first.iter().enumerate() {
+            sim.wait_until_ns(k as u64 * 1_000_000);
+            sim.read(&mut st).expect("read");
+            assert_eq!(st[0].shaft_rad, *want, "reading {k} after the reset");
+        }
+        let exact = Sim::joint(
+            JointPlant::paper_2_4_1(),
+            SimConfig::default(),
+            Impact::NONE,
+        )
+        .expect("valid");
+        let e = exact.clone().with_encoder_noise(1, 7).expect_err("no grid");
+        assert!(e.to_string().contains("counts_per_turn"), "{e}");
+        assert!(exact.clone().with_encoder_noise(0, 7).is_ok());
+        let quantized = Sim::joint(JointPlant::paper_2_4_1(), cfg, Impact::NONE).expect("valid");
+        let e = quantized.with_encoder_noise(9, 7).expect_err("too much");
+        assert!(e.to_string().contains("encoder_noise_counts = 9"), "{e}");
+    }
+
     #[test]
     fn a_too_coarse_step_is_refused_and_divergence_is_reported() {
         let plant = JointPlant::paper_2_4_1();

@@ -374,6 +374,38 @@ mod tests {
     }
 
     #[test]
+    fn the_clock_is_a_virtual_bus_choice() {
+        #[derive(Debug, Default, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        struct C {
+            device: DeviceConfig,
+        }
+        let c: C = from_toml("[device]\nkind = \"virtual\"\n", "t").expect("parses");
+        match c.device.resolve().expect("valid") {
+            Target::Virtual { clock, .. } => assert_eq!(clock, BusClock::Real),
+            other => panic!("{other:?}"),
+        }
+        let c: C =
+            from_toml("[device]\nkind = \"virtual\"\nclock = \"virtual\"\n", "t").expect("parses");
+        match c.device.resolve().expect("valid") {
+            Target::Virtual { clock, .. } => assert_eq!(clock, BusClock::Virtual),
+            other => panic!("{other:?}"),
+        }
+        let c: C =
+            from_toml("[device]\nkind = \"sim\"\nclock = \"virtual\"\n", "t").expect("parses");
+        let e = c.device.resolve().expect_err("sim");
+        assert_eq!(e.key, "device.clock");
+        assert!(e.to_string().contains("only for virtual devices"), "{e}");
+        let e = from_toml::<C>("[device]\nkind = \"virtual\"\nclock = \"wall\"\n", "t")
+            .expect_err("unknown clock");
+        assert!(
+            e.to_string()
+                .contains("device.clock: unknown variant `wall`"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn a_dry_run_keeps_ids_and_baud_on_a_virtual_bus() {
         let c = DeviceConfig {
             kind: Some(DeviceKind::Serial),

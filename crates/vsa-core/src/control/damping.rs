@@ -240,4 +240,43 @@ mod tests {
         assert!(AnticipatedDamping::new(law, -1.0).is_err());
         assert!(DampingLaw::new(1.0, 0.3, 0.0).is_err());
     }
+
+    /// The acceleration estimate: without the filter the raw difference of the last two
+    /// velocities; with it, the backward-Euler low-pass of the module docs, whose response to a
+    /// constant acceleration `A` from rest is `A·(1 − (T_f/(T_f + Δt))^n)` after `n` updates.
+    #[test]
+    fn the_acceleration_estimate_is_the_difference_or_its_low_pass() {
+        let law = DampingLaw::new(0.3, 1.0, 0.0).expect("valid");
+        let (dt, a_true, tf) = (1e-3, 40.0, 0.02);
+        let mut raw = AnticipatedDamping::new(law, 0.05).expect("valid");
+        let mut filtered = raw.with_accel_filter(tf).expect("valid");
+        assert!(raw.with_accel_filter(-0.1).is_err());
+        assert!(raw.with_accel_filter(f64::NAN).is_err());
+        let ratio: f64 = tf / (tf + dt);
+        for n in 0..200u32 {
+            let t_ns = u64::from(n) * 1_000_000;
+            let st = state(0.1, a_true * f64::from(n) * dt);
+            raw.step(t_ns, &st);
+            filtered.step(t_ns, &st);
+            if n >= 1 {
+                assert!((raw.accel - a_true).abs() < 1e-9, "{}", raw.accel);
+                let expect = a_true * (1.0 - ratio.powi(n as i32));
+                assert!(
+                    (filtered.accel - expect).abs() < 1e-9 * a_true,
+                    "n = {n}: {} against {expect}",
+                    filtered.accel
+                );
+            }
+        }
+        // A velocity that jumps by one encoder step and back (noise) moves the raw estimate by
+        // the whole step over Δt, the filtered one by Δt/(T_f + Δt) of it.
+        let mut raw = AnticipatedDamping::new(law, 0.05).expect("valid");
+        let mut filtered = raw.with_accel_filter(tf).expect("valid");
+        for (n, v) in [(0u64, 0.0), (1, 0.77)] {
+            raw.step(n * 1_000_000, &state(0.1, v));
+            filtered.step(n * 1_000_000, &state(0.1, v));
+        }
+        assert!((raw.accel - 770.0).abs() < 1e-6);
+        assert!((filtered.accel - 770.0 * dt / (tf + dt)).abs() < 1e-6);
+    }
 }

@@ -284,6 +284,15 @@ impl IlcConfig {
         }
         let target = self.device.resolve()?;
         ExperimentKind::Ilc.check_device(target.kind())?;
+        if self.device.clock == Some(crate::config::device::BusClock::Real) {
+            return Err(Invalid::new(
+                "device.clock",
+                "real",
+                "is not supported by 'ilc': its trials on the virtual bus run in virtual time \
+                 (clock = \"virtual\", the default for ilc); a real-time trial loop with a \
+                 homing move between trials is not built",
+            ));
+        }
         let device = match target.kind() {
             DeviceKind::Virtual => IlcDevice::Virtual,
             _ => IlcDevice::Sim,
