@@ -421,10 +421,10 @@ mod tests {
                 first.push(st[0].shaft_rad);
             }
         }
-        let n = 12000.0;
+        let n: f64 = 12000.0;
         for (got, p) in hist.iter().zip([0.25, 0.5, 0.25]) {
             // 5 standard deviations of a binomial count.
-            let sd = (n * p * (1.0 - p) as f64).sqrt();
+            let sd: f64 = libm::sqrt(n * p * (1.0 - p));
             assert!((f64::from(*got) - n * p).abs() < 5.0 * sd, "{hist:?}");
         }
         sim.reset().expect("reset");

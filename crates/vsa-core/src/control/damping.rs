@@ -38,9 +38,9 @@
 //! `a_k = a_{k−1} + (â_k − a_{k−1})·Δt/(T_f + Δt)`, `â_k = (q̇_k − q̇_{k−1})/Δt`,
 //!
 //! keeps the anticipation and drops most of that noise: on the simulated qbmove with the virtual
-//! cube's sensor (4096 counts, ±1 count of noise) the settling time falls from 1.0 s to 0.58 s
-//! with `T_f = 0.02` s (`crates/vsa-cli/tests/cli_devices.rs`). `T_f = 0` (the default) is the
-//! raw difference, exactly.
+//! cube's sensor (4096 counts, ±1 count of noise) at 500 Hz the settling time falls from about
+//! 1.0 s to 0.58 s with `T_f = 0.02` s (docs/damp.md). `T_f = 0` (the default) is the raw
+//! difference, exactly.
 
 use crate::control::JointController;
 use crate::error::{ConfigError, finite, non_negative, stiffness_pair};
