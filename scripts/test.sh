@@ -53,7 +53,7 @@ VENV="$ROOT/.venv"
 if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
 fi
-"$VENV/bin/python" -c 'import mcap, jsonschema, control, scipy' 2>/dev/null ||
+"$VENV/bin/python" -c 'import mcap, jsonschema, control, scipy, pytest, mypy' 2>/dev/null ||
     "$VENV/bin/pip" install -q -r tests/python/requirements.txt
 
 step "cargo fmt --check"
@@ -124,6 +124,14 @@ step "logs cut short by SIGINT and SIGKILL (kept by cli_report.rs) read by Pytho
 step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m 1..4)"
 cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json
 "$VENV/bin/python" tests/python/check_lqr.py target/ci/lqr_cases.json
+
+step "pip install crates/vsa-py (maturin builds vsa._vsa), its stubs (mypy.stubtest) and tests (pytest)"
+# The dev profile and the workspace's target directory: the build reuses what cargo test built
+# (a user's `pip install` builds release; see the README).
+CARGO_TARGET_DIR="$ROOT/target" MATURIN_PEP517_ARGS="--profile dev" \
+    "$VENV/bin/pip" install -q --force-reinstall --no-deps ./crates/vsa-py
+"$VENV/bin/python" -m mypy.stubtest vsa
+"$VENV/bin/python" -m pytest -q crates/vsa-py/tests
 
 step "fuzz the qbmove frame decoder (${VSA_FUZZ_SECS:-15} s)"
 command -v cargo-fuzz >/dev/null || cargo install -q cargo-fuzz --locked

@@ -1,0 +1,17 @@
+//! `vsa._vsa`: the native module of the Python package `vsa` (`python/vsa/__init__.py`
+//! re-exports it). It binds the libraries — vsa-core, vsa-sim, vsa-qbmove, vsa-log and
+//! vsa-cli's library without its CLI crates — never the `vsa` binary. numpy float64 arrays in
+//! and out; long calls release the GIL.
+
+use pyo3::prelude::*;
+
+pub mod errors;
+pub mod lqr;
+
+/// The native module.
+#[pymodule]
+fn _vsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(lqr::lqr, m)?)?;
+    Ok(())
+}
