@@ -11,7 +11,8 @@ use std::sync::atomic::AtomicBool;
 use serde_json::Value;
 use vsa_cli::kick::{self, KickConfig, KickModel, KickPlan, KickReport, Schedule};
 use vsa_log::{
-    JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, read_summary, read_topic,
+    JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, LoopTiming, read_summary,
+    read_topic,
 };
 
 const PI: f64 = std::f64::consts::PI;
@@ -220,6 +221,41 @@ fn the_log_holds_plan_states_switches_and_summary() {
         end.message.joints[0].position,
         r.simulated.final_position_rad
     );
+}
+
+#[test]
+fn the_log_holds_every_ticks_timing_in_simulated_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_model(
+        dir.path(),
+        KickConfig {
+            one_switch: true,
+            rate_hz: 500.0,
+            ..KickConfig::default()
+        },
+    );
+    assert!(r.completed);
+    assert_eq!(r.ticks, 1001);
+    assert_eq!(r.messages["/kick/loop_timing"], r.ticks);
+    let summary = read_summary(&r.out).unwrap();
+    assert_eq!(
+        summary.topics["/kick/loop_timing"].schema_name,
+        "vsa.LoopTiming"
+    );
+    let t = read_topic::<LoopTiming>(&r.out, "/kick/loop_timing").unwrap();
+    assert_eq!(t.messages.len() as u64, r.ticks, "one message per tick");
+    // Simulated time: every period is the control period (2 ms) exactly, every part 0 s.
+    for (k, m) in t.messages.iter().enumerate() {
+        assert_eq!(m.log_time_ns, k as u64 * 2_000_000);
+        let m = &m.message;
+        assert_eq!(m.tick, k as u64);
+        assert_eq!(m.period_secs, (k > 0).then_some(0.002), "tick {k}");
+        assert_eq!(
+            (m.late_secs, m.read_secs, m.control_secs, m.write_secs),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        assert!(!m.overrun);
+    }
 }
 
 #[test]

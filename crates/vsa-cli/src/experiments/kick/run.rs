@@ -41,7 +41,7 @@ use vsa_core::run::Observer;
 use vsa_log::topics::{self, Device, JOINT_STATES, STIFFNESS, Topic};
 use vsa_log::{
     Channel, ConfigRecord, JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Log,
-    LogLevel, Recorder, Stiffness, Timestamp, WriteError,
+    LogLevel, LoopTiming, Recorder, Stiffness, Timestamp, WriteError,
 };
 use vsa_sim::Sim;
 
@@ -63,6 +63,9 @@ pub struct KickTopics {
     pub switches: Topic<KickSwitch>,
     /// `/kick/summary`: the plan and what the playback reached, once at the end.
     pub summary: Topic<KickSummary>,
+    /// `/kick/loop_timing`: every tick's timing (period, lateness, read / control / write
+    /// time, overrun) on the simulator's stepped clock.
+    pub loop_timing: Topic<LoopTiming>,
     /// `/log`: log lines (the playback's notes, failures).
     pub log: Topic<Log>,
 }
@@ -76,6 +79,7 @@ impl Default for KickTopics {
             stiffness: topics::device_topic(device, STIFFNESS).scoped("/kick"),
             switches: Topic::new("/kick/switches"),
             summary: Topic::new("/kick/summary"),
+            loop_timing: Topic::new("/kick/loop_timing"),
             log: topics::log(),
         }
     }
@@ -222,6 +226,7 @@ struct Channels {
     joint_states: Channel<JointStates>,
     stiffness: Channel<Stiffness>,
     switches: Channel<KickSwitch>,
+    loop_timing: Channel<LoopTiming>,
 }
 
 /// Records the playback, detects the applied switches and the hammer's hit.
@@ -375,6 +380,11 @@ impl Observer for KickObserver<'_> {
             ));
         }
         self.last = Some((tick.t_ns, s));
+        self.rec.write(
+            self.ch.loop_timing,
+            tick.t_ns,
+            &crate::runner::loop_timing(tick),
+        )?;
         self.progress.tick();
         Ok(())
     }
@@ -489,6 +499,7 @@ pub fn run_plan(
         joint_states: rec.channel(&t.joint_states)?,
         stiffness: rec.channel(&t.stiffness)?,
         switches: rec.channel(&t.switches)?,
+        loop_timing: rec.channel(&t.loop_timing)?,
     };
     let period_secs = grid.period_ns as f64 * 1e-9;
     let half = 0.5 * period_secs;
