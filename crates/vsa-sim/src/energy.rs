@@ -297,6 +297,12 @@ pub fn track<const N: usize>(
 /// over it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackSample<const N: usize> {
+    /// The step's index in the run (from 0, the steps of every cycle counted): the control
+    /// tick's index, the torque being computed once per step and held over it.
+    pub step: u32,
+    /// The step's length `h = period / steps_per_cycle` (s): the time from one tick's start to
+    /// the next's on the simulated clock.
+    pub step_secs: f64,
     /// The step's start from the measured cycle's start (s).
     pub t_secs: f64,
     /// `q_d` (rad).
@@ -447,6 +453,8 @@ pub fn track_observed<const N: usize>(
         }
         if step >= measure_from {
             observe(&TrackSample {
+                step,
+                step_secs: h,
                 t_secs: f64::from(step - measure_from) * h,
                 desired_rad: q_ref,
                 position_rad: core::array::from_fn(|j| x.q[j]),

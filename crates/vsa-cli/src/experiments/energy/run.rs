@@ -22,6 +22,8 @@
 //! `/energy/joint_<n>` (`vsa.EnergySample`, the measured cycle, at most
 //! [`MAX_LOGGED_PER_CYCLE`] samples per joint), `/energy/cost/joint_<n>` (`vsa.EnergyCostSample`,
 //! the cost curve: [`COST_CURVE_POINTS`] springs over the range, for `vsa report`),
+//! `/energy/loop_timing` (`vsa.LoopTiming`, every control step of the measured cycle on the
+//! simulated clock: the period is the RK4 step `h`, every part 0 s),
 //! `/energy/summary` (`vsa.EnergySummary`), `/log`
 //! (`foxglove.Log`) and the resolved configuration as the `config` metadata record.
 
@@ -46,7 +48,7 @@ use vsa_core::model::arm::{Link, PlanarArm};
 use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring};
 use vsa_log::{
     ConfigRecord, EnergyCostSample, EnergyJoint, EnergySample, EnergySummary, Log, LogLevel,
-    Recorder, Timestamp, WriteError,
+    LoopTiming, Recorder, Timestamp, WriteError,
 };
 use vsa_sim::energy::{
     Actuation, Desired, Effort, Gains, Run, TORQUE_CONSTANT_NM_PER_A, TrackSample, track_observed,
@@ -824,6 +826,7 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
         .map(|j| rec.channel::<EnergySample>(format!("/energy/joint_{j}")))
         .collect::<Result<Vec<_>, _>>()?;
     let summary_ch = rec.channel::<EnergySummary>("/energy/summary")?;
+    let timing_ch = rec.channel::<LoopTiming>("/energy/loop_timing")?;
     let cost_ch = (1..=N)
         .map(|j| rec.channel::<EnergyCostSample>(format!("/energy/cost/joint_{j}")))
         .collect::<Result<Vec<_>, _>>()?;
@@ -887,10 +890,29 @@ fn simulate_and_log<const N: usize, T: PeriodicTrajectory>(
             progress.tick();
             let logged = step.is_multiple_of(stride);
             step += 1;
-            if !logged || write_error.is_some() {
+            if write_error.is_some() {
                 return;
             }
             let t_ns = secs_to_ns(s.t_secs);
+            // The simulated clock is the step count (t = step·h): each tick starts on time, one
+            // step after the previous, and computing the torque takes no simulated time.
+            let timing = LoopTiming {
+                timestamp: Timestamp::from_ns(t_ns),
+                tick: u64::from(s.step),
+                period_secs: (s.step > 0).then_some(s.step_secs),
+                late_secs: 0.0,
+                read_secs: 0.0,
+                control_secs: 0.0,
+                write_secs: 0.0,
+                overrun: false,
+            };
+            if let Err(e) = rec.write(timing_ch, t_ns, &timing) {
+                write_error = Some(e);
+                return;
+            }
+            if !logged {
+                return;
+            }
             for (j, ch) in sample_ch.iter().enumerate() {
                 let tau = s.motor_torque_nm[j];
                 let msg = EnergySample {

@@ -19,7 +19,7 @@ use vsa_core::control::ilc::{
 use vsa_core::control::lqr::{self, JointSweep, LqrError, PerSample};
 use vsa_core::hal::{Actuator, Clock, JointCommand, JointState, Reset};
 use vsa_core::model::spring::QbmoveSpring;
-use vsa_core::run::RunSpec;
+use vsa_core::run::{Observer, RunSpec, Tick};
 
 use super::spec;
 
@@ -244,6 +244,21 @@ pub struct TrialRecord {
     pub applied_rad: Vec<Vec<f64>>,
     /// Per joint: the measured `[q, q̇]`.
     pub measured: Vec<Vec<[f64; 2]>>,
+    /// Every observed tick's timing on the device's clock ([`crate::runner::loop_timing`]), in
+    /// tick order, stamped from the trial's start; empty if the device could not be reset.
+    pub timing: Vec<vsa_log::LoopTiming>,
+}
+
+/// Keeps every observed tick's [`crate::runner::loop_timing`] of a trial.
+struct TimingRecorder<'a>(&'a mut Vec<vsa_log::LoopTiming>);
+
+impl Observer for TimingRecorder<'_> {
+    type Error = core::convert::Infallible;
+
+    fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), Self::Error> {
+        self.0.push(crate::runner::loop_timing(tick));
+        Ok(())
+    }
 }
 
 impl TrialRecord {
@@ -340,7 +355,9 @@ where
     let mut measured: Vec<Vec<[f64; 2]>> = vec![vec![[f64::NAN; 2]; n]; N];
     let mut out = Vec::with_capacity(iterations);
     let spec = RunSpec::new(settings.period_ns, n as u64 * settings.period_ns);
+    let mut timing = Vec::with_capacity(n + 1);
     for iteration in 0..iterations {
+        timing.clear();
         let reset = device.reset();
         let stop_reason = match reset {
             Err(e) => crate::runner::StopReason::Failed(crate::runner::RunFailure {
@@ -378,7 +395,7 @@ where
                     stop,
                     &mut states,
                     &mut commands,
-                    (),
+                    TimingRecorder(&mut timing),
                 )
                 .unwrap_or_else(|never: core::convert::Infallible| match never {});
                 crate::runner::RunOutcome::from(outcome).stop
@@ -426,6 +443,7 @@ where
             feedforward_rad: ff.clone(),
             applied_rad: applied.clone(),
             measured: measured.clone(),
+            timing: timing.clone(),
         };
         on_trial(&record).map_err(LearnOrObserver::Observer)?;
         out.push(TrialSummary {

@@ -10,6 +10,10 @@
 //! - `/ilc/first/joint_<n>` and `/ilc/last/joint_<n>` (`vsa.IlcSample`): the tracked trajectory
 //!   of the first and the last iteration, every tick from the trial's start (so the two
 //!   overlay), with the input's parts;
+//! - `/ilc/first/loop_timing` and `/ilc/last/loop_timing` (`vsa.LoopTiming`): every observed
+//!   tick's timing of the same two trials on the device's clock, stamped from the trial's start
+//!   (the other trials' ticks are not logged: at the defaults, 150 trials of 6001 ticks, they
+//!   would make the log about ten times larger);
 //! - `/log`: the plans (the eq. (82) factor, the measured `Δ`), a refused or failed trial.
 
 use std::collections::BTreeMap;
@@ -21,7 +25,8 @@ use vsa_core::control::ilc::DecentralizedJoint;
 use vsa_core::disturbance::Impact;
 use vsa_core::hal::Interval;
 use vsa_log::{
-    Channel, ConfigRecord, IlcIteration, IlcSample, Log, LogLevel, Recorder, Timestamp, WriteError,
+    Channel, ConfigRecord, IlcIteration, IlcSample, Log, LogLevel, LoopTiming, Recorder, Timestamp,
+    WriteError,
 };
 use vsa_qbmove::actuator::{QbmoveBus, QbmoveBusConfig};
 use vsa_qbmove::home::{HomeConfig, HomedBus};
@@ -242,6 +247,7 @@ fn run_bar(
         let hit: Vec<Channel<IlcSample>> = (1..=2)
             .map(|j| rec.channel(format!("{scope}/impact/joint_{j}")))
             .collect::<Result<_, _>>()?;
+        let hit_timing = rec.channel::<LoopTiming>(format!("{scope}/impact/loop_timing"))?;
         progress.begin(&format!("ilc d = {d}"), res.config.iterations as u64 + 1);
         let mut first: Option<f64> = None;
         let mut errors = Vec::new();
@@ -280,6 +286,7 @@ fn run_bar(
         )?;
         progress.tick();
         write_trial(&mut rec, &hit, &plans, &with_bar, res.period_ns)?;
+        write_timing(&mut rec, hit_timing, &with_bar)?;
         rec.write(
             log_ch,
             0,
@@ -342,7 +349,21 @@ struct Logs {
     iterations: Channel<IlcIteration>,
     first: Vec<Channel<IlcSample>>,
     last: Vec<Channel<IlcSample>>,
+    first_timing: Channel<LoopTiming>,
+    last_timing: Channel<LoopTiming>,
     log: Channel<Log>,
+}
+
+/// Write `trial`'s tick timings on `ch`, each at its tick's time from the trial's start.
+fn write_timing(
+    rec: &mut Recorder,
+    ch: Channel<LoopTiming>,
+    trial: &TrialRecord,
+) -> Result<(), WriteError> {
+    for m in &trial.timing {
+        rec.write(ch, m.timestamp.to_ns(), m)?;
+    }
+    Ok(())
 }
 
 fn write_trial(
@@ -411,6 +432,8 @@ fn run_n<const N: usize>(
         last: (1..=N)
             .map(|n| rec.channel(format!("/ilc/last/joint_{n}")))
             .collect::<Result<_, _>>()?,
+        first_timing: rec.channel("/ilc/first/loop_timing")?,
+        last_timing: rec.channel("/ilc/last/loop_timing")?,
         log: rec.channel("/log")?,
     };
     let settings = LearnSettings {
@@ -507,6 +530,7 @@ fn run_n<const N: usize>(
     let on_trial = |t: &TrialRecord| -> Result<(), WriteError> {
         if t.iteration == 0 {
             write_trial(&mut rec, &logs.first, &plans, t, res.period_ns)?;
+            write_timing(&mut rec, logs.first_timing, t)?;
             first_error = t.error_rad;
         }
         let reduction = match (first_error, t.error_rad) {
@@ -569,6 +593,7 @@ fn run_n<const N: usize>(
     };
     if let Some(t) = &last {
         write_trial(&mut rec, &logs.last, &plans, t, res.period_ns)?;
+        write_timing(&mut rec, logs.last_timing, t)?;
     }
     let errors: Vec<Option<f64>> = trials.iter().map(|t| t.error_rad).collect();
     let done: Vec<f64> = errors.iter().flatten().copied().collect();

@@ -25,6 +25,13 @@
 //! ticks `k·h` give the RMS link-angle difference from the plan and, at `T`, the executed
 //! release distance. The motor speeds `ṁ₁,₂ = ṙ ± ḋ` are the servo states' rates, sampled at
 //! every integration step.
+//!
+//! Each tick's timing (`/throw/<variant>/loop_timing`, `vsa.LoopTiming`) is measured on the
+//! simulator's clock as the core's loop measures it: the tick's start against the previous
+//! tick's and against its deadline `k·h`, the read, the command's lookup in the plan (the
+//! control) and the write. The simulated clock moves only when the loop waits, so the period is
+//! `h` and every part 0 s. (The loop is not the core's: it waits in integration steps between
+//! ticks to sample the servos' rates.)
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -45,8 +52,8 @@ use vsa_core::model::plant::VsaPlant;
 use vsa_core::model::spring::{QbmoveSpring, Spring};
 use vsa_log::topics::{self, Device, JOINT_STATES, STIFFNESS, Topic};
 use vsa_log::{
-    Channel, ConfigRecord, JointStates, Log, LogLevel, Recorder, Stiffness, ThrowPlanSample,
-    ThrowSummary, Timestamp, WriteError,
+    Channel, ConfigRecord, JointStates, Log, LogLevel, LoopTiming, Recorder, Stiffness,
+    ThrowPlanSample, ThrowSummary, Timestamp, WriteError,
 };
 use vsa_sim::{Sim, SimConfig};
 
@@ -446,6 +453,8 @@ pub struct VariantTopics {
     pub joint_states: [Topic<JointStates>; 2],
     /// `/throw/<variant>/sim/joint_<n>/stiffness`: commanded and actual stiffness every tick.
     pub stiffness: [Topic<Stiffness>; 2],
+    /// `/throw/<variant>/loop_timing`: every tick's timing on the simulator's clock.
+    pub loop_timing: Topic<LoopTiming>,
 }
 
 impl VariantTopics {
@@ -457,6 +466,7 @@ impl VariantTopics {
             plan: Topic::new(format!("{scope}/plan")),
             joint_states: [1, 2].map(|j| topics::device_topic(dev(j), JOINT_STATES).scoped(&scope)),
             stiffness: [1, 2].map(|j| topics::device_topic(dev(j), STIFFNESS).scoped(&scope)),
+            loop_timing: Topic::new(format!("{scope}/loop_timing")),
         }
     }
 }
@@ -732,6 +742,7 @@ pub fn simulator(
 struct ExecChannels {
     joint_states: [Channel<JointStates>; 2],
     stiffness: [Channel<Stiffness>; 2],
+    loop_timing: Channel<LoopTiming>,
 }
 
 /// Execute `plan` (VSA or SEA) open loop on the simulator, recording every tick.
@@ -767,6 +778,8 @@ fn execute(
     }
     track(&sim);
     let mut last = None;
+    let mut previous_start_ns: Option<u64> = None;
+    let secs = |ns: u64| ns as f64 * 1e-9;
     for k in 0..=n {
         if fail.is_some() {
             break;
@@ -776,10 +789,12 @@ fn execute(
             break;
         }
         let t_ns = k as u64 * h_ns;
+        let started_ns = sim.now_ns();
         if let Err(e) = sim.read(&mut states) {
             fail = Some((t_ns, e.to_string()));
             break;
         }
+        let read_ns = sim.now_ns();
         let cmd = (k < n).then(|| {
             let u = &plan.u[k * NU..(k + 1) * NU];
             [
@@ -793,6 +808,7 @@ fn execute(
                 },
             ]
         });
+        let control_ns = sim.now_ns();
         let planned = plan.link(k);
         let ts = Timestamp::from_ns(t_ns);
         let p = sim.plant();
@@ -857,9 +873,39 @@ fn execute(
             ],
         ));
         last = Some((k, states));
-        let Some(cmd) = cmd else { break };
-        if let Err(e) = sim.command(&cmd) {
+        let write_start_ns = sim.now_ns();
+        if let Some(cmd) = &cmd
+            && let Err(e) = sim.command(cmd)
+        {
             fail = Some((t_ns, e.to_string()));
+            break;
+        }
+        let end_ns = sim.now_ns();
+        let commanded = cmd.is_some();
+        rec.write(
+            ch.loop_timing,
+            t_ns,
+            &LoopTiming {
+                timestamp: ts,
+                tick: k as u64,
+                period_secs: previous_start_ns.map(|p| secs(started_ns.saturating_sub(p))),
+                late_secs: secs(started_ns.saturating_sub(t_ns)),
+                read_secs: secs(read_ns.saturating_sub(started_ns)),
+                control_secs: if commanded {
+                    secs(control_ns.saturating_sub(read_ns))
+                } else {
+                    0.0
+                },
+                write_secs: if commanded {
+                    secs(end_ns.saturating_sub(write_start_ns))
+                } else {
+                    0.0
+                },
+                overrun: end_ns > t_ns + h_ns,
+            },
+        )?;
+        previous_start_ns = Some(started_ns);
+        if !commanded {
             break;
         }
         for j in 1..=subs {
@@ -1127,6 +1173,7 @@ pub fn run(
                     rec.channel(&t.joint_states[1])?,
                 ],
                 stiffness: [rec.channel(&t.stiffness[0])?, rec.channel(&t.stiffness[1])?],
+                loop_timing: rec.channel(&t.loop_timing)?,
             };
             let e = execute(r, plan, &mut rec, &ch, stop)?;
             if !e.completed {
