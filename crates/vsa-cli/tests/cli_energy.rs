@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
-use vsa_log::{EnergySample, EnergySummary, read_summary, read_topic};
+use vsa_log::{EnergySample, EnergySummary, LoopTiming, read_summary, read_topic};
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
@@ -115,6 +115,38 @@ fn the_default_is_table_2_with_j1_and_the_simulation_measures_what_was_computed(
     let x = &samples.messages[100].message;
     assert!((x.motor_current_a - x.motor_torque_nm / 18.4e-3).abs() < 1e-12);
     assert!((x.motor_power_w - x.motor_torque_nm * x.motor_velocity_rad_per_sec).abs() < 1e-15);
+    // Every control step of the measured cycle (the default's 8000 RK4 steps per cycle, the
+    // last of its cycles) on the simulated clock: one RK4 step apart, on time, every part 0 s.
+    assert_eq!(
+        s.topics["/energy/loop_timing"].schema_name,
+        "vsa.LoopTiming"
+    );
+    let steps = 8000_u64;
+    let cycles = v["simulation"]["cycles"].as_u64().unwrap();
+    let h = f(&v["period_secs"]) / steps as f64;
+    let t = read_topic::<LoopTiming>(&path, "/energy/loop_timing").unwrap();
+    assert_eq!(
+        t.messages.len() as u64,
+        steps,
+        "one message per step of the cycle"
+    );
+    for (i, m) in t.messages.iter().enumerate() {
+        let k = (cycles - 1) * steps + i as u64;
+        assert_eq!(m.message.tick, k);
+        assert_eq!(
+            m.log_time_ns,
+            (i as f64 * h * 1e9).round() as u64,
+            "step {i}"
+        );
+        assert_eq!(m.message.timestamp.to_ns(), m.log_time_ns);
+        assert_eq!(m.message.period_secs, (k > 0).then_some(h), "step {i}");
+        let m = &m.message;
+        assert_eq!(
+            (m.late_secs, m.read_secs, m.control_secs, m.write_secs),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        assert!(!m.overrun);
+    }
     // The table.
     let (code, out, _) = vsa(&["--out", "t.mcap"], d);
     assert_eq!(code, 0);

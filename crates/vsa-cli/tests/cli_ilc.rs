@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
-use vsa_log::{IlcIteration, IlcSample, read_summary, read_topic};
+use vsa_log::{IlcIteration, IlcSample, LoopTiming, read_summary, read_topic};
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
@@ -81,6 +81,29 @@ fn vsa_ilc_learns_prints_and_logs() {
     let m = &last.messages[1234].message;
     assert!((m.input_rad - m.feedforward_rad - m.feedback_rad).abs() < 1e-12);
     assert!((m.error_rad - (m.desired_rad - m.position_rad)).abs() < 1e-12);
+    // The first and the last trial's timing: every tick (6000 periods, 6001 ticks) on the
+    // simulator's clock, from the trial's start, 5 ms apart (200 Hz), on time, every part 0 s.
+    for which in ["first", "last"] {
+        let topic = format!("/ilc/{which}/loop_timing");
+        assert_eq!(s.topics[&topic].schema_name, "vsa.LoopTiming");
+        let t = read_topic::<LoopTiming>(&path, &topic).unwrap();
+        assert_eq!(t.messages.len(), 6002, "{which}: one message per tick");
+        for (k, m) in t.messages.iter().enumerate() {
+            assert_eq!(m.log_time_ns, k as u64 * 5_000_000, "{which} tick {k}");
+            let m = &m.message;
+            assert_eq!(m.tick, k as u64);
+            match m.period_secs {
+                None => assert_eq!(k, 0),
+                Some(p) => assert!(k > 0 && (p - 0.005).abs() < 1e-12, "{which} {k}: {p}"),
+            }
+            assert_eq!(
+                (m.late_secs, m.read_secs, m.control_secs, m.write_secs),
+                (0.0, 0.0, 0.0, 0.0),
+                "{which} tick {k}"
+            );
+            assert!(!m.overrun);
+        }
+    }
     // The table.
     let (code, out, _) = vsa(
         &[
@@ -190,6 +213,11 @@ fn experiment_3_meets_the_bar_at_both_stiffnesses() {
         assert_eq!(
             s.topics[&format!("/ilc/d_{d}/impact/joint_2")].message_count,
             4001
+        );
+        // The trial into the bar: one timing message per tick (its 4000 periods' ticks).
+        assert_eq!(
+            s.topics[&format!("/ilc/d_{d}/impact/loop_timing")].message_count,
+            4002
         );
     }
 }

@@ -11,7 +11,9 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
-use vsa_log::{JointStates, Log, ThrowPlanSample, ThrowSummary, read_summary, read_topic};
+use vsa_log::{
+    JointStates, Log, LoopTiming, ThrowPlanSample, ThrowSummary, read_summary, read_topic,
+};
 
 fn vsa(args: &[&str], dir: &Path) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_vsa"))
@@ -170,6 +172,33 @@ fn a_small_throw_plans_executes_logs_and_plots() {
             )
             .unwrap();
             assert_eq!(js.messages.len(), 201, "{variant} joint {j}");
+        }
+    }
+    // Every tick's timing on the simulator's clock: the period is h = T/steps = 5 ms, on time,
+    // every part 0 s.
+    let h_secs = f(&v["horizon_secs"]) / 200.0;
+    assert_eq!(
+        summary.topics["/throw/vsa/loop_timing"].schema_name,
+        "vsa.LoopTiming"
+    );
+    assert!(!summary.topics.contains_key("/throw/rigid/loop_timing"));
+    for variant in ["vsa", "sea"] {
+        let t = read_topic::<LoopTiming>(&log, &format!("/throw/{variant}/loop_timing")).unwrap();
+        assert_eq!(t.messages.len(), 201, "{variant}: one message per tick");
+        for (k, m) in t.messages.iter().enumerate() {
+            assert_eq!(m.log_time_ns, k as u64 * 5_000_000, "{variant} tick {k}");
+            let m = &m.message;
+            assert_eq!(m.tick, k as u64);
+            match m.period_secs {
+                None => assert_eq!(k, 0, "{variant}"),
+                Some(p) => assert!(k > 0 && (p - h_secs).abs() < 1e-12, "{variant} {k}: {p}"),
+            }
+            assert_eq!(
+                (m.late_secs, m.read_secs, m.control_secs, m.write_secs),
+                (0.0, 0.0, 0.0, 0.0),
+                "{variant} tick {k}"
+            );
+            assert!(!m.overrun);
         }
     }
     let lines = read_topic::<Log>(&log, "/log").unwrap();

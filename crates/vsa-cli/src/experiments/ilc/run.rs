@@ -12,8 +12,8 @@
 //!   overlay), with the input's parts;
 //! - `/ilc/first/loop_timing` and `/ilc/last/loop_timing` (`vsa.LoopTiming`): every observed
 //!   tick's timing of the same two trials on the device's clock, stamped from the trial's start
-//!   (the other trials' ticks are not logged: at the defaults, 150 trials of 6001 ticks, they
-//!   would make the log about ten times larger);
+//!   (the other trials' ticks are not logged: at the defaults, 150 trials of 4002 ticks, they
+//!   would add about 17.6 MB to a log of 1.28 MB, `docs/log-topics.md`);
 //! - `/log`: the plans (the eq. (82) factor, the measured `Δ`), a refused or failed trial.
 
 use std::collections::BTreeMap;
