@@ -662,13 +662,39 @@ fn chromium_shows_the_plots(dir: &Path, v: &Value) {
     assert_eq!(areas.len(), 2);
     plotted(&img, &areas).unwrap_or_else(|e| panic!("screenshot {}: {e}", shot.display()));
     // And the header above the plots is not mistaken for one: it has no plotted colour.
-    let header = [
-        0,
-        0,
-        width as i64,
-        i64::from(vsa_cli::report::html::HEADER_HEIGHT_PX),
-    ];
+    let header_px = layout["header_height_px"].as_i64().unwrap();
+    let header = [0, 0, width as i64, header_px];
     assert!(coloured_px(&img, header) < MIN_COLOURED_PX);
+    // The first plot starts right under the header's lines: no tall blank band between the
+    // header's text and the first plotting area.
+    let first = rect(&layout["plot_areas_px"][0]);
+    let band = tallest_blank_band(&img, 0, first[1]);
+    assert!(
+        band < MAX_BLANK_BAND_PX,
+        "screenshot {}: {band} blank rows above the first plot (header {header_px} px, plot at {})",
+        shot.display(),
+        first[1]
+    );
+}
+
+/// The tallest band of blank rows (every pixel near white) between no ink in the screenshot
+/// above the first plotting area: the header's text, its border, the figure's title and the
+/// panel's caption are each a short gap apart.
+const MAX_BLANK_BAND_PX: i64 = 50;
+
+/// The most consecutive rows in `[y0, y1)` of `img` whose every pixel is near white.
+fn tallest_blank_band(img: &Image, y0: i64, y1: i64) -> i64 {
+    let (mut run, mut best) = (0, 0);
+    for y in y0.max(0)..y1.min(i64::from(img.height)) {
+        let row = &img.rgb[(y as u32 * img.width) as usize..((y as u32 + 1) * img.width) as usize];
+        if row.iter().all(|p| p.iter().all(|c| *c >= 245)) {
+            run += 1;
+            best = best.max(run);
+        } else {
+            run = 0;
+        }
+    }
+    best
 }
 
 fn write_log(path: &Path, config: &[(&str, &str)]) {

@@ -2,9 +2,11 @@
 //! the summary tables and the warnings, every text escaped.
 //!
 //! The layout is fixed so that where each plot lands on the page is known (and checked in a
-//! headless browser's screenshot by the tests): the page has no margin, a header box of
-//! [`HEADER_HEIGHT_PX`] (title, file, warnings; scrolls if longer), then each PNG at its own
-//! size, one under the other, from the left edge; the tables follow.
+//! headless browser's screenshot by the tests): the page has no margin, a header box (title,
+//! file, warnings) of [`header_height_px`], which is as tall as its lines (every line of the
+//! header has a fixed height and does not wrap; past [`HEADER_WARNING_ROWS`] warnings it
+//! scrolls), then each PNG at its own size, one under the other, from the left edge; the tables
+//! follow.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -13,13 +15,36 @@ use serde::Serialize;
 
 use super::{PixelRect, PlotFile, Report, ReportError};
 
-/// The header box's height (px).
-pub const HEADER_HEIGHT_PX: i32 = 220;
+/// The header's padding above and below its lines (px).
+const HEADER_PAD_PX: i32 = 12;
+/// The title's line (px) and the gap under it.
+const TITLE_LINE_PX: i32 = 24;
+const TITLE_GAP_PX: i32 = 6;
+/// A line of the meta text and of the warnings (px).
+const LINE_PX: i32 = 18;
+/// The gap above the warnings' box, and its padding (px; its border is 1 px).
+const WARNINGS_GAP_PX: i32 = 8;
+const WARNINGS_PAD_PX: i32 = 6;
+/// Warnings shown without scrolling the header.
+pub const HEADER_WARNING_ROWS: usize = 8;
+
+/// The header box's height (px) with `warnings` warnings: its lines, paddings and bottom
+/// border, so that the first plot starts right under its last line.
+pub fn header_height_px(warnings: usize) -> i32 {
+    let mut h = HEADER_PAD_PX + TITLE_LINE_PX + TITLE_GAP_PX + LINE_PX + HEADER_PAD_PX + 1;
+    if warnings > 0 {
+        let rows = 1 + warnings.min(HEADER_WARNING_ROWS) as i32;
+        h += WARNINGS_GAP_PX + 2 * (1 + WARNINGS_PAD_PX) + rows * LINE_PX;
+    }
+    h
+}
 
 /// Where a PNG's plotting areas land on the page (CSS px from its top left), from
 /// [`write_html`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HtmlLayout {
+    /// The header's height (px): where the first plot starts.
+    pub header_height_px: i32,
     /// The page's width needed to show the plots (px).
     pub width_px: u32,
     /// Where the tables start (px): the height the plots need.
@@ -76,17 +101,20 @@ pub fn write_html(
         report.experiment,
         report.path.display()
     );
+    let header_px = header_height_px(report.warnings.len());
     let mut h = String::new();
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n\
          <style>\n\
          html, body {{ margin: 0; padding: 0; background: #fff; color: #111; font-family: sans-serif; }}\n\
-         #header {{ box-sizing: border-box; height: {HEADER_HEIGHT_PX}px; overflow: auto; padding: 12px 16px; border-bottom: 1px solid #ccc; }}\n\
-         h1 {{ font-size: 20px; margin: 0 0 6px 0; }}\n\
-         .meta {{ font-size: 13px; color: #444; margin: 0 0 6px 0; }}\n\
-         .warnings {{ background: #fff4d6; border: 1px solid #e0a800; padding: 6px 10px; margin: 6px 0; font-size: 13px; }}\n\
-         .warnings li {{ margin: 2px 0; }}\n\
+         #header {{ box-sizing: border-box; height: {header_px}px; overflow: auto; padding: {HEADER_PAD_PX}px 16px; border-bottom: 1px solid #ccc; white-space: nowrap; }}\n\
+         h1 {{ font-size: 20px; line-height: {TITLE_LINE_PX}px; height: {TITLE_LINE_PX}px; margin: 0 0 {TITLE_GAP_PX}px 0; }}\n\
+         .meta {{ font-size: 13px; line-height: {LINE_PX}px; height: {LINE_PX}px; color: #444; margin: 0; }}\n\
+         .warnings {{ background: #fff4d6; border: 1px solid #e0a800; padding: {WARNINGS_PAD_PX}px 10px; margin: {WARNINGS_GAP_PX}px 0 0 0; font-size: 13px; line-height: {LINE_PX}px; width: fit-content; }}\n\
+         .warnings strong {{ display: block; height: {LINE_PX}px; }}\n\
+         .warnings ul {{ margin: 0; padding: 0 0 0 20px; }}\n\
+         .warnings li {{ margin: 0; height: {LINE_PX}px; }}\n\
          img.plot {{ display: block; margin: 0; padding: 0; border: 0; }}\n\
          #tables {{ padding: 12px 16px; }}\n\
          table {{ border-collapse: collapse; margin: 8px 0 18px 0; font-size: 13px; }}\n\
@@ -123,7 +151,8 @@ pub fn write_html(
     h.push_str("</div>\n<div id=\"plots\">\n");
     let mut layout = HtmlLayout {
         width_px: 0,
-        plots_end_px: HEADER_HEIGHT_PX,
+        header_height_px: header_px,
+        plots_end_px: header_px,
         plot_areas_px: Vec::new(),
     };
     for (png, fig) in pngs.iter().zip(&report.figures) {
@@ -192,6 +221,19 @@ mod tests {
             assert_eq!(base64(input.as_bytes()), want, "{input:?}");
         }
         assert_eq!(base64(&[0xff, 0xfe, 0x00]), "//4A");
+    }
+
+    #[test]
+    fn the_header_is_as_tall_as_its_lines() {
+        // Padding, title, meta line, padding, border: no blank band under the last line.
+        assert_eq!(header_height_px(0), 12 + 24 + 6 + 18 + 12 + 1);
+        // Each warning adds a line, under the box's title line.
+        assert_eq!(header_height_px(1) + 18, header_height_px(2));
+        assert_eq!(header_height_px(1), header_height_px(0) + 8 + 14 + 2 * 18);
+        assert_eq!(
+            header_height_px(HEADER_WARNING_ROWS + 5),
+            header_height_px(HEADER_WARNING_ROWS)
+        );
     }
 
     #[test]

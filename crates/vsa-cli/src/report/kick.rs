@@ -2,7 +2,10 @@
 //! speed over time (executed and planned) with the switching times, and the inputs (the
 //! stiffness and the motor position) with theirs.
 
-use vsa_log::{JointStates, KickPlanSample, KickSummary, KickSwitch, Stiffness, read_topics};
+use vsa_log::{
+    JointStates, KickInput, KickPlanSample, KickSummary, KickSwitch, Stiffness, TopicMessages,
+    read_topics,
+};
 
 use super::{Context, Figure, Marker, Panel, Part, ReportError, Stroke, Table, fixed, secs};
 
@@ -68,28 +71,25 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
         }
     }
 
-    // Switch instants: the summary's, else the logged switches' ticks.
-    let switch_times: Vec<(f64, bool)> = match (&summary, &switches) {
-        (Some(s), _) => s
-            .switch_times_secs
-            .iter()
-            .map(|&t| (t, s.stiffness_switch_times_secs.contains(&t)))
-            .collect(),
-        (None, Some(sw)) => sw
-            .messages
-            .iter()
-            .map(|m| {
-                (
-                    m.message.planned_at_secs.unwrap_or(secs(m.log_time_ns)),
-                    m.message.input == vsa_log::KickInput::Stiffness,
-                )
-            })
-            .collect(),
-        (None, None) => Vec::new(),
+    let switch_times = switch_instants(summary.as_ref(), switches.as_ref());
+    let planned = plan.is_some_and(|p| !p.messages.is_empty());
+    let and_planned = |what: &str| {
+        if planned {
+            format!("{what}: planned and actual")
+        } else {
+            format!("{what}: actual (the law has no plan)")
+        }
     };
 
     let mut speed = Panel::new(
-        format!("Link speed, model {model}: executed and planned, with the switching times"),
+        format!(
+            "Link speed, model {model}: {}, with the switching times",
+            if planned {
+                "executed and planned"
+            } else {
+                "executed"
+            }
+        ),
         "time t (s)",
         "link speed dq/dt (rad/s)",
     );
@@ -108,7 +108,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
     } else {
         ctx.missing("/kick/sim/joint_1/joint_states");
     }
-    if let Some(p) = plan {
+    if let Some(p) = plan.filter(|_| planned) {
         speed.push(
             "planned",
             p.messages
@@ -131,12 +131,12 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
         });
     }
     let mut inputs_k = Panel::new(
-        "Stiffness k: planned and actual",
+        and_planned("Stiffness k"),
         "time t (s)",
         "stiffness k (N m/rad)",
     );
     let mut inputs_m = Panel::new(
-        "Motor position θ: planned and actual equilibrium",
+        and_planned("Motor position θ (the equilibrium)"),
         "time t (s)",
         "motor position θ (rad)",
     );
@@ -158,7 +158,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
             2,
         );
     }
-    if let Some(p) = plan {
+    if let Some(p) = plan.filter(|_| planned) {
         inputs_k.push(
             "planned k",
             p.messages
@@ -178,16 +178,12 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
             Stroke::Dashed,
         );
     }
-    for &(t, is_k) in &switch_times {
-        let (label, colour) = if is_k {
-            ("stiffness switch", 3)
-        } else {
-            ("motor switch", 5)
-        };
+    for (t, what) in &switch_times {
+        let (label, colour) = switch_label(what);
         for p in [&mut speed, &mut inputs_k, &mut inputs_m] {
             p.markers.push(Marker::VLine {
-                x: t,
-                label: label.into(),
+                x: *t,
+                label: label.clone(),
                 colour,
                 dashed: true,
             });
@@ -202,4 +198,111 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
             panels: vec![speed, inputs_k, inputs_m],
         }],
     })
+}
+
+/// The input's symbol in a switch marker's label.
+fn symbol(input: KickInput) -> &'static str {
+    match input {
+        KickInput::MotorPosition => "θ",
+        KickInput::MotorSpeed => "θ̇",
+        KickInput::MotorAcceleration => "θ̈",
+        KickInput::Stiffness => "k",
+    }
+}
+
+/// A switch marker's label and colour, by what switches at that instant: the stiffness (red),
+/// the motor input (brown) or both (pink).
+fn switch_label(what: &[KickInput]) -> (String, usize) {
+    let k = what.contains(&KickInput::Stiffness);
+    let motor: Vec<&str> = what
+        .iter()
+        .filter(|i| **i != KickInput::Stiffness)
+        .map(|i| symbol(*i))
+        .collect();
+    let motor = motor.join(", ");
+    match (motor.is_empty(), k) {
+        (true, _) => ("stiffness k switch".to_owned(), 3),
+        (false, false) => (format!("motor {motor} switch"), 5),
+        (false, true) => (format!("motor {motor} and stiffness k switch"), 6),
+    }
+}
+
+/// The switch instants and what switches at each, in time order: the switches applied in the
+/// playback as logged (`/kick/switches`: a plan's at its planned instant, a closed-loop law's
+/// at the tick that applied it, after the hit too), else the summary's planned instants.
+/// Switches less than 1 µs apart (or on the same tick) are one instant.
+fn switch_instants(
+    summary: Option<&KickSummary>,
+    switches: Option<&TopicMessages<KickSwitch>>,
+) -> Vec<(f64, Vec<KickInput>)> {
+    let mut all: Vec<(f64, KickInput)> = match (switches, summary) {
+        (Some(sw), _) if !sw.messages.is_empty() => sw
+            .messages
+            .iter()
+            .map(|m| {
+                (
+                    m.message.planned_at_secs.unwrap_or(secs(m.log_time_ns)),
+                    m.message.input,
+                )
+            })
+            .collect(),
+        (_, Some(s)) => s
+            .stiffness_switch_times_secs
+            .iter()
+            .map(|&t| (t, KickInput::Stiffness))
+            .chain(
+                s.motor_switch_times_secs
+                    .iter()
+                    .map(|&t| (t, KickInput::MotorPosition)),
+            )
+            .collect(),
+        _ => Vec::new(),
+    };
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out: Vec<(f64, Vec<KickInput>)> = Vec::new();
+    for (t, input) in all {
+        match out.last_mut() {
+            Some((t0, what)) if (t - *t0).abs() < 1e-6 => {
+                if !what.contains(&input) {
+                    what.push(input);
+                }
+            }
+            _ => out.push((t, vec![input])),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn switch_markers_are_labelled_by_what_switches() {
+        assert_eq!(
+            switch_label(&[KickInput::Stiffness]).0,
+            "stiffness k switch"
+        );
+        assert_eq!(
+            switch_label(&[KickInput::MotorPosition]).0,
+            "motor θ switch"
+        );
+        assert_eq!(
+            switch_label(&[KickInput::MotorPosition, KickInput::Stiffness]).0,
+            "motor θ and stiffness k switch"
+        );
+        let summary = KickSummary {
+            switch_times_secs: vec![0.5, 1.0],
+            motor_switch_times_secs: vec![1.0],
+            stiffness_switch_times_secs: vec![0.5, 1.0],
+            ..KickSummary::default()
+        };
+        assert_eq!(
+            switch_instants(Some(&summary), None),
+            vec![
+                (0.5, vec![KickInput::Stiffness]),
+                (1.0, vec![KickInput::Stiffness, KickInput::MotorPosition]),
+            ]
+        );
+    }
 }
