@@ -337,6 +337,78 @@ fn kick_is_reported_with_its_switching_times() {
 }
 
 #[test]
+fn the_hammers_kick_is_reported_with_every_switch_and_a_legend_of_what_is_drawn() {
+    let dir = tmp();
+    let d = dir.path();
+    experiment_json(
+        d,
+        &["kick", "--model", "hammer", "--json", "--out", "h.mcap"],
+    );
+    let v = report(d, "h.mcap");
+    let s = &v["summaries"][0];
+    let hit = s["simulated_hit_at_secs"].as_f64().unwrap();
+    let panels = v["figures"][0]["panels"].as_array().unwrap();
+    let legends = v["files"][0]["legends"].as_array().unwrap();
+    assert_eq!(legends.len(), panels.len());
+    for (p, legend) in panels.iter().zip(legends) {
+        let legend: Vec<&str> = legend
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e.as_str().unwrap())
+            .collect();
+        // The hammer has no plan: no planned series, drawn or listed.
+        let series: Vec<&str> = p["series"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["label"].as_str().unwrap())
+            .collect();
+        assert!(
+            !series.iter().any(|l| l.starts_with("planned")),
+            "{series:?}"
+        );
+        // The legend: the series, then each distinct marker label, nothing else.
+        let mut want: Vec<&str> = series.clone();
+        for m in p["markers"].as_array().unwrap() {
+            let l = m["label"].as_str().unwrap();
+            if !want[series.len()..].contains(&l) {
+                want.push(l);
+            }
+        }
+        assert_eq!(legend, want, "{}", p["title"]);
+        // Each switch marker says what switches: at the throw θ and k both, else k.
+        for m in p["markers"].as_array().unwrap() {
+            let (Some(x), l) = (m["x"].as_f64(), m["label"].as_str().unwrap()) else {
+                continue;
+            };
+            if !l.contains("switch") {
+                continue;
+            }
+            let theta_switch = s["motor_switch_times_secs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|t| (t.as_f64().unwrap() - x).abs() < 2e-3);
+            assert_eq!(l.contains("motor θ"), theta_switch, "{l} at {x}");
+            assert!(l.contains("stiffness k"), "{l} at {x}");
+        }
+        // The closed loop softens again after the hit: that switch is marked too.
+        assert!(
+            p["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|m| m["x"].as_f64().is_some_and(|x| x > hit)
+                    && m["label"] == "stiffness k switch"),
+            "{}: no stiffness switch after the hit at {hit} s",
+            p["title"]
+        );
+    }
+    assert_plots(d, &v, &["kick"]);
+}
+
+#[test]
 fn ilc_is_reported_with_the_error_per_iteration() {
     let dir = tmp();
     let d = dir.path();
