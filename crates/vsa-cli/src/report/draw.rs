@@ -35,6 +35,16 @@ fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
+/// A line's legend swatch at `$at`, 20 px long: solid, or two dashes when `$dashed`.
+macro_rules! swatch {
+    ($at:expr, $dashed:expr, $style:expr) => {{
+        let (a, b) = if $dashed { (7, 13) } else { (10, 10) };
+        EmptyElement::at($at)
+            + PathElement::new([(0, 0), (a, 0)], $style)
+            + PathElement::new([(b, 0), (20, 0)], $style)
+    }};
+}
+
 /// A rectangle of pixels, `[x0, x1) × [y0, y1)` from the image's top left.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct PixelRect {
@@ -448,10 +458,7 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<Drawn, String> {
         let stroke = s.stroke;
         drawn
             .label(s.label.as_str())
-            .legend(move |(x, y)| match stroke {
-                Stroke::Dashed => PathElement::new([(x, y), (x + 8, y)], c.stroke_width(2)),
-                _ => PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)),
-            });
+            .legend(move |at| swatch!(at, stroke == Stroke::Dashed, c.stroke_width(2)));
     }
     // Vertical lines up to the data's top (not into the headroom made for the legend).
     markers(&mut chart, p, (x_lo, x_hi), (y_lo, data_top), (&tx, &ty))?;
@@ -489,8 +496,8 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<Drawn, String> {
 }
 
 /// The markers; each distinct label gets one legend entry.
-fn markers(
-    chart: &mut Chart<'_, '_>,
+fn markers<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
     p: &Panel,
     (x_lo, x_hi): (f64, f64),
     (y_lo, y_hi): (f64, f64),
@@ -562,12 +569,9 @@ fn markers(
         };
         if !labelled.contains(&label.as_str()) {
             labelled.push(label);
-            drawn.label(label.as_str()).legend(move |(x, y)| {
-                PathElement::new(
-                    [(x, y), (x + if dashed { 8 } else { 20 }, y)],
-                    c.stroke_width(1),
-                )
-            });
+            drawn
+                .label(label.as_str())
+                .legend(move |at| swatch!(at, dashed, c.stroke_width(2)));
         }
     }
     Ok(())
