@@ -51,6 +51,20 @@ pub(crate) fn draw_png(
     root.present().map_err(err)
 }
 
+/// matplotlib's `tab10` in its order (index 7 is its grey): the line colours of every plot.
+pub(crate) const TAB10: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 /// Viridis, five anchors, linearly interpolated; `x` in `[0, 1]` (clamped; not finite: 0).
 pub(crate) fn viridis(x: f64) -> RGBColor {
     const A: [(f64, f64, f64); 5] = [
@@ -129,6 +143,13 @@ mod tests {
         assert_eq!(viridis(7.0), viridis(1.0));
         assert_eq!(viridis(f64::NAN), viridis(0.0));
         assert_eq!(viridis(0.5), RGBColor(33, 145, 140));
+    }
+
+    #[test]
+    fn tab10_is_matplotlibs() {
+        assert_eq!(TAB10[0], RGBColor(31, 119, 180));
+        assert_eq!(TAB10[7], RGBColor(127, 127, 127));
+        assert_eq!(TAB10[9], RGBColor(23, 190, 207));
     }
 
     #[test]

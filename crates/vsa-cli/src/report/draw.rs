@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use super::{Figure, Marker, Panel, Report, ReportError, Stroke};
-use crate::plot::{Area, DrawResult, SANS, draw_png, err};
+use crate::plot::{Area, DrawResult, SANS, TAB10, draw_png, err};
 
 /// Image width (px).
 pub const WIDTH_PX: u32 = 1200;
@@ -18,21 +18,10 @@ pub const PANEL_HEIGHT_PX: u32 = 440;
 /// Height of the figure's title strip (px).
 pub const TITLE_HEIGHT_PX: u32 = 40;
 
-/// matplotlib's `tab10` without its grey (every data colour is saturated).
-const PALETTE: [RGBColor; 9] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
+/// A palette colour: matplotlib's `tab10` without its grey (every data colour is saturated).
 fn colour(i: usize) -> RGBColor {
-    PALETTE[i % PALETTE.len()]
+    let i = i % (TAB10.len() - 1);
+    TAB10[if i >= 7 { i + 1 } else { i }]
 }
 
 /// A line's legend swatch at `$at`, 20 px long: solid, or two dashes when `$dashed`.
@@ -581,6 +570,14 @@ fn markers<'a, 'b: 'a>(
 mod tests {
     use super::super::{Marker, Panel, Series};
     use super::*;
+
+    #[test]
+    fn the_palette_is_tab10_without_its_grey() {
+        let p: Vec<RGBColor> = (0..9).map(colour).collect();
+        assert_eq!(p[..7], TAB10[..7]);
+        assert_eq!(p[7..], TAB10[8..]);
+        assert_eq!(colour(9), colour(0));
+    }
 
     #[test]
     fn ticks_near_zero_have_no_sign() {

@@ -16,7 +16,7 @@ use plotters::prelude::*;
 use vsa_core::control::kick::sea::SeaModel;
 
 use super::sweep::{SeaGrid, SweepData, SweepError};
-use crate::plot::{Area, DrawResult, SANS, colour_bar, draw_png, err, half_step, viridis};
+use crate::plot::{Area, DrawResult, SANS, TAB10, colour_bar, draw_png, err, half_step, viridis};
 
 /// Image width (px).
 pub const WIDTH_PX: u32 = 1800;
@@ -165,14 +165,7 @@ fn heatmap(area: &Area<'_>, data: &SweepData, grid: &SeaGrid) -> DrawResult {
 
 /// Line colours of the Fig. 5 curves and Fig. 6 series.
 const COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
+    TAB10[0], TAB10[1], TAB10[2], TAB10[3], TAB10[4], TAB10[5], TAB10[6], TAB10[7],
 ];
 
 fn max_of<'a>(it: impl Iterator<Item = &'a Option<f64>>) -> f64 {

@@ -10,16 +10,16 @@ use plotters::prelude::*;
 
 use super::config::{Resolved, ThrowVariant};
 use super::run::Plan;
-use crate::plot::{Area, DrawResult, SANS, draw_png, err};
+use crate::plot::{Area, DrawResult, SANS, TAB10, draw_png, err};
 
 /// Image width (px).
 pub const WIDTH_PX: u32 = 1200;
 /// Image height (px).
 pub const HEIGHT_PX: u32 = 900;
 
-const VSA: RGBColor = RGBColor(31, 119, 180);
-const SEA: RGBColor = RGBColor(214, 39, 40);
-const RIGID: RGBColor = RGBColor(44, 160, 44);
+const VSA: RGBColor = TAB10[0];
+const SEA: RGBColor = TAB10[3];
+const RIGID: RGBColor = TAB10[2];
 
 fn colour(v: ThrowVariant) -> RGBColor {
     match v {
