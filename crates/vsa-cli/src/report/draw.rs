@@ -560,7 +560,7 @@ fn markers<'a, 'b: 'a>(
             labelled.push(label);
             drawn
                 .label(label.as_str())
-                .legend(move |at| swatch!(at, dashed, c.stroke_width(2)));
+                .legend(move |at| swatch!(at, dashed, c.stroke_width(1)));
         }
     }
     Ok(())

@@ -4,8 +4,9 @@
 //! The layout is fixed so that where each plot lands on the page is known (and checked in a
 //! headless browser's screenshot by the tests): the page has no margin, a header box (title,
 //! file, warnings) of [`header_height_px`], which is as tall as its lines (every line of the
-//! header has a fixed height and does not wrap; past [`HEADER_WARNING_ROWS`] warnings it
-//! scrolls), then each PNG at its own size, one under the other, from the left edge; the tables
+//! header has a fixed height and does not wrap: a long warning is broken into lines of at most
+//! [`WARNING_LINE_CHARS`] characters here; past [`HEADER_WARNING_ROWS`] lines of warnings the
+//! header scrolls), then each PNG at its own size, one under the other, from the left edge; the tables
 //! follow.
 
 use std::fmt::Write as _;
@@ -25,15 +26,35 @@ const LINE_PX: i32 = 18;
 /// The gap above the warnings' box, and its padding (px; its border is 1 px).
 const WARNINGS_GAP_PX: i32 = 8;
 const WARNINGS_PAD_PX: i32 = 6;
-/// Warnings shown without scrolling the header.
+/// Lines of warnings shown without scrolling the header.
 pub const HEADER_WARNING_ROWS: usize = 8;
+/// The longest line of a warning (characters): about 900 px at 13 px, within the plots' width.
+pub const WARNING_LINE_CHARS: usize = 110;
 
-/// The header box's height (px) with `warnings` warnings: its lines, paddings and bottom
-/// border, so that the first plot starts right under its last line.
-pub fn header_height_px(warnings: usize) -> i32 {
+/// `text` broken at spaces into lines of at most `width` characters (a longer word gets a
+/// line of its own).
+pub fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > width {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    lines.push(line);
+    lines
+}
+
+/// The header box's height (px) with `warning_lines` lines of warnings: its lines, paddings
+/// and bottom border, so that the first plot starts right under its last line.
+pub fn header_height_px(warning_lines: usize) -> i32 {
     let mut h = HEADER_PAD_PX + TITLE_LINE_PX + TITLE_GAP_PX + LINE_PX + HEADER_PAD_PX + 1;
-    if warnings > 0 {
-        let rows = 1 + warnings.min(HEADER_WARNING_ROWS) as i32;
+    if warning_lines > 0 {
+        let rows = 1 + warning_lines.min(HEADER_WARNING_ROWS) as i32;
         h += WARNINGS_GAP_PX + 2 * (1 + WARNINGS_PAD_PX) + rows * LINE_PX;
     }
     h
@@ -101,7 +122,12 @@ pub fn write_html(
         report.experiment,
         report.path.display()
     );
-    let header_px = header_height_px(report.warnings.len());
+    let warnings: Vec<Vec<String>> = report
+        .warnings
+        .iter()
+        .map(|w| wrap(w, WARNING_LINE_CHARS))
+        .collect();
+    let header_px = header_height_px(warnings.iter().map(Vec::len).sum());
     let mut h = String::new();
     let _ = write!(
         h,
@@ -114,7 +140,7 @@ pub fn write_html(
          .warnings {{ background: #fff4d6; border: 1px solid #e0a800; padding: {WARNINGS_PAD_PX}px 10px; margin: {WARNINGS_GAP_PX}px 0 0 0; font-size: 13px; line-height: {LINE_PX}px; width: fit-content; }}\n\
          .warnings strong {{ display: block; height: {LINE_PX}px; }}\n\
          .warnings ul {{ margin: 0; padding: 0 0 0 20px; }}\n\
-         .warnings li {{ margin: 0; height: {LINE_PX}px; }}\n\
+         .warnings li {{ margin: 0; }}\n\
          img.plot {{ display: block; margin: 0; padding: 0; border: 0; }}\n\
          #tables {{ padding: 12px 16px; }}\n\
          table {{ border-collapse: collapse; margin: 8px 0 18px 0; font-size: 13px; }}\n\
@@ -143,8 +169,14 @@ pub fn write_html(
     );
     if !report.warnings.is_empty() {
         h.push_str("<div class=\"warnings\"><strong>Warnings</strong><ul>\n");
-        for w in &report.warnings {
-            let _ = writeln!(h, "<li>{}</li>", escape(w));
+        for w in &warnings {
+            let lines: Vec<String> = w.iter().map(|l| escape(l)).collect();
+            let _ = writeln!(
+                h,
+                "<li style=\"height: {}px\">{}</li>",
+                LINE_PX * lines.len() as i32,
+                lines.join("<br>")
+            );
         }
         h.push_str("</ul></div>\n");
     }
@@ -234,6 +266,21 @@ mod tests {
             header_height_px(HEADER_WARNING_ROWS + 5),
             header_height_px(HEADER_WARNING_ROWS)
         );
+    }
+
+    #[test]
+    fn long_warnings_are_broken_into_lines() {
+        assert_eq!(wrap("a bb ccc", 4), ["a bb", "ccc"]);
+        assert_eq!(wrap("short", 10), ["short"]);
+        assert_eq!(wrap("a verylongword b", 4), ["a", "verylongword", "b"]);
+        let w = "word ".repeat(100);
+        let lines = wrap(w.trim(), WARNING_LINE_CHARS);
+        assert!(
+            lines
+                .iter()
+                .all(|l| l.chars().count() <= WARNING_LINE_CHARS)
+        );
+        assert_eq!(lines.join(" "), w.trim());
     }
 
     #[test]
