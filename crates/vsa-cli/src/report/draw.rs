@@ -161,6 +161,16 @@ pub(crate) fn tick_label(v: f64) -> String {
     }
 }
 
+/// The label of a tick on an axis of whole numbers (iterations): the integer, none between.
+pub(crate) fn integer_tick_label(v: f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        // `+ 0.0` turns -0 into 0.
+        format!("{}", v.round() + 0.0)
+    } else {
+        String::new()
+    }
+}
+
 /// The legend's entries of a panel, in the order they are listed: the band, then each series
 /// that has a point to draw, then each distinct marker label. Only what is drawn is listed.
 pub(crate) fn legend_entries(p: &Panel) -> Vec<String> {
@@ -389,6 +399,7 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<Drawn, String> {
     let log_x_fmt = move |v: &f64| format!("{:.*e}", dx, 10f64.powf(*v));
     let log_y_fmt = move |v: &f64| format!("{:.*e}", dy, 10f64.powf(*v));
     let lin_fmt = |v: &f64| tick_label(*v);
+    let int_fmt = |v: &f64| integer_tick_label(*v);
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
@@ -403,6 +414,10 @@ fn panel(area: &Area<'_>, p: &Panel) -> Result<Drawn, String> {
     }
     if p.log_x {
         mesh.x_label_formatter(&log_x_fmt);
+    } else if p.x_integers {
+        // A label at each integer tick only, at most 11 ticks.
+        let span = (x_hi.floor() - x_lo.ceil()).max(0.0) as usize + 1;
+        mesh.x_labels(span.clamp(2, 11)).x_label_formatter(&int_fmt);
     } else {
         mesh.x_label_formatter(&lin_fmt);
     }
@@ -596,6 +611,9 @@ mod tests {
         assert_eq!(tick_label(2.0), "2.0");
         assert_eq!(tick_label(-10.0), "-10.0");
         assert_eq!(tick_label(0.25), "0.25");
+        assert_eq!(integer_tick_label(-1e-12), "0");
+        assert_eq!(integer_tick_label(3.0), "3");
+        assert_eq!(integer_tick_label(0.5), "");
     }
 
     fn series(label: &str, points: Vec<(f64, f64)>) -> Series {

@@ -47,6 +47,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
         "error (rad)",
     );
     error.log_y = true;
+    error.x_integers = true;
     let mut summaries = Vec::new();
     for (i, t) in iterations.iter().enumerate() {
         let name = match scope(&t.topic) {

@@ -300,6 +300,8 @@ pub struct Panel {
     pub log_y: bool,
     /// A logarithmic x axis (a stiffness over decades).
     pub log_x: bool,
+    /// An x axis of whole numbers (iterations): ticks only at integers.
+    pub x_integers: bool,
 }
 
 impl Panel {
@@ -313,6 +315,7 @@ impl Panel {
             band: None,
             log_y: false,
             log_x: false,
+            x_integers: false,
         }
     }
 
