@@ -337,6 +337,78 @@ fn kick_is_reported_with_its_switching_times() {
 }
 
 #[test]
+fn the_hammers_kick_is_reported_with_every_switch_and_a_legend_of_what_is_drawn() {
+    let dir = tmp();
+    let d = dir.path();
+    experiment_json(
+        d,
+        &["kick", "--model", "hammer", "--json", "--out", "h.mcap"],
+    );
+    let v = report(d, "h.mcap");
+    let s = &v["summaries"][0];
+    let hit = s["simulated_hit_at_secs"].as_f64().unwrap();
+    let panels = v["figures"][0]["panels"].as_array().unwrap();
+    let legends = v["files"][0]["legends"].as_array().unwrap();
+    assert_eq!(legends.len(), panels.len());
+    for (p, legend) in panels.iter().zip(legends) {
+        let legend: Vec<&str> = legend
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e.as_str().unwrap())
+            .collect();
+        // The hammer has no plan: no planned series, drawn or listed.
+        let series: Vec<&str> = p["series"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["label"].as_str().unwrap())
+            .collect();
+        assert!(
+            !series.iter().any(|l| l.starts_with("planned")),
+            "{series:?}"
+        );
+        // The legend: the series, then each distinct marker label, nothing else.
+        let mut want: Vec<&str> = series.clone();
+        for m in p["markers"].as_array().unwrap() {
+            let l = m["label"].as_str().unwrap();
+            if !want[series.len()..].contains(&l) {
+                want.push(l);
+            }
+        }
+        assert_eq!(legend, want, "{}", p["title"]);
+        // Each switch marker says what switches: at the throw θ and k both, else k.
+        for m in p["markers"].as_array().unwrap() {
+            let (Some(x), l) = (m["x"].as_f64(), m["label"].as_str().unwrap()) else {
+                continue;
+            };
+            if !l.contains("switch") {
+                continue;
+            }
+            let theta_switch = s["motor_switch_times_secs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|t| (t.as_f64().unwrap() - x).abs() < 2e-3);
+            assert_eq!(l.contains("motor θ"), theta_switch, "{l} at {x}");
+            assert!(l.contains("stiffness k"), "{l} at {x}");
+        }
+        // The closed loop softens again after the hit: that switch is marked too.
+        assert!(
+            p["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|m| m["x"].as_f64().is_some_and(|x| x > hit)
+                    && m["label"] == "stiffness k switch"),
+            "{}: no stiffness switch after the hit at {hit} s",
+            p["title"]
+        );
+    }
+    assert_plots(d, &v, &["kick"]);
+}
+
+#[test]
 fn ilc_is_reported_with_the_error_per_iteration() {
     let dir = tmp();
     let d = dir.path();
@@ -662,13 +734,39 @@ fn chromium_shows_the_plots(dir: &Path, v: &Value) {
     assert_eq!(areas.len(), 2);
     plotted(&img, &areas).unwrap_or_else(|e| panic!("screenshot {}: {e}", shot.display()));
     // And the header above the plots is not mistaken for one: it has no plotted colour.
-    let header = [
-        0,
-        0,
-        width as i64,
-        i64::from(vsa_cli::report::html::HEADER_HEIGHT_PX),
-    ];
+    let header_px = layout["header_height_px"].as_i64().unwrap();
+    let header = [0, 0, width as i64, header_px];
     assert!(coloured_px(&img, header) < MIN_COLOURED_PX);
+    // The first plot starts right under the header's lines: no tall blank band between the
+    // header's text and the first plotting area.
+    let first = rect(&layout["plot_areas_px"][0]);
+    let band = tallest_blank_band(&img, 0, first[1]);
+    assert!(
+        band < MAX_BLANK_BAND_PX,
+        "screenshot {}: {band} blank rows above the first plot (header {header_px} px, plot at {})",
+        shot.display(),
+        first[1]
+    );
+}
+
+/// The tallest band of blank rows (every pixel near white) between no ink in the screenshot
+/// above the first plotting area: the header's text, its border, the figure's title and the
+/// panel's caption are each a short gap apart.
+const MAX_BLANK_BAND_PX: i64 = 50;
+
+/// The most consecutive rows in `[y0, y1)` of `img` whose every pixel is near white.
+fn tallest_blank_band(img: &Image, y0: i64, y1: i64) -> i64 {
+    let (mut run, mut best) = (0, 0);
+    for y in y0.max(0)..y1.min(i64::from(img.height)) {
+        let row = &img.rgb[(y as u32 * img.width) as usize..((y as u32 + 1) * img.width) as usize];
+        if row.iter().all(|p| p.iter().all(|c| *c >= 245)) {
+            run += 1;
+            best = best.max(run);
+        } else {
+            run = 0;
+        }
+    }
+    best
 }
 
 fn write_log(path: &Path, config: &[(&str, &str)]) {
