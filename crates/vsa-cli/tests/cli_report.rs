@@ -558,17 +558,16 @@ fn damp_on_the_virtual_bus(path: &Path) -> Child {
             "damp",
             "--device",
             "virtual",
-            "--timeout-ms",
-            "20",
-            // Not this test's concern (a stalled reply can spike the velocity estimate).
-            "--max-shaft-speed",
-            "500",
-            // Constant stiffness: at 200 Hz over the bus the switching law's delayed switches
-            // pump energy in (seen: 0.8 rad swings growing within a second).
+            // In virtual time: the run goes through the driver and the emulated cube as in real
+            // time, but a loaded machine cannot make it lose ticks (in real time, replies late
+            // under load ended runs before the signal came). An hour of virtual time, so the
+            // signal always comes mid-run.
+            "--clock",
+            "virtual",
             "--law",
             "kmin",
             "--duration",
-            "20",
+            "3600",
             "--rate",
             "200",
             "--out",

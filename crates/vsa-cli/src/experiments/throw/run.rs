@@ -134,6 +134,11 @@ pub struct StartReport {
     pub stop: String,
     /// The start's release distance (m).
     pub distance_m: f64,
+    /// Its commands' distance with the integration step refined (m).
+    pub refined_distance_m: f64,
+    /// Whether the two agree (else the start exploits the integrator's error and is rejected:
+    /// it cannot be the best).
+    pub accurate: bool,
 }
 
 impl StartReport {
@@ -143,8 +148,16 @@ impl StartReport {
             Some(p) => format!("{} d = {p:.4} rad", self.variant),
             None => self.variant.to_owned(),
         };
+        let rejected = if self.accurate {
+            String::new()
+        } else {
+            format!(
+                "; rejected: {:.4} m with the step refined (the plan exploits the integrator's error)",
+                self.refined_distance_m
+            )
+        };
         format!(
-            "{which}: start {}/{} ({}): {} iterations, cost {:.6}, {}, distance {:.4} m",
+            "{which}: start {}/{} ({}): {} iterations, cost {:.6}, {}, distance {:.4} m{rejected}",
             self.index + 1,
             self.starts,
             self.start,
@@ -549,6 +562,8 @@ fn reporter<'a>(
             start,
             report,
             distance_m,
+            refined_distance_m,
+            accurate,
         } => {
             let s = StartReport {
                 variant,
@@ -560,6 +575,8 @@ fn reporter<'a>(
                 cost: report.cost,
                 stop: stop_label(&report.stop),
                 distance_m,
+                refined_distance_m,
+                accurate,
             };
             sink(ThrowProgress::Start(&s));
             out.push(s);
@@ -1364,4 +1381,36 @@ pub fn table(r: &ThrowReport) -> String {
     );
     t += &format!("status: {}\n", r.stop);
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StartReport;
+
+    #[test]
+    fn a_rejected_start_says_why_in_its_line() {
+        let mut s = StartReport {
+            variant: "sea",
+            preset_rad: Some(0.575),
+            index: 0,
+            starts: 3,
+            start: "hold, preset 0.5750 rad".into(),
+            iterations: 57,
+            cost: -6.3876,
+            stop: "max iterations".into(),
+            distance_m: 6.3876,
+            refined_distance_m: 6.4689,
+            accurate: false,
+        };
+        assert!(
+            s.line().ends_with(
+                "distance 6.3876 m; rejected: 6.4689 m with the step refined (the plan exploits \
+                 the integrator's error)"
+            ),
+            "{}",
+            s.line()
+        );
+        s.accurate = true;
+        assert!(s.line().ends_with("distance 6.3876 m"), "{}", s.line());
+    }
 }

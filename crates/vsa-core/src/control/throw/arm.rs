@@ -857,6 +857,12 @@ pub enum PlanEvent<'a> {
         report: &'a IlqrReport<ModelError>,
         /// Its planned distance (m); NaN if it has no trajectory.
         distance_m: f64,
+        /// The distance of its commands simulated with the step refined (m): a start whose
+        /// two distances differ by more than [`FIDELITY_TOLERANCE`] exploits the integrator's
+        /// error and cannot be the best.
+        refined_distance_m: f64,
+        /// Whether it passed that check.
+        accurate: bool,
     },
 }
 
@@ -953,20 +959,22 @@ where
         } else {
             distance(&state_at::<NX>(ws.x, n))
         };
-        if let Some(p) = progress.as_mut() {
-            p(PlanEvent::Start {
-                index: i,
-                start: &start,
-                report: &report,
-                distance_m: d,
-            });
-        }
         // The plan must hold when its step is refined: a plan that exploits the integrator's
         // error at the control period (a stiff spring at a large deflection) is rejected.
         let fine = verify(&ws.u[..nu]);
         let accurate = (fine - d).abs() <= FIDELITY_TOLERANCE * d.abs().max(1.0);
         if !accurate {
             rejected += 1;
+        }
+        if let Some(p) = progress.as_mut() {
+            p(PlanEvent::Start {
+                index: i,
+                start: &start,
+                report: &report,
+                distance_m: d,
+                refined_distance_m: fine,
+                accurate,
+            });
         }
         if d.is_finite() && accurate && best.as_ref().is_none_or(|b| d > b.distance_m) {
             best_x[..nx].copy_from_slice(&ws.x[..nx]);

@@ -64,6 +64,7 @@ impl Buffers {
                     start,
                     report: r,
                     distance_m,
+                    ..
                 } = e
                 {
                     println!(
