@@ -6,6 +6,7 @@
 use pyo3::prelude::*;
 
 pub mod errors;
+pub mod log;
 pub mod lqr;
 
 /// The native module.
@@ -13,5 +14,7 @@ pub mod lqr;
 fn _vsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(lqr::lqr, m)?)?;
+    m.add_function(wrap_pyfunction!(log::read_topic, m)?)?;
+    m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     Ok(())
 }

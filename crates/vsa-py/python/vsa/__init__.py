@@ -21,11 +21,13 @@ from ._errors import (
     UnsupportedError,
     VsaError,
 )
-from ._vsa import __version__, lqr
+from ._vsa import __version__, lqr, read_log, read_topic
 
 __all__ = [
     "__version__",
     "lqr",
+    "read_topic",
+    "read_log",
     "VsaError",
     "ConfigError",
     "ProtocolError",
