@@ -11,7 +11,6 @@
 //! summary (`vsa <exp> --json`) flattened to dotted paths (`laws.switching.settling_time_secs`),
 //! less the log's message counts and wall-clock times, then `completed` and `error`.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -411,52 +410,14 @@ fn run_point(
     out: &Path,
     stop: &AtomicBool,
 ) -> Result<Value, String> {
-    use crate::experiments::{damp, energy, ilc, kick, throw};
     let out_value = toml::Value::String(out.display().to_string());
     table.insert("out".into(), out_value);
     if kind == ExperimentKind::Throw {
         let png = out.with_extension("png").display().to_string();
         table.insert("plot".into(), toml::Value::String(png));
     }
-    let text = |e: &dyn fmt::Display| e.to_string();
-    let json = |v: Result<Value, serde_json::Error>| v.map_err(|e| e.to_string());
-    match kind {
-        ExperimentKind::Damp => {
-            let c: damp::DampConfig = from_table(table, origin).map_err(|e| text(&e))?;
-            let r = c.resolve(false).map_err(|e| text(&e))?;
-            json(serde_json::to_value(
-                damp::run(&r, stop, &mut ()).map_err(|e| text(&e))?,
-            ))
-        }
-        ExperimentKind::Kick => {
-            let c: kick::KickConfig = from_table(table, origin).map_err(|e| text(&e))?;
-            let r = c.resolve().map_err(|e| text(&e))?;
-            json(serde_json::to_value(
-                kick::run(&r, stop, &mut ()).map_err(|e| text(&e))?,
-            ))
-        }
-        ExperimentKind::Ilc => {
-            let c: ilc::IlcConfig = from_table(table, origin).map_err(|e| text(&e))?;
-            let r = c.resolve().map_err(|e| text(&e))?;
-            json(serde_json::to_value(
-                ilc::run(&r, stop, &mut ()).map_err(|e| text(&e))?,
-            ))
-        }
-        ExperimentKind::Energy => {
-            let c: energy::EnergyConfig = from_table(table, origin).map_err(|e| text(&e))?;
-            let r = c.resolve().map_err(|e| text(&e))?;
-            json(serde_json::to_value(
-                energy::run(&r, stop, &mut ()).map_err(|e| text(&e))?,
-            ))
-        }
-        ExperimentKind::Throw => {
-            let c: throw::ThrowConfig = from_table(table, origin).map_err(|e| text(&e))?;
-            let r = c.resolve().map_err(|e| text(&e))?;
-            json(serde_json::to_value(
-                throw::run(&r, stop, &mut |_| {}).map_err(|e| text(&e))?,
-            ))
-        }
-    }
+    // A sweep's points are simulated (check_point): nothing to confirm.
+    crate::experiments::any::run_table(kind, table, origin, false, stop).map_err(|e| e.to_string())
 }
 
 /// Keys of a summary that are not results: the log's message counts, the configuration,

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 pub mod errors;
 pub mod log;
 pub mod lqr;
+pub mod run;
 
 /// The native module.
 #[pymodule]
@@ -16,5 +17,6 @@ fn _vsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lqr::lqr, m)?)?;
     m.add_function(wrap_pyfunction!(log::read_topic, m)?)?;
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(run::run, m)?)?;
     Ok(())
 }

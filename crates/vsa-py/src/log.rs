@@ -161,79 +161,59 @@ pub fn read_error(e: ReadError) -> PyErr {
     }
 }
 
-/// The messages of one topic of an MCAP log, as numpy arrays.
-///
-/// Parameters
-/// ----------
-/// path : str or os.PathLike
-///     The log (any MCAP file vsa writes; a file cut short by SIGKILL gives what it holds).
-/// topic : str
-///     The topic, e.g. ``"/damp/switching/sim/joint_1/joint_states"``.
-///
-/// Returns
-/// -------
-/// dict[str, numpy.ndarray]
-///     ``log_time_ns`` (uint64) and ``time_secs`` (float64), shape (N,), then one array of
-///     shape (N,) per field, named by its path (``joints.shaft.position``; see the module
-///     docs: numbers float64 with NaN where a message leaves the field out, booleans bool,
-///     strings object).
-///
-/// Raises
-/// ------
-/// ConfigError
-///     The log has no such topic (the message lists the topics it has).
-/// FileNotFoundError
-///     No such file.
-/// VsaError
-///     Not an MCAP file, or one too damaged to read.
-#[pyfunction]
-#[pyo3(signature = (path, topic))]
-pub fn read_topic<'py>(
+/// One topic's log times and columns.
+pub(crate) struct TopicColumns {
+    times: Vec<u64>,
+    columns: Columns,
+    bad: Option<String>,
+}
+
+/// Every topic `want` accepts, read in one pass (without the GIL: no Python object is touched).
+pub(crate) fn collect(
+    path: &std::path::Path,
+    want: impl Fn(&str) -> bool,
+) -> Result<(vsa_log::LogSummary, BTreeMap<String, TopicColumns>), ReadError> {
+    let mut topics: BTreeMap<String, TopicColumns> = BTreeMap::new();
+    let summary = vsa_log::for_each_message(path, |m| {
+        if !want(m.topic) {
+            return;
+        }
+        let t = topics.entry(m.topic.to_owned()).or_insert_with(|| TopicColumns {
+            times: Vec::new(),
+            columns: Columns::default(),
+            bad: None,
+        });
+        if t.bad.is_some() {
+            return;
+        }
+        match serde_json::from_slice::<Value>(m.data) {
+            Ok(v) => {
+                t.times.push(m.log_time_ns);
+                t.columns.push_row(&v);
+            }
+            Err(e) => t.bad = Some(format!("message {} is not JSON: {e}", m.sequence)),
+        }
+    })?;
+    Ok((summary, topics))
+}
+
+/// One topic's columns as a dict of numpy arrays (see the [module docs](self)).
+pub(crate) fn to_dict<'py>(
     py: Python<'py>,
-    path: PathBuf,
+    file: &std::path::Path,
     topic: &str,
+    t: TopicColumns,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (summary, times, columns) = py
-        .detach(|| {
-            let mut times: Vec<u64> = Vec::new();
-            let mut columns = Columns::default();
-            let mut bad: Option<String> = None;
-            let summary = vsa_log::for_each_message(&path, |m| {
-                if m.topic != topic || bad.is_some() {
-                    return;
-                }
-                match serde_json::from_slice::<Value>(m.data) {
-                    Ok(v) => {
-                        times.push(m.log_time_ns);
-                        columns.push_row(&v);
-                    }
-                    Err(e) => bad = Some(format!("message {} is not JSON: {e}", m.sequence)),
-                }
-            })?;
-            Ok::<_, ReadError>((summary, times, (columns, bad)))
-        })
-        .map_err(read_error)?;
-    let (columns, bad) = columns;
-    if !summary.topics.contains_key(topic) {
-        let have: Vec<&str> = summary.topics.keys().map(String::as_str).collect();
-        return Err(errors::config(
-            "topic",
-            format!(
-                "{}: no topic {topic:?}; the log has {}",
-                summary.path.display(),
-                if have.is_empty() {
-                    "none".to_owned()
-                } else {
-                    have.join(", ")
-                }
-            ),
-        ));
-    }
-    if let Some(e) = bad.or(columns.conflict) {
+    let TopicColumns {
+        times,
+        columns,
+        bad,
+    } = t;
+    if let Some(e) = bad.or(columns.conflict.clone()) {
         return Err(errors::error(
             Kind::Other,
             Some("topic"),
-            format!("{}: {topic}: {e}", summary.path.display()),
+            format!("{}: {topic}: {e}", file.display()),
         ));
     }
     let out = PyDict::new(py);
@@ -265,6 +245,59 @@ pub fn read_topic<'py>(
         }
     }
     Ok(out)
+}
+
+/// The messages of one topic of an MCAP log, as numpy arrays.
+///
+/// Parameters
+/// ----------
+/// path : str or os.PathLike
+///     The log (any MCAP file vsa writes; a file cut short by SIGKILL gives what it holds).
+/// topic : str
+///     The topic, e.g. ``"/damp/switching/sim/joint_1/joint_states"``.
+///
+/// Returns
+/// -------
+/// dict[str, numpy.ndarray]
+///     ``log_time_ns`` (uint64) and ``time_secs`` (float64), shape (N,), then one array of
+///     shape (N,) per field, named by its path (``joints.shaft.position``; numbers float64
+///     with NaN where a message leaves the field out, booleans bool, strings object).
+///
+/// Raises
+/// ------
+/// ConfigError
+///     The log has no such topic (the message lists the topics it has).
+/// FileNotFoundError
+///     No such file.
+/// VsaError
+///     Not an MCAP file, or one too damaged to read.
+#[pyfunction]
+#[pyo3(signature = (path, topic))]
+pub fn read_topic<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    topic: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (summary, mut topics) = py
+        .detach(|| collect(&path, |t| t == topic))
+        .map_err(read_error)?;
+    if !summary.topics.contains_key(topic) {
+        let have: Vec<&str> = summary.topics.keys().map(String::as_str).collect();
+        return Err(errors::config(
+            "topic",
+            format!(
+                "{}: no topic {topic:?}; the log has {}",
+                summary.path.display(),
+                if have.is_empty() { "none".to_owned() } else { have.join(", ") }
+            ),
+        ));
+    }
+    let t = topics.remove(topic).unwrap_or(TopicColumns {
+        times: Vec::new(),
+        columns: Columns::default(),
+        bad: None,
+    });
+    to_dict(py, &path, topic, t)
 }
 
 /// What a log holds: its topics, metadata, configuration and summary message.

@@ -4,6 +4,7 @@
 //! stop flag and progress sink, and returns typed results; the `vsa` binary only parses flags
 //! and prints.
 
+pub mod any;
 pub mod catalog;
 pub mod damp;
 pub mod energy;
