@@ -34,6 +34,7 @@ use vsa_core::model::spring::Spring;
 pub use vsa_core::device::{Plant, QBMOVE_MOTOR_LIMIT_RAD, SimError};
 
 pub mod bar;
+pub mod batch;
 pub mod energy;
 pub mod qbmove;
 
