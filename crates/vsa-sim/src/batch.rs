@@ -581,13 +581,20 @@ struct TickInputs<'a> {
     accel_dt_secs: Option<f64>,
 }
 
-/// `q⁺, q̇⁺` of the map selected by the held stiffness (a select, not a branch).
+/// `q⁺, q̇⁺` of the map selected by the held stiffness: each coefficient a select between the
+/// two maps' (values, not a choice of map to load from, which would be a gather).
 #[inline(always)]
 fn apply(pair: &MapPair, k: f64, k_max: f64, q: f64, qd: f64) -> (f64, f64) {
     let stiff = k == k_max;
-    let m = if stiff { &pair.stiff } else { &pair.soft };
-    let (q_q, q_v, q_g) = (m.q_q, m.q_v, m.q_g);
-    let (v_q, v_v, v_g) = (m.v_q, m.v_v, m.v_g);
+    let (a, b) = (&pair.stiff, &pair.soft);
+    let pick = |x: f64, y: f64| if stiff { x } else { y };
+    let q_q = pick(a.q_q, b.q_q);
+    let q_v = pick(a.q_v, b.q_v);
+    let q_g = pick(a.q_g, b.q_g);
+    let v_q = pick(a.v_q, b.v_q);
+    let v_v = pick(a.v_v, b.v_v);
+    let v_g = pick(a.v_g, b.v_g);
+    // `Row::apply` of the plant's affine step: `(Φ_q q + Φ_q̇ q̇) + γ`.
     let mut q1 = q_q * q;
     q1 += q_v * qd;
     let mut v1 = v_q * q;
@@ -622,8 +629,8 @@ fn tick<
         if METER {
             // `SettlingMeter::update`, `PeakMeter::update` as selects.
             let a = phi.abs();
-            let outside = !(a <= band);
-            let was_outside = !(s.prev_abs[i] <= band);
+            let outside = a.is_nan() || a > band;
+            let was_outside = s.prev_abs[i].is_nan() || s.prev_abs[i] > band;
             let entry = !outside & was_outside;
             s.entry_before[i] = if entry {
                 s.prev_abs[i]
@@ -760,10 +767,12 @@ fn run_chunk(plan: &Plan, impulses_nm_s: &[f64]) -> Vec<DampingMember> {
     (0..impulses_nm_s.len())
         .map(|i| {
             // `SettlingMeter::settling_time_secs` from the last entry.
-            let settling = if !(s.prev_abs[i] <= band) {
+            let settling = if s.prev_abs[i].is_nan() || s.prev_abs[i] > band {
                 None
             } else if s.last_out[i] < 0.0 {
-                Some((from - from).max(0.0))
+                // In the band from the first metered sample: entered at the impact itself,
+                // `(from − from).max(0)`.
+                Some(0.0)
             } else {
                 let j = s.last_out[i] as u64;
                 let (t0, t1) = (t_of(j), t_of(j + 1));
@@ -839,6 +848,184 @@ mod tests {
             let s = m.settling_time_secs.expect("settles");
             assert!((s - want).abs() < 5e-4, "{law:?}: {s}");
             assert_eq!(m.stiffness_switches, switches, "{law:?}");
+        }
+    }
+
+    #[test]
+    fn split_sub_steps_and_other_steps_equal_the_scalar_run() {
+        // An impact between ticks (the step is split there), a finer step, other values.
+        let b = DampingBatch {
+            law: BatchLaw::Switching,
+            inertia_kg_m2: 0.005,
+            k_min_nm_per_rad: 0.2,
+            k_max_nm_per_rad: 1.5,
+            damping_nm_s_per_rad: 0.0,
+            impact_at_secs: 0.1234567,
+            duration_secs: 2.0,
+            dt_secs: 5e-4,
+        };
+        for law in laws() {
+            let b = DampingBatch { law, ..b };
+            let r = b.run(&IMPULSES).expect("valid");
+            for (i, &j) in IMPULSES.iter().enumerate() {
+                assert_eq!(
+                    r.member(i),
+                    b.run_reference(j).expect("valid"),
+                    "{law:?} {j}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_chunking_or_the_threads() {
+        // 1000 members over 2 threads vs each alone (a padded chunk of one) on one thread.
+        let impulses: Vec<f64> = (0..1000).map(|i| 0.001 + 0.0002 * f64::from(i)).collect();
+        let b = DampingBatch::default();
+        let all = b.run(&impulses).expect("valid");
+        assert_eq!(all.len(), 1000);
+        let one_thread = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("pool");
+        for i in [0, 1, 63, 64, 65, 500, 999] {
+            let alone = one_thread
+                .install(|| b.run(&impulses[i..=i]))
+                .expect("valid");
+            assert_eq!(alone.member(0), all.member(i), "member {i}");
+        }
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("pool");
+        assert_eq!(two.install(|| b.run(&impulses)).expect("valid"), all);
+        // Some large impulses do not settle within 5 s at k_min: NaN there, None per member.
+        let big = DampingBatch {
+            law: BatchLaw::Kmin,
+            duration_secs: 1.0,
+            ..b
+        }
+        .run(&[0.5])
+        .expect("valid");
+        assert!(big.settling_time_secs[0].is_nan());
+        assert_eq!(big.member(0).settling_time_secs, None);
+    }
+
+    #[test]
+    fn an_empty_batch_is_empty() {
+        let r = DampingBatch::default().run(&[]).expect("valid");
+        assert!(r.is_empty());
+        assert_eq!(r, DampingBatchResults::default());
+    }
+
+    #[test]
+    fn bad_inputs_name_their_field() {
+        let d = DampingBatch::default();
+        let e = d.run(&[0.1, f64::NAN]).expect_err("NaN impulse");
+        assert_eq!(e.field(), "impulse_nm_s");
+        assert_eq!(
+            e.to_string(),
+            "member 1: impulse_nm_s = NaN is out of range: must be a finite number"
+        );
+        assert!(d.run(&[f64::INFINITY]).is_err());
+        let bad = |b: DampingBatch, field: &str, text: &str| {
+            let e = b.run(&[0.1]).expect_err(field);
+            assert_eq!(e.field(), field, "{e}");
+            assert!(e.to_string().contains(text), "{e}");
+        };
+        bad(
+            DampingBatch {
+                dt_secs: -1e-3,
+                ..d
+            },
+            "dt_secs",
+            "dt_secs = -0.001 is out of range: must be a finite number > 0",
+        );
+        bad(
+            DampingBatch { dt_secs: 0.25, ..d },
+            "dt_secs",
+            "RK4 stability",
+        );
+        bad(
+            DampingBatch {
+                dt_secs: 1e-12,
+                ..d
+            },
+            "dt_secs",
+            "at least 1 ns",
+        );
+        bad(
+            DampingBatch {
+                duration_secs: 5.0005,
+                ..d
+            },
+            "duration_secs",
+            "duration_secs = 5.0005 is out of range: must be a whole number of dt_secs = 0.001 steps",
+        );
+        bad(
+            DampingBatch {
+                duration_secs: 0.0,
+                ..d
+            },
+            "duration_secs",
+            "must be a finite number > 0",
+        );
+        bad(
+            DampingBatch {
+                inertia_kg_m2: 0.0,
+                ..d
+            },
+            "inertia_kg_m2",
+            "inertia_kg_m2 = 0",
+        );
+        bad(
+            DampingBatch {
+                k_min_nm_per_rad: 2.0,
+                ..d
+            },
+            "k_min_nm_per_rad",
+            "k_min must not exceed k_max",
+        );
+        bad(
+            DampingBatch {
+                k_max_nm_per_rad: f64::NAN,
+                ..d
+            },
+            "k_max_nm_per_rad",
+            "NaN",
+        );
+        bad(
+            DampingBatch {
+                damping_nm_s_per_rad: -0.1,
+                ..d
+            },
+            "damping_nm_s_per_rad",
+            "≥ 0",
+        );
+        bad(
+            DampingBatch {
+                impact_at_secs: -0.2,
+                ..d
+            },
+            "impact_at_secs",
+            "≥ 0",
+        );
+        bad(
+            DampingBatch {
+                law: BatchLaw::Anticipated { horizon_secs: -1.0 },
+                ..d
+            },
+            "horizon_secs",
+            "≥ 0",
+        );
+        let e = BatchLaw::from_name("pid").expect_err("not offered");
+        assert_eq!(e.field(), "law");
+        assert!(
+            e.to_string().contains("kmin, kmax, switching, anticipated"),
+            "{e}"
+        );
+        for name in ["kmin", "kmax", "switching", "anticipated"] {
+            assert_eq!(BatchLaw::from_name(name).expect("a law").name(), name);
         }
     }
 }

@@ -15,6 +15,9 @@
 //!   ([`vsa_core::model::joint::JointPlant`], [`vsa_core::model::arm::ArmPlant`]).
 //! - [`qbmove`]: the virtual qbmove (firmware emulation, pty server), and the chains of cubes
 //!   (`qbmove::chain`), also as in-process plants for the ILC experiments.
+//! - [`batch`]: many damping runs of D3.2.2 §2.4.1 (one per impulse) advanced in lock-step over
+//!   arrays, chunks on rayon's pool, each equal bit for bit to `vsa damp`'s run of its impulse
+//!   (for `vsa.simulate_damping_batch`).
 //! - [`bar`]: a bar on the table the arm's tip can hit (D3.2.2 Experiment 3).
 //! - [`energy`]: torque-driven SEA and PEA plants tracking a periodic trajectory, with the motor
 //!   effort measured (D3.2.2 §3).
