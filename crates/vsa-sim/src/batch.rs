@@ -570,8 +570,11 @@ const LAW_ANTICIPATED: u8 = 3;
 /// The per-tick constants every member shares.
 #[derive(Clone, Copy)]
 struct TickInputs<'a> {
-    /// The sub-step map to apply before reading, if the tick has exactly one plain sub-step.
-    map: Option<&'a MapPair>,
+    /// The sub-step map to apply before reading, when `advance`.
+    map: &'a MapPair,
+    /// Whether the tick has exactly one plain sub-step, applied in the tick's loop (otherwise
+    /// the sub-steps ran before it, or there are none: tick 0).
+    advance: bool,
     /// This tick's index as `f64` (for the settling meter's last-outside index).
     tick: f64,
     k_min: f64,
@@ -617,10 +620,14 @@ fn tick<
     inp: TickInputs<'_>,
 ) {
     let band = BAND_RAD;
+    // Every shared value in a local, before the loop.
+    let pair = *inp.map;
+    let (k_min, k_max, tick_f, tau) = (inp.k_min, inp.k_max, inp.tick, inp.horizon_secs);
+    let accel_dt = inp.accel_dt_secs;
     for i in 0..LANES {
         let (mut q, mut qd) = (s.q[i], s.qd[i]);
-        if ADVANCE && let Some(pair) = inp.map {
-            (q, qd) = apply(pair, s.k[i], inp.k_max, q, qd);
+        if ADVANCE {
+            (q, qd) = apply(&pair, s.k[i], k_max, q, qd);
             s.q[i] = q;
             s.qd[i] = qd;
         }
@@ -638,7 +645,7 @@ fn tick<
                 s.entry_before[i]
             };
             s.entry_after[i] = if entry { a } else { s.entry_after[i] };
-            s.last_out[i] = if outside { inp.tick } else { s.last_out[i] };
+            s.last_out[i] = if outside { tick_f } else { s.last_out[i] };
             s.peak[i] = if a > s.peak[i] { a } else { s.peak[i] };
             s.prev_abs[i] = a;
         }
@@ -649,15 +656,14 @@ fn tick<
                 LAW_SWITCHING => DampingLaw::is_stiff(phi, qd),
                 _ => {
                     // `AnticipatedDamping::step` with no low-pass.
-                    if let Some(dt) = inp.accel_dt_secs {
+                    if let Some(dt) = accel_dt {
                         s.accel[i] = (qd - s.qd_prev[i]) / dt;
                     }
                     s.qd_prev[i] = qd;
-                    let tau = inp.horizon_secs;
                     DampingLaw::is_stiff(phi + tau * qd, qd + tau * s.accel[i])
                 }
             };
-            let k = if stiff { inp.k_max } else { inp.k_min };
+            let k = if stiff { k_max } else { k_min };
             if !FIRST {
                 s.switches[i] += if k != s.k[i] { 1.0 } else { 0.0 };
             }
@@ -675,7 +681,7 @@ fn tick_law<const LAW: u8>(
     control: bool,
     first: bool,
 ) {
-    match (inp.map.is_some(), meter, control, first) {
+    match (inp.advance, meter, control, first) {
         (true, true, true, _) => tick::<LAW, true, true, true, false>(s, inp),
         (true, false, true, _) => tick::<LAW, true, false, true, false>(s, inp),
         (true, true, false, _) => tick::<LAW, true, true, false, false>(s, inp),
@@ -743,7 +749,8 @@ fn run_chunk(plan: &Plan, impulses_nm_s: &[f64]) -> Vec<DampingMember> {
             }
         }
         let inp = TickInputs {
-            map,
+            map: map.unwrap_or(&plan.maps[0]),
+            advance: map.is_some(),
             tick: k as f64,
             k_min: plan.k_min,
             k_max: plan.k_max,
