@@ -554,7 +554,7 @@ struct Lanes {
     prev_abs: [f64; LANES],
     /// Index of the last metered tick outside the band (−1: none).
     last_out: [f64; LANES],
-    /// `|e|` just before and at the last entry into the band.
+    /// `|e|` at the last metered tick outside the band and at the tick after it.
     entry_before: [f64; LANES],
     entry_after: [f64; LANES],
     /// Changes of the commanded stiffness.
@@ -584,25 +584,32 @@ struct TickInputs<'a> {
     accel_dt_secs: Option<f64>,
 }
 
-/// `q⁺, q̇⁺` of the map selected by the held stiffness: each coefficient a select between the
-/// two maps' (values, not a choice of map to load from, which would be a gather).
+/// `c ? a : b` without a branch (a bit mask), so the member loop stays straight-line code the
+/// compiler vectorizes into blends (a branch there becomes per-lane conditional stores).
+#[inline(always)]
+fn select(c: bool, a: f64, b: f64) -> f64 {
+    let m = u64::from(c).wrapping_neg();
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
+/// One step of a map: `Row::apply` of the plant's affine step, `(Φ_q q + Φ_q̇ q̇) + γ`.
+#[inline(always)]
+fn step(m: &StepMap, q: f64, qd: f64) -> (f64, f64) {
+    let mut q1 = m.q_q * q;
+    q1 += m.q_v * qd;
+    let mut v1 = m.v_q * q;
+    v1 += m.v_v * qd;
+    (q1 + m.q_g, v1 + m.v_g)
+}
+
+/// `q⁺, q̇⁺` of the map of the held stiffness: both maps applied, the result selected (cheaper
+/// than selecting six coefficients; each result is its map's, bit for bit).
 #[inline(always)]
 fn apply(pair: &MapPair, k: f64, k_max: f64, q: f64, qd: f64) -> (f64, f64) {
     let stiff = k == k_max;
-    let (a, b) = (&pair.stiff, &pair.soft);
-    let pick = |x: f64, y: f64| if stiff { x } else { y };
-    let q_q = pick(a.q_q, b.q_q);
-    let q_v = pick(a.q_v, b.q_v);
-    let q_g = pick(a.q_g, b.q_g);
-    let v_q = pick(a.v_q, b.v_q);
-    let v_v = pick(a.v_v, b.v_v);
-    let v_g = pick(a.v_g, b.v_g);
-    // `Row::apply` of the plant's affine step: `(Φ_q q + Φ_q̇ q̇) + γ`.
-    let mut q1 = q_q * q;
-    q1 += q_v * qd;
-    let mut v1 = v_q * q;
-    v1 += v_v * qd;
-    (q1 + q_g, v1 + v_g)
+    let (q_s, v_s) = step(&pair.stiff, q, qd);
+    let (q_m, v_m) = step(&pair.soft, q, qd);
+    (select(stiff, q_s, q_m), select(stiff, v_s, v_m))
 }
 
 /// One tick over every member of a chunk: advance (when `ADVANCE`, by `inp.map`), meter (when
@@ -634,19 +641,16 @@ fn tick<
         // The measured state: deflection `q − r` with `r = θ = 0`, error `q − θ`.
         let phi = q - TARGET_RAD;
         if METER {
-            // `SettlingMeter::update`, `PeakMeter::update` as selects.
+            // `SettlingMeter::update`, `PeakMeter::update` as selects: the last tick outside
+            // the band (NaN counts as outside) with its `|e|`, and `|e|` at the tick after it
+            // (the entry the meter interpolates).
             let a = phi.abs();
-            let outside = a.is_nan() || a > band;
-            let was_outside = s.prev_abs[i].is_nan() || s.prev_abs[i] > band;
-            let entry = !outside & was_outside;
-            s.entry_before[i] = if entry {
-                s.prev_abs[i]
-            } else {
-                s.entry_before[i]
-            };
-            s.entry_after[i] = if entry { a } else { s.entry_after[i] };
-            s.last_out[i] = if outside { tick_f } else { s.last_out[i] };
-            s.peak[i] = if a > s.peak[i] { a } else { s.peak[i] };
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let (outside, was_outside) = (!(a <= band), !(s.prev_abs[i] <= band));
+            s.last_out[i] = select(outside, tick_f, s.last_out[i]);
+            s.entry_before[i] = select(outside, a, s.entry_before[i]);
+            s.entry_after[i] = select(was_outside, a, s.entry_after[i]);
+            s.peak[i] = select(a > s.peak[i], a, s.peak[i]);
             s.prev_abs[i] = a;
         }
         if CONTROL {
@@ -663,9 +667,9 @@ fn tick<
                     DampingLaw::is_stiff(phi + tau * qd, qd + tau * s.accel[i])
                 }
             };
-            let k = if stiff { k_max } else { k_min };
+            let k = select(stiff, k_max, k_min);
             if !FIRST {
-                s.switches[i] += if k != s.k[i] { 1.0 } else { 0.0 };
+                s.switches[i] += select(k != s.k[i], 1.0, 0.0);
             }
             s.k[i] = k;
         }
