@@ -75,8 +75,9 @@ pub const BAND_RAD: f64 = 0.05;
 /// The link position held, `θ = q̂` (rad): `vsa damp`'s default target.
 pub const TARGET_RAD: f64 = 0.0;
 
-/// Members per lock-step chunk: its state arrays (12 of `LANES` `f64`s, 6 KiB) stay in L1.
-pub const LANES: usize = 64;
+/// Members per lock-step chunk: its state arrays (12 of `LANES` `f64`s, 12 KiB; 9 of them, 9 KiB,
+/// touched every tick) stay in L1.
+pub const LANES: usize = 128;
 
 /// The law every member runs (`vsa damp --law`; `pid` is not offered).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -899,7 +900,7 @@ mod tests {
             .num_threads(1)
             .build()
             .expect("pool");
-        for i in [0, 1, 63, 64, 65, 500, 999] {
+        for i in [0, 1, 127, 128, 129, 500, 999] {
             let alone = one_thread
                 .install(|| b.run(&impulses[i..=i]))
                 .expect("valid");
