@@ -13,6 +13,14 @@
 //!
 //! Target (release build, 2 cores): the batch of 1000 ≤ 17 ms, ≤ 3.5 ns per member-step (10×
 //! faster than numpy's ≈ 35 ns per member-step).
+//!
+//! Measured 2026-12-17 on the 2-core CI machine **shared with other jobs (load average ≈ 5)**,
+//! so the numbers are upper bounds and the two-thread run gained nothing over one: lock-step
+//! 36–56 ms per batch (7–11 ns per member-step), one after another 580–940 ms (115–190 ns per
+//! member-step), i.e. the lock-step batch 15–17× faster than the scalar path. The member loop
+//! compiles to branch-free SSE2 code (2 members per instruction; the x86-64 baseline, no AVX
+//! without `unsafe`), about 30 instructions per member-step; the target is not yet shown on
+//! that machine.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
