@@ -5,6 +5,7 @@
 
 use pyo3::prelude::*;
 
+pub mod damping;
 pub mod errors;
 pub mod log;
 pub mod lqr;
@@ -18,5 +19,6 @@ fn _vsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log::read_topic, m)?)?;
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(damping::simulate_damping_batch, m)?)?;
     Ok(())
 }

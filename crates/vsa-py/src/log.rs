@@ -178,11 +178,13 @@ pub(crate) fn collect(
         if !want(m.topic) {
             return;
         }
-        let t = topics.entry(m.topic.to_owned()).or_insert_with(|| TopicColumns {
-            times: Vec::new(),
-            columns: Columns::default(),
-            bad: None,
-        });
+        let t = topics
+            .entry(m.topic.to_owned())
+            .or_insert_with(|| TopicColumns {
+                times: Vec::new(),
+                columns: Columns::default(),
+                bad: None,
+            });
         if t.bad.is_some() {
             return;
         }
@@ -288,7 +290,11 @@ pub fn read_topic<'py>(
             format!(
                 "{}: no topic {topic:?}; the log has {}",
                 summary.path.display(),
-                if have.is_empty() { "none".to_owned() } else { have.join(", ") }
+                if have.is_empty() {
+                    "none".to_owned()
+                } else {
+                    have.join(", ")
+                }
             ),
         ));
     }

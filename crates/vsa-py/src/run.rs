@@ -16,9 +16,11 @@ use crate::log::{collect, read_error, to_dict};
 fn experiment_error(e: ExperimentError) -> PyErr {
     match e {
         ExperimentError::Config { key, message } => errors::config(&key, message),
-        ExperimentError::NotConfirmed => {
-            errors::error(Kind::Unsupported, Some("device.kind"), ExperimentError::NotConfirmed.to_string())
-        }
+        ExperimentError::NotConfirmed => errors::error(
+            Kind::Unsupported,
+            Some("device.kind"),
+            ExperimentError::NotConfirmed.to_string(),
+        ),
         ExperimentError::Run(message) => errors::error(Kind::Other, None, message),
     }
 }
@@ -148,8 +150,12 @@ pub fn run<'py>(
     let result = PyDict::new(py);
     result.set_item("experiment", kind.name())?;
     result.set_item("out", log_path.as_ref().map(|p| p.display().to_string()))?;
-    let text = serde_json::to_string(&summary).map_err(|e| errors::error(Kind::Other, None, e.to_string()))?;
-    result.set_item("summary", py.import("json")?.call_method1("loads", (text,))?)?;
+    let text = serde_json::to_string(&summary)
+        .map_err(|e| errors::error(Kind::Other, None, e.to_string()))?;
+    result.set_item(
+        "summary",
+        py.import("json")?.call_method1("loads", (text,))?,
+    )?;
     if arrays && let Some(path) = log_path {
         let (_, topics) = py
             .detach(|| collect(&path, |t| t != "/log"))

@@ -71,11 +71,26 @@ pub fn run_text(
         key: "experiment".into(),
         message: format!("{origin}: experiment: missing"),
     })?;
+    // The experiment's own parser on the text first: its errors name the file's lines (the
+    // table below goes through text again, without them).
+    parse(kind, &rest, origin)?;
     let mut table: toml::Table = from_toml(&rest, origin)?;
     if let Some(out) = out {
         table.insert("out".into(), toml::Value::String(out.display().to_string()));
     }
     Ok((kind, run_table(kind, table, origin, confirm, stop)?))
+}
+
+/// Parse `text` as experiment `kind`'s configuration (and drop it).
+fn parse(kind: ExperimentKind, text: &str, origin: &str) -> Result<(), FileError> {
+    use super::{damp, energy, ilc, kick, throw};
+    match kind {
+        ExperimentKind::Damp => from_toml::<damp::DampConfig>(text, origin).map(drop),
+        ExperimentKind::Kick => from_toml::<kick::KickConfig>(text, origin).map(drop),
+        ExperimentKind::Ilc => from_toml::<ilc::IlcConfig>(text, origin).map(drop),
+        ExperimentKind::Energy => from_toml::<energy::EnergyConfig>(text, origin).map(drop),
+        ExperimentKind::Throw => from_toml::<throw::ThrowConfig>(text, origin).map(drop),
+    }
 }
 
 /// Run experiment `kind` from its configuration `table` (without the `experiment` key).
@@ -88,7 +103,8 @@ pub fn run_table(
 ) -> Result<Value, ExperimentError> {
     use super::{damp, energy, ilc, kick, throw};
     let run = |e: &dyn std::fmt::Display| ExperimentError::Run(e.to_string());
-    let json = |v: Result<Value, serde_json::Error>| v.map_err(|e| ExperimentError::Run(e.to_string()));
+    let json =
+        |v: Result<Value, serde_json::Error>| v.map_err(|e| ExperimentError::Run(e.to_string()));
     match kind {
         ExperimentKind::Damp => {
             let c: damp::DampConfig = from_table(table, origin)?;
@@ -96,23 +112,33 @@ pub fn run_table(
             if matches!(r.target, Target::Serial { .. }) && !confirm {
                 return Err(ExperimentError::NotConfirmed);
             }
-            json(serde_json::to_value(damp::run(&r, stop, &mut ()).map_err(|e| run(&e))?))
+            json(serde_json::to_value(
+                damp::run(&r, stop, &mut ()).map_err(|e| run(&e))?,
+            ))
         }
         ExperimentKind::Kick => {
             let r = from_table::<kick::KickConfig>(table, origin)?.resolve()?;
-            json(serde_json::to_value(kick::run(&r, stop, &mut ()).map_err(|e| run(&e))?))
+            json(serde_json::to_value(
+                kick::run(&r, stop, &mut ()).map_err(|e| run(&e))?,
+            ))
         }
         ExperimentKind::Ilc => {
             let r = from_table::<ilc::IlcConfig>(table, origin)?.resolve()?;
-            json(serde_json::to_value(ilc::run(&r, stop, &mut ()).map_err(|e| run(&e))?))
+            json(serde_json::to_value(
+                ilc::run(&r, stop, &mut ()).map_err(|e| run(&e))?,
+            ))
         }
         ExperimentKind::Energy => {
             let r = from_table::<energy::EnergyConfig>(table, origin)?.resolve()?;
-            json(serde_json::to_value(energy::run(&r, stop, &mut ()).map_err(|e| run(&e))?))
+            json(serde_json::to_value(
+                energy::run(&r, stop, &mut ()).map_err(|e| run(&e))?,
+            ))
         }
         ExperimentKind::Throw => {
             let r = from_table::<throw::ThrowConfig>(table, origin)?.resolve()?;
-            json(serde_json::to_value(throw::run(&r, stop, &mut |_| {}).map_err(|e| run(&e))?))
+            json(serde_json::to_value(
+                throw::run(&r, stop, &mut |_| {}).map_err(|e| run(&e))?,
+            ))
         }
     }
 }

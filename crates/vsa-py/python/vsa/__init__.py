@@ -21,13 +21,15 @@ from ._errors import (
     UnsupportedError,
     VsaError,
 )
-from ._vsa import __version__, lqr, read_log, read_topic
+from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_batch
 
 __all__ = [
     "__version__",
     "lqr",
     "read_topic",
     "read_log",
+    "run",
+    "simulate_damping_batch",
     "VsaError",
     "ConfigError",
     "ProtocolError",
