@@ -1,0 +1,89 @@
+"""Side by side: the same jobs with numpy / scipy / python-control and with ``vsa`` (issue 16).
+
+Run on demand (not in CI), in the venv that has ``vsa`` installed (``pip install crates/vsa-py``,
+release build):
+
+    .venv/bin/python benches/peers.py
+
+Prints a table of times and ratios. Jobs not bound yet in ``vsa`` are listed as such.
+"""
+
+from __future__ import annotations
+
+import time
+import timeit
+
+import numpy as np
+
+import vsa
+
+
+def best(f, number: int, repeat: int = 5) -> float:
+    """Best time per call (s) over ``repeat`` rounds of ``number`` calls."""
+    return min(timeit.repeat(f, number=number, repeat=repeat)) / number
+
+
+def numpy_damping_batch(impulses: np.ndarray, dt: float = 1e-3, duration: float = 5.0) -> np.ndarray:
+    """D3.2.2 §2.4.1 with eq. (23), RK4 at dt, over a batch with numpy (the peer).
+
+    The same model as ``vsa.simulate_damping_batch``: ``I q̈ = −k q − b q̇``, k switched each step
+    between 0.3 and 1.0 N m/rad by the sign of q·q̇, the impulse a velocity jump at 0.2 s; the
+    settling time into |q| ≤ 0.05 rad from the impact.
+    """
+    inertia, b, kmin, kmax, band = 0.00326, 0.01, 0.3, 1.0, 0.05
+    n = len(impulses)
+    q = np.zeros(n)
+    qd = np.zeros(n)
+    steps = int(round(duration / dt))
+    hit = int(round(0.2 / dt))
+    last_out = np.full(n, np.nan)
+
+    def f(q, qd, k):
+        return qd, (-k * q - b * qd) / inertia
+
+    for s in range(steps):
+        if s == hit:
+            qd = qd + impulses / inertia
+        k = np.where(q * qd > 0.0, kmax, kmin)
+        k1q, k1v = f(q, qd, k)
+        k2q, k2v = f(q + 0.5 * dt * k1q, qd + 0.5 * dt * k1v, k)
+        k3q, k3v = f(q + 0.5 * dt * k2q, qd + 0.5 * dt * k2v, k)
+        k4q, k4v = f(q + dt * k3q, qd + dt * k3v, k)
+        q = q + dt / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        qd = qd + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        out = np.abs(q) > band
+        last_out = np.where(out, (s + 1) * dt, last_out)
+    return last_out - 0.2
+
+
+def main() -> None:
+    rows: list[tuple[str, str, float, str, float]] = []
+    impulses = np.linspace(0.02, 0.2, 1000)
+    t_np = best(lambda: numpy_damping_batch(impulses), number=1, repeat=3)
+    t_vsa = best(lambda: vsa.simulate_damping_batch(impulses), number=3)
+    rows.append(("damping, 1000 members x 5 s at 1 ms", "numpy batch", t_np, "vsa.simulate_damping_batch", t_vsa))
+
+    try:
+        import control
+
+        a = np.array([[0.0, 1.0], [-2.0, -0.1]])
+        bm = np.array([[0.0], [1.0]])
+        q = np.eye(2)
+        r = np.array([[1.0]])
+        t_c = best(lambda: control.lqr(a, bm, q, r), number=200)
+        t_v = best(lambda: vsa.lqr(a, bm, q, r), number=2000)
+        rows.append(("2x2 continuous LQR", "control.lqr", t_c, "vsa.lqr", t_v))
+    except ImportError:
+        print("python-control is not installed: the LQR row is left out")
+
+    print(f"{'job':40} {'peer':28} {'peer time':>12} {'vsa':28} {'vsa time':>12} {'ratio':>8}")
+    for job, peer, tp, ours, tv in rows:
+        print(f"{job:40} {peer:28} {tp * 1e3:10.3f} ms {ours:28} {tv * 1e3:10.3f} ms {tp / tv:7.1f}x")
+    print()
+    print("Not bound in vsa yet (issue 16 is open): the 20,000-step Riccati sweep (TVLQR), the")
+    print("200-interval VSA kick against CasADi + Ipopt, the 2-DoF qbmove arm step against MuJoCo.")
+    print(time.strftime("measured %Y-%m-%d %H:%M"))
+
+
+if __name__ == "__main__":
+    main()
