@@ -288,35 +288,27 @@ impl<S> Device<S> {
             Inner::Bus {
                 server: Some(server),
                 ..
-            } => server
-                .applied_impacts()
-                .into_iter()
-                .filter_map(|a| {
-                    let joint = self.target.ids().iter().position(|&id| id == a.id)?;
-                    Some(AppliedImpact {
-                        joint,
-                        at_secs: a.since_activation_secs,
-                        kind: a.impact.kind,
-                    })
-                })
-                .collect(),
+            } => self.on_joints(server.applied_impacts()),
             Inner::Bus { server: None, .. } => Vec::new(),
-            Inner::VirtualTime(cubes) => cubes
-                .bus()
-                .transport()
-                .bus()
-                .applied_impacts()
-                .into_iter()
-                .filter_map(|a| {
-                    let joint = self.target.ids().iter().position(|&id| id == a.id)?;
-                    Some(AppliedImpact {
-                        joint,
-                        at_secs: a.since_activation_secs,
-                        kind: a.impact.kind,
-                    })
-                })
-                .collect(),
+            Inner::VirtualTime(cubes) => {
+                self.on_joints(cubes.bus().transport().bus().applied_impacts())
+            }
         }
+    }
+
+    /// The virtual cubes' impacts on the run's joints (by cube ID), timed from the activation.
+    fn on_joints(&self, applied: Vec<vsa_sim::qbmove::AppliedImpact>) -> Vec<AppliedImpact> {
+        applied
+            .into_iter()
+            .filter_map(|a| {
+                let joint = self.target.ids().iter().position(|&id| id == a.id)?;
+                Some(AppliedImpact {
+                    joint,
+                    at_secs: a.since_activation_secs,
+                    kind: a.impact.kind,
+                })
+            })
+            .collect()
     }
 
     /// Whether this device is a qbmove bus (virtual or real): its reads can fail now and then
