@@ -72,7 +72,10 @@ VSA_REQUIRE_CHROMIUM=1 cargo test --workspace
 
 step "vsa-core with its alloc feature (Box<T> controllers, Vec<J> in PerJoint)"
 cargo clippy -p vsa-core --features alloc --all-targets -- -D warnings
-cargo test -p vsa-core --features alloc --lib
+# The feature only adds items (the Box/Vec impls in control/mod.rs and their tests): clippy
+# above compiles every target with it; the tests it adds are in control::tests (the rest of the
+# library's tests are the workspace run's, unchanged by the feature).
+cargo test -p vsa-core --features alloc --lib control::tests
 
 step "vsa-cli's library without its CLI crates (--no-default-features: no clap, indicatif, ctrlc)"
 cargo clippy -p vsa-cli --no-default-features --lib -- -D warnings
