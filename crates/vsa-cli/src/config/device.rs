@@ -48,9 +48,9 @@ pub enum BusClock {
     #[default]
     Real,
     /// Virtual time: the same emulated firmware and the same driver, connected in this process
-    /// ([`vsa_sim::qbmove::VirtualTransport`]); time moves only when the driver waits, the
-    /// bytes still take their time on the wire at the bus's baud rate, and a run is
-    /// deterministic and as fast as it computes.
+    /// (vsa-sim's VirtualTransport); time moves only when the driver waits, the bytes still take
+    /// their time on the wire at the bus's baud rate, and a run is deterministic and as fast as
+    /// it computes.
     Virtual,
 }
 
