@@ -360,8 +360,10 @@ fn the_damping_experiment_runs_through_the_wire() {
     assert_eq!(law["completed"], true, "{law}");
     let ticks = law["ticks"].as_u64().expect("ticks");
     let missed = law["missed_ticks"].as_u64().expect("missed");
-    assert_eq!(ticks + missed, 1251, "{law}");
-    assert!(missed < 50, "{law}");
+    assert_eq!(ticks + missed, 1251, "every tick observed or missed: {law}");
+    // How many ticks a loaded machine misses is the machine's, not the run's (CI missed 113 of
+    // 1251 on 2 busy cores): the bound asks only that the law ran through the hit and after it.
+    assert!(ticks > 625, "{law}");
     assert!(
         law["peak_error_rad"].as_f64().expect("peak") > 0.05,
         "the impact moved the link: {law}"
