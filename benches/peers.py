@@ -56,6 +56,17 @@ def numpy_damping_batch(impulses: np.ndarray, dt: float = 1e-3, duration: float 
     return last_out - 0.2
 
 
+# job: models and simulation (the 2-DoF qbmove arm step)
+
+# job: the kick (CasADi + Ipopt)
+
+# job: energy and throw
+
+# job: the Riccati sweep (TVLQR)
+
+# job: devices (a Python controller in the Rust loop)
+
+
 def main() -> None:
     rows: list[tuple[str, str, float, str, float]] = []
     impulses = np.linspace(0.02, 0.2, 1000)
@@ -75,6 +86,16 @@ def main() -> None:
         rows.append(("2x2 continuous LQR", "control.lqr", t_c, "vsa.lqr", t_v))
     except ImportError:
         print("python-control is not installed: the LQR row is left out")
+
+    # rows: models and simulation
+
+    # rows: the kick
+
+    # rows: energy and throw
+
+    # rows: the Riccati sweep
+
+    # rows: devices
 
     print(f"{'job':40} {'peer':28} {'peer time':>12} {'vsa':28} {'vsa time':>12} {'ratio':>8}")
     for job, peer, tp, ours, tv in rows:

@@ -53,7 +53,7 @@ VENV="$ROOT/.venv"
 if [ ! -x "$VENV/bin/python" ]; then
     python3 -m venv "$VENV"
 fi
-"$VENV/bin/python" -c 'import mcap, jsonschema, control, scipy, pytest, mypy' 2>/dev/null ||
+"$VENV/bin/python" -c 'import mcap, jsonschema, control, scipy, pytest, mypy, casadi, dask.distributed' 2>/dev/null ||
     "$VENV/bin/pip" install -q -r tests/python/requirements.txt
 
 step "cargo fmt --check"

@@ -6,9 +6,14 @@
 use pyo3::prelude::*;
 
 pub mod damping;
+pub mod devices;
 pub mod errors;
+pub mod kick;
+pub mod learning;
 pub mod log;
 pub mod lqr;
+pub mod models;
+pub mod plans;
 pub mod run;
 
 /// The native module.
@@ -20,5 +25,20 @@ fn _vsa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(damping::simulate_damping_batch, m)?)?;
+
+    // Models and simulation.
+    models::register(m)?;
+
+    // The kick and the hammer.
+    kick::register(m)?;
+
+    // Energy-optimal stiffness and pre-load; the throw planner.
+    plans::register(m)?;
+
+    // TVLQR, ILC, iLQR.
+    learning::register(m)?;
+
+    // Devices and the Python controller.
+    devices::register(m)?;
     Ok(())
 }

@@ -23,6 +23,16 @@ from ._errors import (
 )
 from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_batch
 
+# models and simulation
+
+# kick and hammer
+
+# energy and throw
+
+# TVLQR, ILC, iLQR
+
+# devices
+
 __all__ = [
     "__version__",
     "lqr",
@@ -40,3 +50,13 @@ __all__ = [
     "DivergedError",
     "ConvergenceError",
 ]
+
+# models and simulation
+
+# kick and hammer
+
+# energy and throw
+
+# TVLQR, ILC, iLQR
+
+# devices

@@ -35,3 +35,13 @@ def simulate_damping_batch(
     duration_secs: float = 5.0,
     dt_secs: float = 1e-3,
 ) -> dict[str, npt.NDArray[Any]]: ...
+
+# models and simulation
+
+# kick and hammer
+
+# energy and throw
+
+# TVLQR, ILC, iLQR
+
+# devices

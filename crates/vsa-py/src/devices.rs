@@ -1,0 +1,8 @@
+//! Bindings of devices and the Python controller.
+
+use pyo3::prelude::*;
+
+/// Adds this module's classes and functions to `vsa._vsa`.
+pub(crate) fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+    Ok(())
+}

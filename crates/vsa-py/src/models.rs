@@ -1,0 +1,8 @@
+//! Bindings of models and simulation.
+
+use pyo3::prelude::*;
+
+/// Adds this module's classes and functions to `vsa._vsa`.
+pub(crate) fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+    Ok(())
+}
