@@ -21,13 +21,17 @@
 #      `vsa damp` runs stopped by SIGINT and SIGKILL are read by it too
 #   7. the steady-state LQR of vsa-core against python-control's `control.lqr` (K, S and the
 #      closed-loop eigenvalues on systems of every size up to 8 states x 4 inputs)
-#   8. cargo fuzz on the qbmove frame decoder for a short while (cargo-fuzz needs nightly
-#      features; RUSTC_BOOTSTRAP=1 enables them on the stable toolchain, the only one here)
+#   8. crates/vsa-py: the abi3 wheel built by pip (maturin), installed; its stubs checked by
+#      mypy.stubtest; its pytest suite (cross-checks with python-control, scipy, CasADi, mcap;
+#      a sweep on a dask LocalCluster)
+#   9. the libFuzzer target on the qbmove frame decoder for a short while, built as cargo fuzz
+#      builds it (its sanitizer flags are nightly features; RUSTC_BOOTSTRAP=1 enables them on the
+#      stable toolchain, the only one here)
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
-step() { printf '\n==> %s\n' "$*" >&2; }
+step() { printf '\n==> [%s, %d s in] %s\n' "$(date +%T)" "$SECONDS" "$*" >&2; }
 as_root() {
     if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo -n "$@"; else
         echo "need root to run: $*" >&2
@@ -128,17 +132,35 @@ step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m
 cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json
 "$VENV/bin/python" tests/python/check_lqr.py target/ci/lqr_cases.json
 
-step "pip install crates/vsa-py (maturin builds vsa._vsa), its stubs (mypy.stubtest) and tests (pytest)"
+step "crates/vsa-py: pip builds the abi3 wheel (maturin), installs it; its stubs (mypy.stubtest) and tests (pytest)"
 # The dev profile and the workspace's target directory: the build reuses what cargo test built
-# (a user's `pip install` builds release; see the README).
+# (a user's `pip install` builds release; see the README). pip builds the wheel through maturin
+# as `pip install ./crates/vsa-py` does; the one wheel must be abi3 (every CPython >= 3.11).
+rm -rf target/ci/wheel
 CARGO_TARGET_DIR="$ROOT/target" MATURIN_PEP517_ARGS="--profile dev" \
-    "$VENV/bin/pip" install -q --force-reinstall --no-deps ./crates/vsa-py
+    "$VENV/bin/pip" wheel -q --no-deps -w target/ci/wheel ./crates/vsa-py
+WHEEL=$(ls target/ci/wheel/vsa-*.whl)
+case "$(basename "$WHEEL")" in
+    vsa-*-cp311-abi3-*.whl) ;;
+    *) echo "the wheel is not abi3 (cp311-abi3): $WHEEL" >&2; exit 1 ;;
+esac
+"$VENV/bin/pip" install -q --force-reinstall --no-deps "$WHEEL"
 "$VENV/bin/python" -m mypy.stubtest vsa
 "$VENV/bin/python" -m pytest -q crates/vsa-py/tests
 
 step "fuzz the qbmove frame decoder (${VSA_FUZZ_SECS:-15} s)"
-command -v cargo-fuzz >/dev/null || cargo install -q cargo-fuzz --locked
+# What `cargo fuzz run decoder` does (libFuzzer's coverage instrumentation and AddressSanitizer,
+# release, for the host target so build scripts stay uninstrumented), without installing
+# cargo-fuzz first: that install alone compiled for minutes on every fresh machine.
+# `cargo fuzz run decoder` works the same for a developer who has cargo-fuzz.
+FUZZ_FLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4"
+FUZZ_FLAGS+=" -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table"
+FUZZ_FLAGS+=" -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing -Zsanitizer=address"
+FUZZ_FLAGS+=" -Cdebug-assertions -Coverflow-checks"
+HOST=$(rustc -vV | sed -n 's/^host: //p')
 (cd crates/vsa-qbmove/fuzz &&
-    RUSTC_BOOTSTRAP=1 cargo fuzz run decoder -- -max_total_time="${VSA_FUZZ_SECS:-15}" 2>&1 | tail -n 3)
+    RUSTC_BOOTSTRAP=1 RUSTFLAGS="$FUZZ_FLAGS" cargo build -q --release --target "$HOST" --bin decoder &&
+    mkdir -p corpus/decoder &&
+    "target/$HOST/release/decoder" -max_total_time="${VSA_FUZZ_SECS:-15}" corpus/decoder 2>&1 | tail -n 3)
 
 step "all checks passed"
