@@ -32,6 +32,7 @@ from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_
 # TVLQR, ILC, iLQR
 
 # devices
+from ._vsa import Device, QbmoveBus, Sim, VirtualQbmoveServer, run_controller
 
 __all__ = [
     "__version__",
@@ -60,3 +61,4 @@ __all__ = [
 # TVLQR, ILC, iLQR
 
 # devices
+__all__ += ["Device", "Sim", "QbmoveBus", "VirtualQbmoveServer", "run_controller"]
