@@ -24,13 +24,11 @@ use vsa_cli::config::safety::SafetyConfig;
 use vsa_cli::device::{DeviceError, DeviceSetup, OpenError};
 use vsa_core::control::Controller;
 use vsa_core::disturbance::Impact;
-use vsa_core::hal::{
-    Actuator, Clock, Error as _, Interval, JointCommand, JointLimits, JointState,
-};
+use vsa_core::hal::{Actuator, Clock, Error as _, Interval, JointCommand, JointLimits, JointState};
 use vsa_core::model::actuation::Actuation;
 use vsa_core::model::joint::{JointParams, JointPlant};
 use vsa_core::model::spring::{LinearSpring, QbmoveSpring, Spring, SpringModel};
-use vsa_core::run::{Observer, RunError, RunSpec, StopReason, Tick};
+use vsa_core::run::{DeviceOp, Observer, RunError, RunSpec, StopReason, Tick};
 use vsa_log::topics::{self, JOINT_STATES, STIFFNESS};
 use vsa_log::{Channel, JointStates, LoopTiming, Recorder, Stiffness, Timestamp, WriteError};
 use vsa_sim::qbmove::{ServeConfig, VirtualBusServer};
@@ -94,9 +92,11 @@ fn open_error(e: OpenError) -> PyErr {
         OpenError::Sim(SimError::Config(c)) => errors::from_config(c),
         OpenError::Config(i) => errors::config(&i.key, i.to_string()),
         OpenError::Sim(s) => errors::error(Kind::from(s.kind()), None, s.to_string()),
-        OpenError::Bus(b) => {
-            errors::error(Kind::from(vsa_core::hal::Error::kind(&b)), None, b.to_string())
-        }
+        OpenError::Bus(b) => errors::error(
+            Kind::from(vsa_core::hal::Error::kind(&b)),
+            None,
+            b.to_string(),
+        ),
         OpenError::Serve(s) => errors::error(Kind::Other, None, s.to_string()),
     }
 }
@@ -416,17 +416,26 @@ impl Device {
                 })
                 .collect()
         };
-        d.set_item("motor_rad", PyArray2::from_vec2(py, &pairs(|l| l.motor_rad))?)?;
+        d.set_item(
+            "motor_rad",
+            PyArray2::from_vec2(py, &pairs(|l| l.motor_rad))?,
+        )?;
         d.set_item(
             "equilibrium_rad",
             PyArray2::from_vec2(py, &pairs(|l| l.equilibrium_rad))?,
         )?;
-        d.set_item("preset_rad", PyArray2::from_vec2(py, &pairs(|l| l.preset_rad))?)?;
+        d.set_item(
+            "preset_rad",
+            PyArray2::from_vec2(py, &pairs(|l| l.preset_rad))?,
+        )?;
         d.set_item(
             "stiffness_nm_per_rad",
             PyArray2::from_vec2(py, &pairs(|l| l.stiffness_nm_per_rad))?,
         )?;
-        let t: Vec<f64> = limits.iter().map(|l| l.stiffness_change_time_secs).collect();
+        let t: Vec<f64> = limits
+            .iter()
+            .map(|l| l.stiffness_change_time_secs)
+            .collect();
         d.set_item("stiffness_change_time_secs", t.into_pyarray(py))?;
         Ok(d)
     }
@@ -645,15 +654,22 @@ impl Sim {
             other => {
                 return Err(errors::config(
                     "spring",
-                    format!("spring = {other:?} is not a spring model: must be \"linear\" or \"qbmove\""),
+                    format!(
+                        "spring = {other:?} is not a spring model: must be \"linear\" or \"qbmove\""
+                    ),
                 ));
             }
         };
         let params = JointParams::new(inertia_kg_m2, damping_nm_s_per_rad, model)
             .map_err(errors::from_config)?;
         let u0 = model.input_range().min;
-        let mut plant =
-            JointPlant::at_rest(params, Actuation::INSTANT, Actuation::INSTANT, [shaft_rad], [u0]);
+        let mut plant = JointPlant::at_rest(
+            params,
+            Actuation::INSTANT,
+            Actuation::INSTANT,
+            [shaft_rad],
+            [u0],
+        );
         plant.x.qd[0] = shaft_rad_per_sec;
         let config = SimConfig {
             dt_secs,
@@ -833,10 +849,7 @@ impl QbmoveBus {
             clock: Some(clock),
         };
         let device = open_bus(py, config, "bus")?;
-        Py::new(
-            py,
-            PyClassInitializer::from(device).add_subclass(QbmoveBus),
-        )
+        Py::new(py, PyClassInitializer::from(device).add_subclass(QbmoveBus))
     }
 }
 
@@ -904,8 +917,8 @@ impl VirtualQbmoveServer {
 
     /// The cubes' IDs.
     #[getter]
-    fn ids(&self) -> Vec<u8> {
-        self.ids.clone()
+    fn ids(&self) -> Vec<u16> {
+        self.ids.iter().map(|&id| u16::from(id)).collect()
     }
 
     /// Whether the server is running (False after :meth:`stop`).
@@ -968,7 +981,11 @@ impl VirtualQbmoveServer {
 
     fn __repr__(&self) -> String {
         match &*lock(&self.server) {
-            Some(s) => format!("<vsa.VirtualQbmoveServer path={:?} ids={:?}>", s.path(), self.ids),
+            Some(s) => format!(
+                "<vsa.VirtualQbmoveServer path={:?} ids={:?}>",
+                s.path(),
+                self.ids
+            ),
             None => "<vsa.VirtualQbmoveServer stopped>".into(),
         }
     }
@@ -1301,24 +1318,30 @@ pub fn run_controller<'py>(
             "writing the log: {e}"
         ))),
         Ok(o) => match &o.stop {
-            StopReason::Failed(RunError::Controller { .. }) => Some(ctl.error.take().unwrap_or_else(
-                || errors::error(Kind::Other, None, "the Python controller failed"),
-            )),
+            StopReason::Failed(RunError::Controller { .. }) => {
+                Some(ctl.error.take().unwrap_or_else(|| {
+                    errors::error(Kind::Other, None, "the Python controller failed")
+                }))
+            }
             StopReason::Failed(RunError::Device { op, error, t_ns }) => {
-                let msg = format!(
-                    "{op:?} failed at {:.3} s: {}",
-                    *t_ns as f64 * 1e-9,
-                    error
-                );
+                let what = match op {
+                    DeviceOp::Enable => "switching the motors on",
+                    DeviceOp::Read => "reading",
+                    DeviceOp::Command => "commanding",
+                    DeviceOp::Disable => "switching the motors off",
+                };
+                let msg = format!("{what} failed at {:.3} s: {}", *t_ns as f64 * 1e-9, error);
                 Some(errors::error(
                     Kind::from(error.kind()),
                     device_field(error),
                     msg,
                 ))
             }
-            StopReason::Failed(other) => {
-                Some(errors::error(Kind::from(other.kind()), None, other.to_string()))
-            }
+            StopReason::Failed(other) => Some(errors::error(
+                Kind::from(other.kind()),
+                None,
+                other.to_string(),
+            )),
             _ => None,
         },
     };
@@ -1411,9 +1434,18 @@ pub fn run_controller<'py>(
     r.set_item("commands", commands)?;
     let timing = PyDict::new(py);
     let col = |f: fn(&LoopTiming) -> f64| -> Bound<'py, PyArray1<f64>> {
-        collect.timing.iter().map(f).collect::<Vec<_>>().into_pyarray(py)
+        collect
+            .timing
+            .iter()
+            .map(f)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
     };
-    let started: Vec<f64> = collect.started_ns.iter().map(|&x| x as f64 * 1e-9).collect();
+    let started: Vec<f64> = collect
+        .started_ns
+        .iter()
+        .map(|&x| x as f64 * 1e-9)
+        .collect();
     timing.set_item("started_secs", started.into_pyarray(py))?;
     timing.set_item("period_secs", col(|l| l.period_secs.unwrap_or(f64::NAN)))?;
     timing.set_item("late_secs", col(|l| l.late_secs))?;

@@ -8,6 +8,8 @@ asserted; real-time runs are short, slow (100 Hz) and tolerate a loaded machine.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -133,6 +135,10 @@ def test_a_stopped_server_raises_and_its_bus_disconnects():
         srv.path
     with pytest.raises(vsa.VsaError):
         bus.read()
+    # Switching off cannot reach the cube: close says so, and the bus is closed all the same.
+    with pytest.raises(vsa.VsaError):
+        bus.close()
+    assert bus.closed
     bus.close()
 
 
@@ -146,7 +152,8 @@ def test_out_of_range_commands_raise_limit_error_naming_the_field_and_send_nothi
             with pytest.raises(vsa.LimitError) as e:
                 dev.command(equilibrium_rad=0.0, stiffness_nm_per_rad=k_hi * 2 + 1)
             assert e.value.field == "stiffness_nm_per_rad"
-            assert str(k_hi * 2 + 1) in str(e.value)
+            m = re.search(r"stiffness_nm_per_rad\[0\] = (\S+) is out of range", str(e.value))
+            assert m and float(m.group(1)) == k_hi * 2 + 1, str(e.value)
             with pytest.raises(vsa.LimitError) as e:
                 dev.command(equilibrium_rad=r_hi + 1.0, stiffness_nm_per_rad=k_hi)
             assert e.value.field == "equilibrium_rad"
@@ -267,12 +274,14 @@ def test_the_same_controller_on_the_virtual_bus_in_virtual_time(tmp_path):
     with vsa.QbmoveBus.virtual(ids=[1]) as bus:
         lim = bus.limits()
         k = float(lim["stiffness_nm_per_rad"][0].mean())
-        law = PD(0.5, kp=0.2, kd=0.0, k=k)
-        r = vsa.run_controller(bus, law, rate_hz=200, duration_secs=3.0, out=out)
+        # The bus's velocity is a finite difference of the encoder: no derivative term here.
+        law = PD(0.5, kp=0.1, kd=0.0, k=k)
+        r = vsa.run_controller(bus, law, rate_hz=100, duration_secs=4.0, out=out)
         assert not bus.is_enabled
-    assert r["stop"] == "completed"
+    assert r["stop"] == "completed" and r["ticks"] == 401
     q = r["states"]["shaft_rad"][:, 0]
-    assert abs(q[-1] - 0.5) < 0.05, q[-1]
+    # The last second, around the target (the cube's link is lightly damped).
+    assert abs(q[-100:].mean() - 0.5) < 0.02, q[-100:].mean()
     js = vsa.read_topic(out, "/python/qbmove/1/joint_states")
     assert len(js["log_time_ns"]) == r["ticks"]
 
@@ -280,12 +289,14 @@ def test_the_same_controller_on_the_virtual_bus_in_virtual_time(tmp_path):
 def test_the_same_controller_on_the_virtual_server_over_a_pty(server):
     with pty_bus(server) as bus:
         k = float(bus.limits()["stiffness_nm_per_rad"][0].mean())
-        r = vsa.run_controller(bus, PD(0.4, kp=0.2, kd=0.0, k=k), rate_hz=100, duration_secs=2.0)
+        r = vsa.run_controller(bus, PD(0.4, kp=0.1, kd=0.0, k=k), rate_hz=100, duration_secs=4.0)
         assert server.motors_on() == [False]
     assert r["stop"] == "completed"
-    assert r["ticks"] + r["missed"] == 201
-    # The cube's own state (the server's snapshot) and the last reading agree on where it went.
-    assert abs(r["states"]["shaft_rad"][-1, 0] - 0.4) < 0.1
+    assert r["ticks"] + r["missed"] == 401
+    q = r["states"]["shaft_rad"][:, 0]
+    assert abs(q[-50:].mean() - 0.4) < 0.05, q[-50:].mean()
+    # The cube itself (the server's view) is where the driver read it.
+    assert abs(server.snapshot()[0]["shaft_rad"] - 0.4) < 0.1
 
 
 class Boom(Exception):
@@ -297,10 +308,12 @@ def test_an_exception_in_the_controller_propagates_after_motors_off_and_the_log_
 ):
     out = tmp_path / "boom.mcap"
 
+    k = 0.5
+
     def law(t_ns, s):
         if t_ns >= 50_000_000:
             raise Boom(f"at {t_ns}")
-        return {"equilibrium_rad": 0.1, "stiffness_nm_per_rad": 0.5}
+        return {"equilibrium_rad": 0.1, "stiffness_nm_per_rad": k}
 
     with vsa.Sim() as sim:
         with pytest.raises(Boom, match="at 50000000"):
@@ -321,6 +334,7 @@ def test_an_exception_in_the_controller_propagates_after_motors_off_and_the_log_
     assert n == 50
 
     with pty_bus(server) as bus:
+        k = float(bus.limits()["stiffness_nm_per_rad"][0].mean())
         with pytest.raises(Boom):
             vsa.run_controller(bus, law, rate_hz=100, duration_secs=1.0)
         assert server.motors_on() == [False]

@@ -47,11 +47,14 @@ def simulate_damping_batch(
 # devices
 from types import TracebackType
 from collections.abc import Callable, Sequence
-from typing import Protocol, Self
+from typing import Protocol, Self, final
+
+from typing_extensions import disjoint_base
 
 class _Stepper(Protocol):
     def step(self, t_ns: int, states: dict[str, npt.NDArray[Any]], /) -> dict[str, Any]: ...
 
+@disjoint_base
 class Device:
     @property
     def joints(self) -> int: ...
@@ -84,6 +87,7 @@ class Device:
         *_args: type[BaseException] | BaseException | TracebackType | None,
     ) -> bool: ...
 
+@final
 class Sim(Device):
     def __new__(
         cls,
@@ -98,6 +102,7 @@ class Sim(Device):
         dt_secs: float = 1e-3,
     ) -> Sim: ...
 
+@final
 class QbmoveBus(Device):
     def __new__(
         cls,
@@ -118,6 +123,7 @@ class QbmoveBus(Device):
         retries: int = 0,
     ) -> QbmoveBus: ...
 
+@final
 class VirtualQbmoveServer:
     def __new__(cls, ids: Sequence[int] = ..., *, baud: int = 2000000) -> VirtualQbmoveServer: ...
     @property
