@@ -1093,11 +1093,11 @@ impl Log {
         let mut stiffness = Vec::new();
         for j in 0..dev.joints() {
             let d = dev.log_device(j);
-            joint_states.push(rec.channel(&topics::device_topic(d, JOINT_STATES).scoped(SCOPE))?);
-            stiffness.push(rec.channel(&topics::device_topic(d, STIFFNESS).scoped(SCOPE))?);
+            joint_states.push(rec.channel(topics::device_topic(d, JOINT_STATES).scoped(SCOPE))?);
+            stiffness.push(rec.channel(topics::device_topic(d, STIFFNESS).scoped(SCOPE))?);
         }
-        let loop_timing = rec.channel(&topics::Topic::new(format!("{SCOPE}/loop_timing")))?;
-        let log = rec.channel(&topics::log())?;
+        let loop_timing = rec.channel(topics::Topic::new(format!("{SCOPE}/loop_timing")))?;
+        let log = rec.channel(topics::log())?;
         Ok(Self {
             rec,
             joint_states,
