@@ -67,6 +67,57 @@ def numpy_damping_batch(impulses: np.ndarray, dt: float = 1e-3, duration: float 
 # job: devices (a Python controller in the Rust loop)
 
 
+def python_controller_per_tick(out_dir: str) -> list[tuple[str, str, float, str, float]]:
+    """µs per tick of the core's tick loop on the simulator (1 kHz, 5 s: 5001 ticks) with a
+    trivial Python controller (``vsa.run_controller``) against the same loop with a built-in
+    Rust law (``vsa.run`` of the damp experiment, law ``switching``, on the same simulator).
+
+    Both include the plant's RK4 steps (1 ms each) and, where a log is written, the MCAP writer;
+    the row with the log is the like-for-like one (``vsa.run`` always logs, and also computes
+    its response metrics).
+    """
+    import os
+
+    ticks = 5001
+    rows = []
+
+    def trivial(t_ns, states):
+        return {"equilibrium_rad": 0.0, "stiffness_nm_per_rad": 0.3}
+
+    def with_python(out=None):
+        with vsa.Sim() as sim:
+            vsa.run_controller(sim, trivial, rate_hz=1000.0, duration_secs=5.0, out=out)
+
+    def with_rust():
+        vsa.run(
+            {
+                "experiment": "damp",
+                "law": "switching",
+                "duration_secs": 5.0,
+                "rate_hz": 1000.0,
+                "device": {"kind": "sim"},
+            },
+            out=os.path.join(out_dir, "damp.mcap"),
+            arrays=False,
+        )
+
+    t_rust = best(with_rust, number=1, repeat=5) / ticks
+    t_py_log = best(lambda: with_python(os.path.join(out_dir, "py.mcap")), number=1, repeat=5) / ticks
+    t_py = best(with_python, number=1, repeat=5) / ticks
+    rows.append(("loop tick, 1 kHz sim, MCAP log", "vsa.run_controller (Python)", t_py_log, "vsa.run damp (Rust law)", t_rust))
+    # The plant alone (the same 5000 RK4 steps in one call, no loop, no controller): what the
+    # two loop rows share; the Python controller's cost per tick is the no-log row minus this.
+    def plant_alone():
+        with vsa.Sim() as sim:
+            sim.activate()
+            sim.command(equilibrium_rad=0.0, stiffness_nm_per_rad=0.3)
+            sim.wait_until_ns(5_000_000_000)
+
+    t_plant = best(plant_alone, number=1, repeat=5) / ticks
+    rows.append(("loop tick, 1 kHz sim, no log", "vsa.run_controller (Python)", t_py, "the plant alone (RK4 step)", t_plant))
+    return rows
+
+
 def main() -> None:
     rows: list[tuple[str, str, float, str, float]] = []
     impulses = np.linspace(0.02, 0.2, 1000)
@@ -96,6 +147,10 @@ def main() -> None:
     # rows: the Riccati sweep
 
     # rows: devices
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        rows += python_controller_per_tick(d)
 
     print(f"{'job':40} {'peer':28} {'peer time':>12} {'vsa':28} {'vsa time':>12} {'ratio':>8}")
     for job, peer, tp, ours, tv in rows:
