@@ -316,41 +316,61 @@ impl Device {
         }
     }
 
-    /// `f` on the open device, without the GIL.
+    /// `f` on the open device. The GIL is released before the device's lock is taken, and no
+    /// Python object is touched while it is held (errors become exceptions after), so threads
+    /// sharing a device never deadlock on the GIL and the lock.
     fn with<R: Send>(
         &self,
         py: Python<'_>,
-        f: impl FnOnce(&mut Dev) -> PyResult<R> + Send,
+        f: impl FnOnce(&mut Dev) -> Result<R, DevErr> + Send,
     ) -> PyResult<R> {
-        let mut slot = lock(&self.slot);
-        match &mut *slot {
-            Slot::Open(dev) => {
-                let dev: &mut Dev = dev;
-                py.detach(|| f(dev))
-            }
-            Slot::Busy => Err(busy_error(self.what)),
-            Slot::Closed => Err(closed_error(self.what)),
+        py.detach(|| match &mut *lock(&self.slot) {
+            Slot::Open(dev) => f(dev).map_err(Fail::Device),
+            Slot::Busy => Err(Fail::Busy),
+            Slot::Closed => Err(Fail::Closed),
+        })
+        .map_err(|e| self.fail(e))
+    }
+
+    fn fail(&self, e: Fail) -> PyErr {
+        match e {
+            Fail::Device(e) => device_error(&e),
+            Fail::Busy => busy_error(self.what),
+            Fail::Closed => closed_error(self.what),
         }
     }
 
-    fn take(&self) -> PyResult<Box<Dev>> {
-        let mut slot = lock(&self.slot);
-        match std::mem::replace(&mut *slot, Slot::Busy) {
-            Slot::Open(dev) => Ok(dev),
-            other => {
-                let e = match other {
-                    Slot::Busy => busy_error(self.what),
-                    _ => closed_error(self.what),
-                };
-                *slot = other;
-                Err(e)
+    fn take(&self, py: Python<'_>) -> PyResult<Box<Dev>> {
+        py.detach(|| {
+            let mut slot = lock(&self.slot);
+            match std::mem::replace(&mut *slot, Slot::Busy) {
+                Slot::Open(dev) => Ok(dev),
+                other => {
+                    let e = match other {
+                        Slot::Busy => Fail::Busy,
+                        _ => Fail::Closed,
+                    };
+                    *slot = other;
+                    Err(e)
+                }
             }
-        }
+        })
+        .map_err(|e| self.fail(e))
     }
 
-    fn put_back(&self, dev: Box<Dev>) {
-        *lock(&self.slot) = Slot::Open(dev);
+    fn put_back(&self, py: Python<'_>, dev: Box<Dev>) {
+        py.detach(|| *lock(&self.slot) = Slot::Open(dev));
     }
+}
+
+/// A device's error type.
+type DevErr = DeviceError<SimError>;
+
+/// Why a call on a device failed (made an exception once the device's lock is released).
+enum Fail {
+    Device(DevErr),
+    Busy,
+    Closed,
 }
 
 fn limits_of(dev: &Dev) -> Vec<JointLimits> {
@@ -383,8 +403,8 @@ impl Device {
 
     /// Whether the device is closed (after :meth:`close` or the ``with`` block).
     #[getter]
-    fn closed(&self) -> bool {
-        matches!(*lock(&self.slot), Slot::Closed)
+    fn closed(&self, py: Python<'_>) -> bool {
+        py.detach(|| matches!(*lock(&self.slot), Slot::Closed))
     }
 
     /// Whether the motors are on.
@@ -459,7 +479,7 @@ impl Device {
     fn read<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let states = self.with(py, |d| {
             let mut states = vec![JointState::default(); d.joints()];
-            d.read(&mut states).map_err(|e| device_error(&e))?;
+            d.read(&mut states)?;
             Ok(states)
         })?;
         states_dict(py, &states)
@@ -508,17 +528,17 @@ impl Device {
             },
             &limits,
         )?;
-        self.with(py, |d| d.command(&cmds).map_err(|e| device_error(&e)))
+        self.with(py, |d| d.command(&cmds))
     }
 
     /// Switch the motors on (a command only moves the joints while they are on).
     fn activate(&self, py: Python<'_>) -> PyResult<()> {
-        self.with(py, |d| d.set_enabled(true).map_err(|e| device_error(&e)))
+        self.with(py, |d| d.set_enabled(true))
     }
 
     /// Switch the motors off (safe at any time, repeatedly).
     fn deactivate(&self, py: Python<'_>) -> PyResult<()> {
-        self.with(py, |d| d.set_enabled(false).map_err(|e| device_error(&e)))
+        self.with(py, |d| d.set_enabled(false))
     }
 
     /// Wait until the device clock reads ``t_ns`` (ns): a simulator (and the virtual bus in
@@ -539,19 +559,22 @@ impl Device {
     /// VsaError
     ///     The motors could not be switched off (the device is closed all the same).
     fn close(&self, py: Python<'_>) -> PyResult<()> {
-        let mut slot = lock(&self.slot);
-        match std::mem::replace(&mut *slot, Slot::Closed) {
-            Slot::Open(mut dev) => py.detach(move || {
-                let r = dev.set_enabled(false).map_err(|e| device_error(&e));
-                drop(dev);
-                r
-            }),
-            Slot::Busy => {
-                *slot = Slot::Busy;
-                Err(busy_error(self.what))
+        py.detach(|| {
+            let mut slot = lock(&self.slot);
+            match std::mem::replace(&mut *slot, Slot::Closed) {
+                Slot::Open(mut dev) => {
+                    let r = dev.set_enabled(false).map_err(Fail::Device);
+                    drop(dev);
+                    r
+                }
+                Slot::Busy => {
+                    *slot = Slot::Busy;
+                    Err(Fail::Busy)
+                }
+                Slot::Closed => Ok(()),
             }
-            Slot::Closed => Ok(()),
-        }
+        })
+        .map_err(|e| self.fail(e))
     }
 
     fn __enter__(slf: Py<Self>) -> Py<Self> {
@@ -564,8 +587,8 @@ impl Device {
         Ok(false)
     }
 
-    fn __repr__(&self) -> String {
-        match &*lock(&self.slot) {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        py.detach(|| match &*lock(&self.slot) {
             Slot::Open(d) => format!(
                 "<vsa.{} kind={} joints={}>",
                 self.what_class(),
@@ -574,7 +597,7 @@ impl Device {
             ),
             Slot::Busy => format!("<vsa.{} running>", self.what_class()),
             Slot::Closed => format!("<vsa.{} closed>", self.what_class()),
-        }
+        })
     }
 }
 
@@ -1267,7 +1290,7 @@ pub fn run_controller<'py>(
     let period_ns = (1e9 / rate_hz).round().max(1.0) as u64;
     let duration_ns = (duration_secs * 1e9).round() as u64;
     let holder = device.borrow();
-    let mut dev = holder.take()?;
+    let mut dev = holder.take(py)?;
     let n = dev.joints();
     let mut spec = RunSpec::new(period_ns, duration_ns);
     if dev.is_bus() {
@@ -1276,7 +1299,7 @@ pub fn run_controller<'py>(
     let log = match out.as_deref().map(|p| Log::open(p, &dev)).transpose() {
         Ok(l) => l,
         Err(e) => {
-            holder.put_back(dev);
+            holder.put_back(py, dev);
             return Err(pyo3::exceptions::PyOSError::new_err(e.to_string()));
         }
     };
@@ -1309,7 +1332,7 @@ pub fn run_controller<'py>(
         );
         (r, dev)
     });
-    holder.put_back(dev);
+    holder.put_back(py, dev);
     drop(holder);
 
     // The outcome as an error (if any), then the log finalized with it.

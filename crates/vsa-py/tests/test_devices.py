@@ -386,3 +386,28 @@ def test_a_controller_calling_its_own_device_gets_an_error_not_a_deadlock():
         with pytest.raises(vsa.VsaError, match="in use by run_controller"):
             vsa.run_controller(sim, law, rate_hz=100, duration_secs=0.1)
         assert sim.read()["shaft_rad"].shape == (1,)
+
+
+def test_threads_sharing_a_device_take_turns(server):
+    import threading
+
+    errors: list[BaseException] = []
+    with pty_bus(server) as bus:
+
+        def reader():
+            try:
+                for _ in range(20):
+                    assert bus.read()["shaft_rad"].shape == (1,)
+                    repr(bus)
+                    bus.closed
+            except BaseException as e:  # noqa: BLE001 - reported below
+                errors.append(e)
+
+        threads = [threading.Thread(target=reader) for _ in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=60)
+        assert not any(t.is_alive() for t in threads)
+    # A read may time out on a loaded machine; anything else is a failure.
+    assert all(isinstance(e, (vsa.TimeoutError, vsa.ProtocolError)) for e in errors), errors
