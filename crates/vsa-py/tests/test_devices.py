@@ -322,7 +322,9 @@ def test_an_exception_in_the_controller_propagates_after_motors_off_and_the_log_
         # The device is given back: usable after the failed run.
         assert sim.read()["shaft_rad"].shape == (1,)
     log = vsa.read_log(out)
-    assert not log["truncated"] if "truncated" in log else True
+    # Finalized: not cut short, with every topic in its summary.
+    assert log["truncated"] is None
+    assert "/python/loop_timing" in log["topics"] and "/log" in log["topics"]
     js = vsa.read_topic(out, "/python/sim/joint_1/joint_states")
     assert len(js["log_time_ns"]) == 50
     lines = vsa.read_topic(out, "/log")
