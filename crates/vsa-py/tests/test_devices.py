@@ -35,6 +35,19 @@ def server():
         yield s
 
 
+def motors_on(server: vsa.VirtualQbmoveServer, expect: bool) -> list[bool]:
+    """The cubes' motors as the server sees them, once its snapshot (refreshed every
+    millisecond of its loop) shows ``expect`` or after 5 s, whichever comes first."""
+    import time
+
+    deadline = time.monotonic() + 5.0
+    while True:
+        on = server.motors_on()
+        if all(m == expect for m in on) or time.monotonic() > deadline:
+            return on
+        time.sleep(0.005)
+
+
 def pty_bus(server: vsa.VirtualQbmoveServer) -> vsa.QbmoveBus:
     # A generous deadline: the machine running the tests may be loaded.
     return vsa.QbmoveBus(server.path, ids=[1], timeout_secs=0.05, retries=2)
@@ -93,18 +106,18 @@ def test_a_command_with_the_motors_off_moves_nothing():
 def test_the_context_manager_switches_the_cubes_off(server):
     with pty_bus(server) as bus:
         bus.activate()
-        assert server.motors_on() == [True]
+        assert motors_on(server, True) == [True]
     assert bus.closed
-    assert server.motors_on() == [False]
+    assert motors_on(server, False) == [False]
 
 
 def test_the_context_manager_switches_off_when_the_block_raises(server):
     with pytest.raises(RuntimeError, match="boom"):
         with pty_bus(server) as bus:
             bus.activate()
-            assert server.motors_on() == [True]
+            assert motors_on(server, True) == [True]
             raise RuntimeError("boom")
-    assert server.motors_on() == [False]
+    assert motors_on(server, False) == [False]
 
 
 def test_a_closed_device_raises_disconnected(server):
@@ -290,7 +303,7 @@ def test_the_same_controller_on_the_virtual_server_over_a_pty(server):
     with pty_bus(server) as bus:
         k = float(bus.limits()["stiffness_nm_per_rad"][0].mean())
         r = vsa.run_controller(bus, PD(0.4, kp=0.1, kd=0.0, k=k), rate_hz=100, duration_secs=4.0)
-        assert server.motors_on() == [False]
+        assert motors_on(server, False) == [False]
     assert r["stop"] == "completed"
     assert r["ticks"] + r["missed"] == 401
     q = r["states"]["shaft_rad"][:, 0]
@@ -339,7 +352,7 @@ def test_an_exception_in_the_controller_propagates_after_motors_off_and_the_log_
         k = float(bus.limits()["stiffness_nm_per_rad"][0].mean())
         with pytest.raises(Boom):
             vsa.run_controller(bus, law, rate_hz=100, duration_secs=1.0)
-        assert server.motors_on() == [False]
+        assert motors_on(server, False) == [False]
 
 
 @pytest.mark.parametrize(
