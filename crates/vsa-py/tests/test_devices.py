@@ -426,3 +426,32 @@ def test_threads_sharing_a_device_take_turns(server):
         assert not any(t.is_alive() for t in threads)
     # A read may time out on a loaded machine; anything else is a failure.
     assert all(isinstance(e, (vsa.TimeoutError, vsa.ProtocolError)) for e in errors), errors
+
+
+def test_preset_and_motor_commands():
+    with vsa.Sim() as lin:
+        # The linear spring takes its stiffness directly: no preset.
+        with pytest.raises(vsa.UnsupportedError, match="equilibrium_preset"):
+            lin.command(equilibrium_rad=0.0, preset_rad=0.0)
+    with vsa.Sim(spring="qbmove") as q:
+        q.activate()
+        q.command(equilibrium_rad=0.2, preset_rad=0.3)
+        q.wait_until_ns(2_000_000_000)
+        s = q.read()
+        # m1 = r + d, m2 = r − d (the qbmove's convention), held exactly by the ideal motors.
+        assert s["motor_1_rad"][0] == pytest.approx(0.5)
+        assert s["motor_2_rad"][0] == pytest.approx(-0.1)
+        q.command(motor_1_rad=0.1, motor_2_rad=-0.1)
+        q.wait_until_ns(4_000_000_000)
+        s = q.read()
+        assert s["equilibrium_rad"][0] == pytest.approx(0.0, abs=1e-12)
+        assert s["preset_rad"][0] == pytest.approx(0.1)
+        assert abs(s["shaft_rad"][0]) < 0.05
+
+
+def test_devices_do_not_pickle():
+    import pickle
+
+    with vsa.Sim() as sim:
+        with pytest.raises(TypeError):
+            pickle.dumps(sim)
