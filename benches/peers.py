@@ -115,6 +115,11 @@ def python_controller_per_tick(out_dir: str) -> list[tuple[str, str, float, str,
 
     t_plant = best(plant_alone, number=1, repeat=5) / ticks
     rows.append(("loop tick, 1 kHz sim, no log", "vsa.run_controller (Python)", t_py, "the plant alone (RK4 step)", t_plant))
+    # The controller call itself, on the wall clock (the loop's controller_wall_secs, median).
+    with vsa.Sim() as sim:
+        r = vsa.run_controller(sim, trivial, rate_hz=1000.0, duration_secs=5.0)
+    c_py = float(np.median(r["timing"]["controller_wall_secs"][:-1]))
+    rows.append(("controller call (median, wall clock)", "trivial Python controller", c_py, "the plant alone (RK4 step)", t_plant))
     return rows
 
 

@@ -1031,6 +1031,8 @@ struct PyController {
     step: Py<PyAny>,
     limits: Vec<JointLimits>,
     error: Option<PyErr>,
+    /// Each step's wall-clock time (s): taking the GIL, the call, the commands' parsing.
+    wall_secs: Vec<f64>,
 }
 
 impl Controller for PyController {
@@ -1046,6 +1048,7 @@ impl Controller for PyController {
         states: &[JointState],
         commands: &mut [JointCommand],
     ) -> Result<(), ControllerFailed> {
+        let started = std::time::Instant::now();
         let r = Python::attach(|py| -> PyResult<()> {
             py.check_signals()?;
             let s = states_dict(py, states)?;
@@ -1080,6 +1083,7 @@ impl Controller for PyController {
             commands.copy_from_slice(&cmds);
             Ok(())
         });
+        self.wall_secs.push(started.elapsed().as_secs_f64());
         r.map_err(|e| {
             self.error = Some(e);
             ControllerFailed
@@ -1238,8 +1242,10 @@ fn matrix<'py>(
 ///     ``stamp_ns``), ``commands`` (``{equilibrium_rad, stiffness_nm_per_rad, preset_rad,
 ///     motor_1_rad, motor_2_rad}``, each ``(T, N)``, NaN where the command did not give it and
 ///     on the last tick), ``timing`` (``{started_secs, period_secs, late_secs, read_secs,
-///     control_secs, write_secs}`` float ``(T,)`` on the device clock, ``overrun`` bool
-///     ``(T,)``), ``ticks``, ``overruns``, ``missed`` (int), ``stop`` (``"completed"`` or
+///     control_secs, write_secs}`` float ``(T,)`` on the device clock (a simulator's stepped
+///     clock does not move within a tick: 0 there), ``controller_wall_secs`` float ``(T,)``
+///     (each controller call's wall-clock time, with taking the GIL and checking its commands;
+///     NaN on the last tick) and ``overrun`` bool ``(T,)``), ``ticks``, ``overruns``, ``missed`` (int), ``stop`` (``"completed"`` or
 ///     ``"interrupted"``) and ``out`` (the log's path or None).
 ///
 /// Raises
@@ -1307,6 +1313,7 @@ pub fn run_controller<'py>(
         step: step.unbind(),
         limits: limits_of(&dev),
         error: None,
+        wall_secs: Vec::with_capacity(usize::try_from(spec.periods()).unwrap_or(0).min(1 << 24)),
     };
     let mut collect = Collect {
         joints: n,
@@ -1475,6 +1482,10 @@ pub fn run_controller<'py>(
     timing.set_item("read_secs", col(|l| l.read_secs))?;
     timing.set_item("control_secs", col(|l| l.control_secs))?;
     timing.set_item("write_secs", col(|l| l.write_secs))?;
+    // One step per observed tick but the last (which only reads).
+    let mut wall = std::mem::take(&mut ctl.wall_secs);
+    wall.resize(t, f64::NAN);
+    timing.set_item("controller_wall_secs", wall.into_pyarray(py))?;
     let overrun: Vec<bool> = collect.timing.iter().map(|l| l.overrun).collect();
     timing.set_item("overrun", overrun.into_pyarray(py))?;
     r.set_item("timing", timing)?;

@@ -257,6 +257,8 @@ def test_a_python_pd_controller_in_the_rust_loop_reaches_the_target_on_the_simul
     for k in ("read_secs", "control_secs", "write_secs", "late_secs", "started_secs"):
         assert r["timing"][k].shape == (2001,)
     assert r["timing"]["overrun"].dtype == bool
+    wall = r["timing"]["controller_wall_secs"]
+    assert np.isnan(wall[-1]) and np.all(wall[:-1] > 0.0)
     # The log, read back through vsa's reader and the independent mcap package.
     js = vsa.read_topic(out, "/python/sim/joint_1/joint_states")
     np.testing.assert_array_equal(js["joints.shaft.position"], q[:, 0])
