@@ -60,6 +60,82 @@ def numpy_damping_batch(impulses: np.ndarray, dt: float = 1e-3, duration: float 
 
 # job: the kick (CasADi + Ipopt)
 
+
+def casadi_kick_solver(t: float = 2.5, n: int = 200):
+    """The VSA kick (Garabini et al. ICRA 2012, eqs. (1)-(3)) on the iLQR's 200-interval grid,
+    by multiple shooting with CasADi + Ipopt: the same exact oscillator step (eq. (10)), cost
+    ``−q̇_N + Σ ½εh‖(u − u_c)/s‖²`` (ε = 1e-6), ``q_N = 0``, the boxes ``|θ| ≤ π``,
+    ``k ∈ [1, 6.25]``, and the iLQR's neutral start (θ = 0, k mid-range, the link at rest).
+    Returns a function that solves once (the NLP is built once, outside the timing) and
+    returns ``q̇_N``.
+    """
+    import casadi as ca
+
+    m, th, kmin, kmax, eps = 1.0, np.pi, 1.0, 6.25, 1e-6
+    h = t / n
+    xs, us = ca.SX.sym("x", 2), ca.SX.sym("u", 2)
+    w = ca.sqrt(us[1] / m)
+    s, c, d = ca.sin(w * h), ca.cos(w * h), xs[0] - us[0]
+    step = ca.Function("step", [xs, us], [ca.vertcat(us[0] + d * c + xs[1] * s / w, xs[1] * c - w * d * s)])
+    u = ca.SX.sym("U", 2, n)
+    x = ca.SX.sym("X", 2, n)
+    prev = ca.horzcat(ca.SX.zeros(2, 1), x[:, :-1])
+    uc = np.array([0.0, 0.5 * (kmin + kmax)])
+    sc = np.array([th, 0.5 * (kmax - kmin)])
+    cost = -x[1, n - 1] + 0.5 * eps * h * ca.sumsqr((u - uc) / sc)
+    g = ca.vertcat(ca.vec(step.map(n)(prev, u) - x), x[0, n - 1])
+    solver = ca.nlpsol(
+        "kick",
+        "ipopt",
+        {"x": ca.vertcat(ca.vec(u), ca.vec(x)), "f": cost, "g": g},
+        {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10},
+    )
+    lbz = np.concatenate([np.tile([-th, kmin], n), np.full(2 * n, -np.inf)])
+    ubz = np.concatenate([np.tile([th, kmax], n), np.full(2 * n, np.inf)])
+    z0 = np.concatenate([np.tile(uc, n), np.zeros(2 * n)])
+    zero = np.zeros(2 * n + 1)
+
+    def solve(start: np.ndarray | None = None) -> float:
+        """One solve from the neutral start, or from ``start`` (``z``: controls, then states)."""
+        r = solver(x0=z0 if start is None else start, lbx=lbz, ubx=ubz, lbg=zero, ubg=zero)
+        return float(np.array(r["x"]).ravel()[-1])
+
+    return solve
+
+
+def class_b_warm_start(t: float = 2.5, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Class (b)'s policy (``vsa.kick_search``) averaged over each period, as the core's
+    ``KickStart::Policy``: the controls ``(n, 2)`` and the NLP's ``z`` (controls, then the
+    states they give by the exact step)."""
+    p = vsa.kick_search(terminal_time_secs=t)
+    h = t / n
+
+    def average(switches: np.ndarray, first: float, other: float) -> np.ndarray:
+        edges = np.sort(np.concatenate([[0.0, t], switches]))
+        out = np.zeros(n)
+        for i in range(n):
+            a, b = i * h, (i + 1) * h
+            acc = 0.0
+            for j in range(len(edges) - 1):
+                lo, hi = max(a, edges[j]), min(b, edges[j + 1])
+                if hi > lo:
+                    acc += (hi - lo) * (first if j % 2 == 0 else other)
+            out[i] = acc / h
+        return out
+
+    th0 = p["theta_start_rad"]
+    k0 = p["stiffness_start_nm_per_rad"]
+    theta = average(p["theta_switch_times_secs"], th0, -th0)
+    k = average(p["stiffness_switch_times_secs"], k0, 1.0 if k0 == 6.25 else 6.25)
+    u = np.column_stack([theta, k])
+    x, xs = np.zeros(2), []
+    for th, kk in u:
+        w = np.sqrt(kk)
+        sn, cs, d = np.sin(w * h), np.cos(w * h), x[0] - th
+        x = np.array([th + d * cs + x[1] * sn / w, x[1] * cs - w * d * sn])
+        xs.append(x)
+    return u, np.concatenate([u.ravel(), np.ravel(xs)])
+
 # job: energy and throw
 
 # job: the Riccati sweep (TVLQR)
@@ -90,6 +166,29 @@ def main() -> None:
     # rows: models and simulation
 
     # rows: the kick
+    try:
+        solve = casadi_kick_solver()
+        v_ipopt = solve()
+        v_vsa = vsa.kick_ilqr(terminal_time_secs=2.5, steps=200)["final_speed_rad_per_sec"]
+        print(
+            f"kick T = 2.5 s, 200 intervals, neutral start: Ipopt q̇(T) = {v_ipopt:.6f}, "
+            f"vsa.kick_ilqr {v_vsa:.6f} rad/s (relative {abs(v_vsa - v_ipopt) / v_ipopt:.1e})"
+        )
+        t_ca = best(solve, number=1, repeat=7)
+        t_kick = best(lambda: vsa.kick_ilqr(terminal_time_secs=2.5, steps=200), number=5, repeat=7)
+        rows.append(("VSA kick T=2.5 s, 200 intervals", "CasADi + Ipopt", t_ca, "vsa.kick_ilqr", t_kick))
+        u_b, z_b = class_b_warm_start()
+        v_ipopt_b = solve(z_b)
+        v_vsa_b = vsa.kick_ilqr(terminal_time_secs=2.5, start=u_b)["final_speed_rad_per_sec"]
+        print(
+            f"kick T = 2.5 s, warm from class (b): Ipopt q̇(T) = {v_ipopt_b:.6f}, "
+            f"vsa.kick_ilqr {v_vsa_b:.6f} rad/s (relative {abs(v_vsa_b - v_ipopt_b) / v_ipopt_b:.1e})"
+        )
+        t_ca_b = best(lambda: solve(z_b), number=1, repeat=7)
+        t_kick_b = best(lambda: vsa.kick_ilqr(terminal_time_secs=2.5, start=u_b), number=5, repeat=7)
+        rows.append(("VSA kick T=2.5 s, warm from class (b)", "CasADi + Ipopt", t_ca_b, "vsa.kick_ilqr", t_kick_b))
+    except ImportError:
+        print("casadi is not installed: the kick row is left out")
 
     # rows: energy and throw
 

@@ -26,6 +26,17 @@ from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_
 # models and simulation
 
 # kick and hammer
+from ._vsa import (
+    sea_kick,
+    vsa_kick,
+    kick_search,
+    kick_ilqr,
+    constrained_sea_kick,
+    optimal_constant_stiffness,
+    free_time_optimum,
+    constrained_optimal_stiffness,
+    hammer,
+)
 
 # energy and throw
 
@@ -54,6 +65,17 @@ __all__ = [
 # models and simulation
 
 # kick and hammer
+__all__ += [
+    "sea_kick",
+    "vsa_kick",
+    "kick_search",
+    "kick_ilqr",
+    "constrained_sea_kick",
+    "optimal_constant_stiffness",
+    "free_time_optimum",
+    "constrained_optimal_stiffness",
+    "hammer",
+]
 
 # energy and throw
 

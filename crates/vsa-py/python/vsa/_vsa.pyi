@@ -39,6 +39,108 @@ def simulate_damping_batch(
 # models and simulation
 
 # kick and hammer
+def sea_kick(
+    model: str,
+    *,
+    terminal_time_secs: float = 2.0,
+    stiffness_nm_per_rad: float = 6.25,
+    inertia_kg_m2: float = 1.0,
+    u_max: float | None = None,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def vsa_kick(
+    *,
+    terminal_time_secs: float = 2.0,
+    inertia_kg_m2: float = 1.0,
+    theta_max_rad: float = ...,
+    k_min_nm_per_rad: float = 1.0,
+    k_max_nm_per_rad: float = 6.25,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def kick_search(
+    *,
+    terminal_time_secs: float = 2.0,
+    relaxation: str = "free",
+    inertia_kg_m2: float = 1.0,
+    theta_max_rad: float = ...,
+    k_min_nm_per_rad: float = 1.0,
+    k_max_nm_per_rad: float = 6.25,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def kick_ilqr(
+    *,
+    terminal_time_secs: float = 2.5,
+    steps: int = 200,
+    start: str | npt.ArrayLike | None = None,
+    inertia_kg_m2: float = 1.0,
+    theta_max_rad: float = ...,
+    k_min_nm_per_rad: float = 1.0,
+    k_max_nm_per_rad: float = 6.25,
+    continuation: bool | None = None,
+    rho: float = 10.0,
+    epsilon: float = 1e-6,
+    position_tolerance_rad: float = 1e-7,
+    max_outer_iterations: int = 20,
+    max_iterations: int = 200,
+) -> dict[str, Any]: ...
+def constrained_sea_kick(
+    *,
+    terminal_time_secs: float = 2.0,
+    stiffness_nm_per_rad: float = 6.25,
+    inertia_kg_m2: float = 1.0,
+    theta_max_rad: float = ...,
+    motor_speed_max_rad_per_sec: float = 3.0,
+    motor_accel_max_rad_per_sec2: float = 30.0,
+    reversals: int = 1,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def optimal_constant_stiffness(
+    model: str,
+    *,
+    terminal_time_secs: float = 2.0,
+    inertia_kg_m2: float = 1.0,
+    u_max: float | None = None,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def free_time_optimum(
+    model: str,
+    *,
+    stiffness_nm_per_rad: float = 6.25,
+    inertia_kg_m2: float = 1.0,
+    u_max: float | None = None,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+def constrained_optimal_stiffness(
+    *,
+    terminal_time_secs: float = 1.9,
+    theta_max_rad: float = ...,
+    motor_speed_max_rad_per_sec: float = 3.0,
+    motor_accel_max_rad_per_sec2: float = 30.0,
+    omega_min_rad_per_sec: float = 0.5,
+    omega_max_rad_per_sec: float = 8.0,
+    grid_samples: int = 16,
+    reversals: int = 1,
+) -> dict[str, Any]: ...
+def hammer(
+    *,
+    inertia_kg_m2: float = 1.0,
+    theta_max_rad: float = ...,
+    k_min_nm_per_rad: float = 1.0,
+    k_max_nm_per_rad: float = 6.25,
+    samples: int = 1001,
+) -> dict[str, Any]: ...
+
+__all__ += [
+    "sea_kick",
+    "vsa_kick",
+    "kick_search",
+    "kick_ilqr",
+    "constrained_sea_kick",
+    "optimal_constant_stiffness",
+    "free_time_optimum",
+    "constrained_optimal_stiffness",
+    "hammer",
+]
 
 # energy and throw
 
