@@ -34,7 +34,9 @@ fn kick_error(e: KickError) -> PyErr {
     match e {
         KickError::Config(c) => errors::from_config(c),
         // The input has no plan: a bad argument (the CLI's usage error), naming `T`.
-        KickError::NoSwitchingTime { .. } => errors::config("terminal_time_secs", e.to_string()),
+        KickError::NoSwitchingTime { .. } => {
+            errors::config("terminal_time_secs", format!("terminal_time_secs: {e}"))
+        }
         KickError::NoInteriorOptimum { .. } => {
             errors::error(Kind::Unsupported, Some("model"), e.to_string())
         }
@@ -222,9 +224,7 @@ pub fn sea_kick<'py>(
         u_max: u_max.unwrap_or_else(|| default_u_max(m)),
     };
     let p = py.detach(|| sea::plan(&params)).map_err(|e| match e {
-        KickError::Config(c) if c.field == "final_time_secs" => {
-            errors::config("terminal_time_secs", e.to_string())
-        }
+        KickError::Config(c) if c.field == "final_time_secs" => renamed(c, "terminal_time_secs"),
         e => kick_error(e),
     })?;
     sea_dict(py, &p, stiffness_nm_per_rad, inertia_kg_m2, samples)
@@ -899,12 +899,17 @@ pub fn constrained_sea_kick<'py>(
 
 /// The core's limit field names spelled as this binding's arguments.
 fn limit_name(c: vsa_core::ConfigError) -> PyErr {
-    let field = match c.field {
-        "theta_dot_max_rad_per_sec" => "motor_speed_max_rad_per_sec",
-        "theta_ddot_max_rad_per_sec2" => "motor_accel_max_rad_per_sec2",
-        f => f,
-    };
-    errors::config(field, c.to_string())
+    match c.field {
+        "theta_dot_max_rad_per_sec" => renamed(c, "motor_speed_max_rad_per_sec"),
+        "theta_ddot_max_rad_per_sec2" => renamed(c, "motor_accel_max_rad_per_sec2"),
+        _ => errors::from_config(c),
+    }
+}
+
+/// The core's configuration error under this binding's name for the argument (the message
+/// names it too).
+fn renamed(c: vsa_core::ConfigError, field: &str) -> PyErr {
+    errors::config(field, c.to_string().replacen(c.field, field, 1))
 }
 
 /// The optimal constant stiffness of the one-switch SEA kick for a terminal time (VSA Kick
@@ -957,7 +962,7 @@ pub fn optimal_constant_stiffness<'py>(
         .detach(|| optimal::optimal_constant_stiffness(m, inertia_kg_m2, terminal_time_secs, u))
         .map_err(|e| match e {
             KickError::Config(c) if c.field == "final_time_secs" => {
-                errors::config("terminal_time_secs", e.to_string())
+                renamed(c, "terminal_time_secs")
             }
             e => kick_error(e),
         })?;
@@ -1097,9 +1102,7 @@ pub fn constrained_optimal_stiffness<'py>(
     let o = py
         .detach(|| constrained::optimal_constant_stiffness(&scan))
         .map_err(|e| match e {
-            ConstrainedSeaError::Config(c) if c.field == "samples" => {
-                errors::config("grid_samples", c.to_string())
-            }
+            ConstrainedSeaError::Config(c) if c.field == "samples" => renamed(c, "grid_samples"),
             ConstrainedSeaError::Config(c) => limit_name(c),
             e => constrained_error(e),
         })?;
@@ -1170,7 +1173,7 @@ pub fn hammer<'py>(
     };
     let p = setup.predict().map_err(|c| {
         if c.field == "amplitude_rad" {
-            errors::config("theta_max_rad", c.to_string())
+            renamed(c, "theta_max_rad")
         } else {
             errors::from_config(c)
         }

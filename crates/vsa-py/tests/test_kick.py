@@ -245,9 +245,9 @@ def test_planner_failures_are_convergence_errors() -> None:
     # One inner solve from the neutral start cannot reach |q_N| ≤ 1e-7.
     with pytest.raises(vsa.ConvergenceError, match="not converged"):
         vsa.kick_ilqr(max_outer_iterations=1)
-    # Too short a T for the motor to swing back and throw within its limits.
-    with pytest.raises(vsa.ConvergenceError):
-        vsa.constrained_sea_kick(terminal_time_secs=0.05)
+    # One iLQR iteration per inner solve cannot either; the error says where it stopped.
+    with pytest.raises(vsa.ConvergenceError, match=r"q\(T\) = "):
+        vsa.kick_ilqr(terminal_time_secs=2.0, max_iterations=1, max_outer_iterations=3)
 
 
 # The CasADi direct solve of the same 200-interval problem (issue 16 item 4).
@@ -318,3 +318,12 @@ def test_kick_against_a_casadi_ipopt_direct_solve() -> None:
     # From class (b)'s warm start the iLQR lands on Ipopt's optimum itself (35.185118).
     warm = vsa.kick_ilqr(terminal_time_secs=2.5, start="class_b")
     assert abs(warm["final_speed_rad_per_sec"] - v_ipopt) <= 1e-5 * v_ipopt
+
+
+def test_optimal_stiffness_bad_terminal_time_names_it() -> None:
+    with pytest.raises(vsa.ConfigError, match="terminal_time_secs") as e:
+        vsa.optimal_constant_stiffness("speed", terminal_time_secs=-1.0)
+    assert e.value.field == "terminal_time_secs"
+    with pytest.raises(vsa.ConfigError, match="grid_samples") as e:
+        vsa.constrained_optimal_stiffness(grid_samples=1)
+    assert e.value.field == "grid_samples"
