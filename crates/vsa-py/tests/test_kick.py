@@ -327,3 +327,21 @@ def test_optimal_stiffness_bad_terminal_time_names_it() -> None:
     with pytest.raises(vsa.ConfigError, match="grid_samples") as e:
         vsa.constrained_optimal_stiffness(grid_samples=1)
     assert e.value.field == "grid_samples"
+
+
+def test_the_search_releases_the_gil() -> None:
+    # While kick_search (0.2-0.7 s of Rust) runs in a thread, this thread keeps running Python;
+    # with the GIL held it would block until the call returned (a count of 0 or 1).
+    import threading
+    import time
+
+    out: dict = {}
+    th = threading.Thread(target=lambda: out.update(vsa.kick_search(terminal_time_secs=2.5)))
+    th.start()
+    time.sleep(0.02)
+    count = 0
+    while th.is_alive():
+        count += 1
+    th.join()
+    assert out["final_speed_rad_per_sec"] == pytest.approx(35.187888, abs=1e-6)
+    assert count > 100
