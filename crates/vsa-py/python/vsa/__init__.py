@@ -28,6 +28,7 @@ from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_
 # kick and hammer
 
 # energy and throw
+from ._vsa import energy_closed_forms, energy_cost_map, energy_optimum, plan_throw
 
 # TVLQR, ILC, iLQR
 
@@ -56,6 +57,7 @@ __all__ = [
 # kick and hammer
 
 # energy and throw
+__all__ += ["energy_optimum", "energy_cost_map", "energy_closed_forms", "plan_throw"]
 
 # TVLQR, ILC, iLQR
 

@@ -41,6 +41,83 @@ def simulate_damping_batch(
 # kick and hammer
 
 # energy and throw
+def energy_optimum(
+    *,
+    model: str = "two-link",
+    actuation: str = "sea",
+    index: str = "j1",
+    amplitude_rad: npt.ArrayLike | None = None,
+    offset_rad: npt.ArrayLike | None = None,
+    phase_rad: npt.ArrayLike | None = None,
+    omega_rad_per_sec: float | None = None,
+    mass_kg: npt.ArrayLike | None = None,
+    length_m: npt.ArrayLike | None = None,
+    motor_inertia_kg_m2: npt.ArrayLike | None = None,
+    damping_nm_s_per_rad: npt.ArrayLike | None = None,
+    gravity_m_per_s2: float | None = None,
+    k_min_nm_per_rad: float = 1e-3,
+    k_max_nm_per_rad: float = 100.0,
+) -> dict[str, Any]: ...
+def energy_cost_map(
+    stiffness_nm_per_rad: npt.ArrayLike,
+    preload_rad: npt.ArrayLike | None = None,
+    *,
+    actuation: str = "sea",
+    model: str = "two-link",
+    amplitude_rad: npt.ArrayLike | None = None,
+    offset_rad: npt.ArrayLike | None = None,
+    phase_rad: npt.ArrayLike | None = None,
+    omega_rad_per_sec: float | None = None,
+    mass_kg: npt.ArrayLike | None = None,
+    length_m: npt.ArrayLike | None = None,
+    motor_inertia_kg_m2: npt.ArrayLike | None = None,
+    damping_nm_s_per_rad: npt.ArrayLike | None = None,
+    gravity_m_per_s2: float | None = None,
+) -> dict[str, Any]: ...
+def energy_closed_forms(
+    amplitude_rad: float,
+    offset_rad: float,
+    omega_rad_per_sec: float,
+    *,
+    inertia_kg_m2: float,
+    mgl_nm: float,
+    damping_nm_s_per_rad: float = 0.0,
+    motor_inertia_kg_m2: float | None = None,
+) -> dict[str, float]: ...
+def plan_throw(
+    *,
+    variants: list[str] = ...,
+    sea_presets_rad: npt.ArrayLike | None = None,
+    horizon_secs: float = 1.0,
+    steps: int = 200,
+    max_iterations: int = 200,
+    epsilon: float = 1e-6,
+    effort_weight: float = 0.0,
+    deflection_limit_rad: float | None = None,
+    deflection_weight: float = 1e7,
+    bandwidth: str = "bound",
+    preset_speed_share: float = 0.2,
+    equilibrium_alpha_per_sec: float = 25.0,
+    preset_alpha_per_sec: float = 15.0,
+    upper_length_m: float = 0.1,
+    elbow_mass_kg: float = 0.6,
+    elbow_inertia_kg_m2: float = 0.001,
+    forearm_length_m: float = 0.15,
+    forearm_mass_kg: float = 0.05,
+    ball_mass_kg: float = 0.06,
+    damping_nm_s_per_rad: float = 0.0,
+    gravity_m_per_s2: float = 9.81,
+    base_angle_rad: float = -1.5707963267948966,
+    shoulder_height_m: float = 1.0,
+    spring_a_per_rad: float = 6.7328,
+    spring_k_nm: float = 0.0222,
+    spring_m_nm_per_rad: float = 0.5,
+    preset_max_rad: float = 0.5752427954571154,
+    motor_limit_rad: float = 2.8762139772855773,
+    motor_speed_max_rad_per_sec: float = 8.0,
+) -> dict[str, Any]: ...
+
+__all__ += ["energy_optimum", "energy_cost_map", "energy_closed_forms", "plan_throw"]
 
 # TVLQR, ILC, iLQR
 

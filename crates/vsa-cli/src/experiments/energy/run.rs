@@ -223,7 +223,7 @@ pub struct EnergyReport {
 }
 
 /// An arm of point masses at the link ends (massless rods) with the core's planar dynamics.
-pub(crate) fn point_mass_arm<const N: usize>(
+pub fn point_mass_arm<const N: usize>(
     mass_kg: [f64; N],
     length_m: [f64; N],
     damping_nm_s_per_rad: [f64; N],
@@ -244,19 +244,20 @@ pub(crate) fn point_mass_arm<const N: usize>(
 }
 
 /// The sampled cycle: per joint `q, q̇, q̈, f, ḟ, f̈` (joint-major, [`SAMPLES`] each).
-pub(crate) struct Cycle {
+pub struct Cycle {
     q: Vec<f64>,
     qd: Vec<f64>,
     qdd: Vec<f64>,
     f: Vec<f64>,
     fd: Vec<f64>,
     fdd: Vec<f64>,
-    pub(crate) period_secs: f64,
+    /// The period (s).
+    pub period_secs: f64,
 }
 
 impl Cycle {
     /// Sample `arm` along `trajectories` (see the [module docs](self)).
-    pub(crate) fn sample<const N: usize, T: PeriodicTrajectory>(
+    pub fn sample<const N: usize, T: PeriodicTrajectory>(
         arm: &PlanarArm<N, LinearSpring>,
         trajectories: &[T; N],
     ) -> Result<Self, EnergyError> {
@@ -292,7 +293,7 @@ impl Cycle {
     }
 
     /// Joint `j`'s samples.
-    pub(crate) fn joint(&self, j: usize) -> CycleSamples<'_> {
+    pub fn joint(&self, j: usize) -> CycleSamples<'_> {
         let r = Self::range(j);
         CycleSamples {
             q_rad: &self.q[r.clone()],
@@ -306,7 +307,7 @@ impl Cycle {
     }
 
     /// Joint `j`'s coefficients (§3.2, Table 1).
-    pub(crate) fn coefficients(
+    pub fn coefficients(
         &self,
         j: usize,
         motor_inertia_kg_m2: f64,
@@ -327,7 +328,7 @@ impl Cycle {
     }
 
     /// The pre-load range searched for joint `j`: its motion's range widened by 3 rad.
-    fn preload_bounds(&self, j: usize) -> Result<PreloadBounds, ConfigError> {
+    pub fn preload_bounds(&self, j: usize) -> Result<PreloadBounds, ConfigError> {
         let q = self.joint(j).q_rad;
         let (lo, hi) = q
             .iter()
@@ -339,7 +340,7 @@ impl Cycle {
 }
 
 /// The cost of `index`.
-pub(crate) fn cost_of(index: IndexKind) -> Cost {
+pub fn cost_of(index: IndexKind) -> Cost {
     match index {
         IndexKind::J1 => Cost::SquaredPower,
         IndexKind::J2 => Cost::SquaredTorque,
@@ -362,7 +363,7 @@ pub(crate) fn total_saving(joints: &[JointAnswer]) -> f64 {
 }
 
 /// Joint `j`'s optimal linear spring in `[k_lo, k_hi]` (with the coefficients it came from).
-pub(crate) fn linear_optimum(
+pub fn linear_optimum(
     c: &Cycle,
     j: usize,
     motor_inertia_kg_m2: f64,
