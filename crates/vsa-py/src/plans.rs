@@ -771,7 +771,8 @@ fn plan_dict<'py>(
 ///
 /// Parameters
 /// ----------
-/// variants : sequence of {"vsa", "sea", "rigid"}, default all three
+/// variants : sequence of {"vsa", "sea", "rigid"}, optional
+///     The arms to plan; default all three.
 /// sea_presets_rad : array_like, shape (P,), optional
 ///     The SEA's presets (rad), each in ``[0, preset_max_rad]``; default 5 evenly spaced.
 /// horizon_secs : float, default 1.0
@@ -833,7 +834,7 @@ fn plan_dict<'py>(
 #[pyfunction]
 #[pyo3(signature = (
     *,
-    variants = vec!["vsa".to_owned(), "sea".to_owned(), "rigid".to_owned()],
+    variants = None,
     sea_presets_rad = None,
     horizon_secs = 1.0,
     steps = 200,
@@ -854,7 +855,7 @@ fn plan_dict<'py>(
     ball_mass_kg = 0.06,
     damping_nm_s_per_rad = 0.0,
     gravity_m_per_s2 = 9.81,
-    base_angle_rad = -std::f64::consts::FRAC_PI_2,
+    base_angle_rad = -1.5707963267948966,
     shoulder_height_m = 1.0,
     spring_a_per_rad = 6.7328,
     spring_k_nm = 0.0222,
@@ -866,7 +867,7 @@ fn plan_dict<'py>(
 #[allow(clippy::too_many_arguments)]
 pub fn plan_throw<'py>(
     py: Python<'py>,
-    variants: Vec<String>,
+    variants: Option<Vec<String>>,
     sea_presets_rad: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
     horizon_secs: f64,
     steps: usize,
@@ -896,6 +897,7 @@ pub fn plan_throw<'py>(
     motor_limit_rad: f64,
     motor_speed_max_rad_per_sec: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let variants = variants.unwrap_or_else(|| vec!["vsa".into(), "sea".into(), "rigid".into()]);
     let mut vs = Vec::with_capacity(variants.len());
     for v in &variants {
         vs.push(match v.as_str() {

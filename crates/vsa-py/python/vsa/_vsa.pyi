@@ -1,6 +1,7 @@
 """Stubs of the native module ``vsa._vsa`` (hand-written; checked with ``mypy.stubtest``)."""
 
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -86,7 +87,7 @@ def energy_closed_forms(
 ) -> dict[str, float]: ...
 def plan_throw(
     *,
-    variants: list[str] = ...,
+    variants: Sequence[str] | None = None,
     sea_presets_rad: npt.ArrayLike | None = None,
     horizon_secs: float = 1.0,
     steps: int = 200,
