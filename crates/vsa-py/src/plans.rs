@@ -793,7 +793,7 @@ fn plan_dict<'py>(
 /// upper_length_m, elbow_mass_kg, elbow_inertia_kg_m2, forearm_length_m, forearm_mass_kg,
 /// ball_mass_kg, damping_nm_s_per_rad, gravity_m_per_s2, base_angle_rad, shoulder_height_m : float
 ///     The arm (0.10 m, 0.6 kg, 0.001 kg m², 0.15 m, 0.05 kg, 0.06 kg, 0, 9.81 m/s², −π/2,
-///     1.0 m).
+///     1.0 m); ``base_angle_rad=None`` is −π/2 (the arm hangs at ``q = 0``).
 /// spring_a_per_rad, spring_k_nm, spring_m_nm_per_rad, preset_max_rad : float
 ///     The eq. (87) spring (6.7328 1/rad, 0.0222 N m, 0.5 N m/rad) and the preset range
 ///     (0.5752 rad).
@@ -855,7 +855,7 @@ fn plan_dict<'py>(
     ball_mass_kg = 0.06,
     damping_nm_s_per_rad = 0.0,
     gravity_m_per_s2 = 9.81,
-    base_angle_rad = -1.5707963267948966,
+    base_angle_rad = None,
     shoulder_height_m = 1.0,
     spring_a_per_rad = 6.7328,
     spring_k_nm = 0.0222,
@@ -888,7 +888,7 @@ pub fn plan_throw<'py>(
     ball_mass_kg: f64,
     damping_nm_s_per_rad: f64,
     gravity_m_per_s2: f64,
-    base_angle_rad: f64,
+    base_angle_rad: Option<f64>,
     shoulder_height_m: f64,
     spring_a_per_rad: f64,
     spring_k_nm: f64,
@@ -941,7 +941,7 @@ pub fn plan_throw<'py>(
         ball_mass_kg,
         damping_nm_s_per_rad,
         gravity_m_per_s2,
-        base_angle_rad,
+        base_angle_rad: base_angle_rad.unwrap_or(-std::f64::consts::FRAC_PI_2),
         shoulder_height_m,
         spring_a_per_rad,
         spring_k_nm,

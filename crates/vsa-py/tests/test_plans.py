@@ -279,17 +279,22 @@ def test_the_stiffest_sea_preset_is_vsa_throws() -> None:
 
 
 def test_a_small_throw_as_the_cli_test() -> None:
-    # cli_throw.rs's SMALL run (200 steps, SEA presets 0.431 and 0.575, 60 iterations per start):
-    # the VSA throws at least as far as the best SEA, and both farther than the rigid arm.
-    # (The CLI test compares executed distances; here the planned ones, with the same order.)
-    r = vsa.plan_throw(sea_presets_rad=[0.431, 0.575], max_iterations=60)
+    # A smaller run than cli_throw.rs's SMALL (200 steps, one SEA preset 0.575, 40 iterations per
+    # start instead of 0.431, 0.575 and 60, to stay well within 20 s on a dev build): as there,
+    # the VSA throws at least as far as the best SEA, and both farther than the rigid arm
+    # (measured: 8.50, 6.20, 1.21 m planned; the CLI test's executed ones at its settings were
+    # 8.9, 6.2, 1.2 m).
+    r = vsa.plan_throw(sea_presets_rad=[0.575], max_iterations=40)
     dv, ds, dr = (r[v]["distance_m"] for v in ["vsa", "sea", "rigid"])
     assert dv >= ds > dr
-    # Progress per start: 3 per SEA preset, 2·3 + the warm start for the VSA, 3 for rigid.
-    assert len(r["progress"]) == 2 * 3 + 7 + 3
+    assert dr == pytest.approx(1.209, abs=1e-3)
+    # Progress per start: 3 for the SEA preset, 2·3 + the warm start for the VSA, 3 for rigid.
+    assert len(r["progress"]) == 3 + 7 + 3
+    assert [p["variant"] for p in r["progress"]] == ["sea"] * 3 + ["vsa"] * 7 + ["rigid"] * 3
+    assert all(p["accurate"] for p in r["progress"] if p["variant"] == "vsa" and p["distance_m"] == dv)
     vsa_ = r["vsa"]
-    assert vsa_["starts"] == 7 and vsa_["iterations"] <= 60
-    assert vsa_["total_iterations"] <= 7 * 60
+    assert vsa_["starts"] == 7 and vsa_["iterations"] <= 40
+    assert vsa_["total_iterations"] <= 7 * 40
     n = 200
     for key in ["link_position_rad", "link_speed_rad_per_sec", "equilibrium_rad", "preset_trajectory_rad",
                 "stiffness_nm_per_rad", "spring_torque_nm"]:
@@ -341,3 +346,13 @@ def test_throw_bad_input_names_the_argument(kwargs, field) -> None:
         vsa.plan_throw(**kwargs)
     assert e.value.field == field, e.value
     assert field in str(e.value)
+
+
+def test_no_accurate_plan_is_a_convergence_error() -> None:
+    # docs/throw.md: with the paper's bandwidths (25 and 15 1/s) at 200 steps every VSA plan fails
+    # the refinement check (here already after 15 iterations per start).
+    with pytest.raises(vsa.ConvergenceError) as e:
+        vsa.plan_throw(variants=["vsa"], bandwidth="paper", max_iterations=15)
+    assert e.value.field == "steps"
+    assert "all 6 plans" in str(e.value)
+    assert not isinstance(e.value, vsa.ConfigError)

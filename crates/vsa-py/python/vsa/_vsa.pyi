@@ -108,7 +108,7 @@ def plan_throw(
     ball_mass_kg: float = 0.06,
     damping_nm_s_per_rad: float = 0.0,
     gravity_m_per_s2: float = 9.81,
-    base_angle_rad: float = -1.5707963267948966,
+    base_angle_rad: float | None = None,
     shoulder_height_m: float = 1.0,
     spring_a_per_rad: float = 6.7328,
     spring_k_nm: float = 0.0222,
