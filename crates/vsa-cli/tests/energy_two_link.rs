@@ -54,3 +54,50 @@ fn the_two_link_optimum_saves_what_the_issue_expects_and_the_simulation_agrees()
     // The RMS current of eq. (64) with 18.4 mN m/A.
     assert!(at.rms_current_a.iter().all(|i| i.is_finite() && *i > 0.0));
 }
+
+/// The public pieces of `vsa energy` (`run::Cycle`, `run::linear_optimum`, `run::point_mass_arm`,
+/// `run::cost_of`; the Python binding `vsa.energy_optimum` and `vsa.energy_cost_map` use them)
+/// give exactly what `analyze` gives, and the coefficients give the optimum's cost.
+#[test]
+fn the_public_cycle_and_linear_optimum_are_analyze() {
+    use vsa_cli::experiments::energy::IndexKind;
+    use vsa_cli::experiments::energy::run::{Cycle, cost_of, linear_optimum, point_mass_arm};
+    let case = TwoLinkCase::default();
+    let arm = point_mass_arm(case.mass_kg, case.length_m, [0.0; 2], case.gravity_m_per_s2).unwrap();
+    let c = Cycle::sample(&arm, &case.trajectories().unwrap()).unwrap();
+    assert!((c.period_secs - std::f64::consts::TAU / 4.5).abs() < 1e-12);
+    for actuation in [ActuationKind::Sea, ActuationKind::Pea] {
+        for index in [IndexKind::J1, IndexKind::J2] {
+            let cost = cost_of(index);
+            let a = analyze(&case, actuation, cost).unwrap();
+            for j in 0..2 {
+                let (answer, (sea, pea)) = linear_optimum(
+                    &c,
+                    j,
+                    case.motor_inertia_kg_m2[j],
+                    actuation,
+                    cost,
+                    case.stiffness_range_nm_per_rad,
+                )
+                .unwrap();
+                assert_eq!(answer, a.joints[j]);
+                let k = answer.optimal_stiffness_nm_per_rad;
+                let at = match (actuation, cost) {
+                    (ActuationKind::Sea, Cost::SquaredPower) => sea.j1(k),
+                    (ActuationKind::Sea, Cost::SquaredTorque) => sea.j2(k),
+                    (ActuationKind::Pea, Cost::SquaredPower) => {
+                        pea.j1(k, answer.optimal_preload_rad.unwrap())
+                    }
+                    (ActuationKind::Pea, Cost::SquaredTorque) => {
+                        pea.j2(k, answer.optimal_preload_rad.unwrap())
+                    }
+                };
+                assert_eq!(at, answer.cost_at_optimum);
+                let b = c.preload_bounds(j).unwrap();
+                let q = c.joint(j).q_rad;
+                let lo = q.iter().cloned().fold(f64::INFINITY, f64::min);
+                assert_eq!(b.q_e_min_rad, lo - 3.0);
+            }
+        }
+    }
+}
