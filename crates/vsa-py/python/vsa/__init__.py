@@ -39,6 +39,7 @@ from ._vsa import (
 )
 
 # energy and throw
+from ._vsa import energy_closed_forms, energy_cost_map, energy_optimum, plan_throw
 
 # TVLQR, ILC, iLQR
 
@@ -79,6 +80,7 @@ __all__ += [
 ]
 
 # energy and throw
+__all__ += ["energy_optimum", "energy_cost_map", "energy_closed_forms", "plan_throw"]
 
 # TVLQR, ILC, iLQR
 
