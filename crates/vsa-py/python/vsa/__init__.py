@@ -24,6 +24,7 @@ from ._errors import (
 from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_batch
 
 # models and simulation
+from ._vsa import Arm, Joint, LinearSpring, Link, QbmoveSpring, simulate, simulate_batch
 
 # kick and hammer
 
@@ -52,6 +53,7 @@ __all__ = [
 ]
 
 # models and simulation
+__all__ += ["LinearSpring", "QbmoveSpring", "Joint", "Link", "Arm", "simulate", "simulate_batch"]
 
 # kick and hammer
 
