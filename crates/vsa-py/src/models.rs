@@ -1710,7 +1710,7 @@ fn parse<'py>(
             }
         }
     };
-    if impulses.1 && shared_law.is_none() {
+    if shared_law.is_none() && (impulses.1 || impulses.0.iter().any(|&j| j != 0.0)) {
         return Err(errors::config(
             "impulse_nm_s",
             "impulse_nm_s applies to a closed-loop run (law=...) only",

@@ -116,13 +116,13 @@ def integrate_held(rhs_for, x0: np.ndarray, inputs: np.ndarray, dt: float) -> np
     return np.array(xs)
 
 
-# Tolerance: RK4's global error is O(h⁴). At dt = 1 ms the joint's fastest mode is
-# ω = √(σ/I) ≤ √(1/0.00326) = 17.5 rad/s for the linear spring (ωh = 0.0175): local error
-# ~(ωh)⁵/120 ≈ 1.4e-11 per step relative, 1000 steps ≈ 1e-8 relative to a 1-rad swing. The qbmove
-# joint at d ≤ 0.3 and deflections ≤ 0.3 rad has σ ≤ 2·6.7328·0.0222·cosh(2.02)² + 0.5 ≈ 8 N m/rad,
-# ω ≈ 50 rad/s, (ωh)⁵/120 ≈ 2.6e-9 per step, ≈ 3e-6 over 1000 steps (and less in practice,
-# the swing decays): 1e-5 absolute leaves margin and still fails for a wrong sign or a wrong
-# coefficient (those change the state by 1e-2 or more within 100 steps).
+# Tolerance: RK4's global error is O(h⁴). At dt = 1 ms the linear joint's fastest mode is
+# ω = √(k_max/I) = √(1/0.00326) = 17.5 rad/s (ωh = 0.0175): local error ~(ωh)⁵/120 ≈ 1.4e-11 per
+# step relative, ≈ 1e-8 relative over 1000 steps (measured 4.4e-9 rad/s on a 3 rad/s swing:
+# tolerance 1e-8). The qbmove joint at d ≤ 0.3 and deflections ≤ 0.3 rad has
+# σ ≤ 2·6.7328·0.0222·cosh(2.02)² + 0.5 ≈ 8 N m/rad, ω ≈ 50 rad/s, (ωh)⁵/120 ≈ 2.6e-9 per step,
+# ≈ 3e-6 over 1000 steps if it stayed that stiff; it does not (measured 3.8e-8 rad/s):
+# tolerance 1e-6. Both still fail for a wrong sign or coefficient (1e-2 within 100 steps).
 
 
 @pytest.mark.parametrize("spring", [vsa.LinearSpring(), vsa.QbmoveSpring()])
@@ -145,7 +145,8 @@ def test_the_joint_matches_solve_ivp(spring) -> None:
     assert r["time_secs"][-1] == pytest.approx(1.0)
     ref = integrate_held(lambda u: joint_rhs(joint, u[0], u[1]), x0, inputs, dt)
     err = np.abs(r["state"] - ref).max()
-    tol = 1e-8 if isinstance(spring, vsa.LinearSpring) else 1e-5
+    # Measured: 4.4e-9 (linear), 3.8e-8 (qbmove), both on the velocity.
+    tol = 1e-8 if isinstance(spring, vsa.LinearSpring) else 1e-6
     assert err < tol, err
     # The motion is not trivial (the test could fail): it swings by tenths of a radian.
     assert np.ptp(r["state"][:, 0]) > 0.1
@@ -335,6 +336,7 @@ def test_bad_input_names_the_argument() -> None:
     bad("impact_joint", vsa.simulate, joint, law="switching", impact_joint=1)
     bad("horizon_secs", vsa.simulate, joint, law="anticipated", horizon_secs=-0.1)
     bad("impulse_nm_s", vsa.simulate, joint, law="switching", impulse_nm_s=float("nan"))
+    bad("impulse_nm_s", vsa.simulate, joint, u, impulse_nm_s=0.1)  # open loop has no impact
     bad("deflection_rad", vsa.QbmoveSpring().torque, [0.1, float("nan")], 0.2)
     bad("preset_rad", vsa.QbmoveSpring().torque, [0.1, 0.2], [0.1, 0.2, 0.3])
     bad("stiffness_nm_per_rad", vsa.QbmoveSpring().preset_for_stiffness, 20.0)
