@@ -1690,7 +1690,7 @@ fn parse<'py>(
             )
         }
     };
-    let impulses = {
+    let impulses: (Vec<f64>, bool) = {
         let a = array_arg("impulse_nm_s", impulse_nm_s)?;
         match (a.ndim(), batch) {
             (0, _) => (a.iter().copied().collect(), false),
