@@ -150,11 +150,12 @@ def main() -> None:
     n_py, n_vsa = 20_000, 200_000
     t_py = best(lambda: python_qbmove_arm(x0, u, dt, n_py), number=1, repeat=3) / n_py
     t_vsa = best(lambda: vsa.simulate(arm, u, x0=x0, duration_secs=n_vsa * dt), number=1, repeat=5) / n_vsa
-    rows.append(("2-DoF qbmove arm, RK4 at 1 ms, per step", "pure Python", t_py, "vsa.simulate", t_vsa))
+    # Per 1000 steps, so that the table's milliseconds read as microseconds per step.
+    rows.append(("2-DoF qbmove arm, RK4 1 ms, 1000 steps", "pure Python", 1e3 * t_py, "vsa.simulate", 1e3 * t_vsa))
     xs = np.random.default_rng(0).uniform(-0.3, 0.3, (1000, 4))
     n_b = 5_000
     t_vb = best(lambda: vsa.simulate_batch(arm, u, x0=xs, duration_secs=n_b * dt), number=1, repeat=3) / (n_b * len(xs))
-    rows.append(("2-DoF qbmove arm, per member-step", "pure Python", t_py, "vsa.simulate_batch x1000", t_vb))
+    rows.append(("qbmove arm, 1000 member-steps", "pure Python", 1e3 * t_py, "vsa.simulate_batch x1000", 1e3 * t_vb))
     print("MuJoCo is not installed: the arm's MuJoCo row (issue 16: about 12.6 us/step) is left out")
 
     # rows: the kick
