@@ -1490,12 +1490,12 @@ fn parse<'py>(
     law: Option<&str>,
     k_min_nm_per_rad: Option<f64>,
     k_max_nm_per_rad: Option<f64>,
-    equilibrium_rad: &Bound<'py, PyAny>,
+    equilibrium_rad: Option<&Bound<'py, PyAny>>,
     horizon_secs: f64,
     accel_filter_secs: f64,
     impulse_nm_s: &Bound<'py, PyAny>,
     impact_at_secs: f64,
-    impact_joint: usize,
+    impact_joint: i64,
     band_rad: f64,
     max_deflection_rad: f64,
     batch: bool,
@@ -1574,6 +1574,27 @@ fn parse<'py>(
     };
     let (shared_law, steps, inputs) = match law {
         None => {
+            // The closed loop's parameters mean nothing here: given, they are refused rather
+            // than ignored.
+            let law_only = [
+                ("k_min_nm_per_rad", k_min_nm_per_rad.is_some()),
+                ("k_max_nm_per_rad", k_max_nm_per_rad.is_some()),
+                ("equilibrium_rad", equilibrium_rad.is_some()),
+                ("horizon_secs", horizon_secs != 0.0),
+                ("accel_filter_secs", accel_filter_secs != 0.0),
+                ("impact_at_secs", impact_at_secs != 0.2),
+                ("impact_joint", impact_joint != 0),
+                ("band_rad", band_rad != 0.05),
+            ];
+            if let Some((name, _)) = law_only.iter().find(|(_, given)| *given) {
+                return Err(errors::config(
+                    name,
+                    format!(
+                        "{name} applies to a closed-loop run (law=...) only: an open-loop run \
+                         takes its inputs from `inputs`"
+                    ),
+                ));
+            }
             let Some(o) = inputs else {
                 return Err(errors::config(
                     "inputs",
@@ -1663,7 +1684,7 @@ fn parse<'py>(
             non_negative("accel_filter_secs", accel_filter_secs).map_err(errors::from_config)?;
             non_negative("impact_at_secs", impact_at_secs).map_err(errors::from_config)?;
             positive("band_rad", band_rad).map_err(errors::from_config)?;
-            if impact_joint >= dof {
+            if impact_joint < 0 || impact_joint as u64 >= dof as u64 {
                 return Err(errors::config(
                     "impact_joint",
                     format!(
@@ -1677,11 +1698,14 @@ fn parse<'py>(
                     kind,
                     k_min: k_min_nm_per_rad,
                     k_max: k_max_nm_per_rad,
-                    equilibrium_rad: per_joint("equilibrium_rad", equilibrium_rad, dof)?,
+                    equilibrium_rad: match equilibrium_rad {
+                        Some(e) => per_joint("equilibrium_rad", e, dof)?,
+                        None => vec![0.0; dof],
+                    },
                     horizon_secs,
                     accel_filter_secs,
                     impact_at_secs,
-                    impact_joint,
+                    impact_joint: impact_joint as usize,
                     band_rad,
                     period_ns,
                 }),
@@ -1881,7 +1905,7 @@ pub fn simulate<'py>(
     accel_filter_secs: f64,
     impulse_nm_s: Option<&Bound<'py, PyAny>>,
     impact_at_secs: f64,
-    impact_joint: usize,
+    impact_joint: i64,
     band_rad: f64,
     max_deflection_rad: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -1895,7 +1919,7 @@ pub fn simulate<'py>(
         law,
         k_min_nm_per_rad,
         k_max_nm_per_rad,
-        equilibrium_rad.unwrap_or(&zero),
+        equilibrium_rad,
         horizon_secs,
         accel_filter_secs,
         impulse_nm_s.unwrap_or(&zero),
@@ -1994,7 +2018,7 @@ pub fn simulate_batch<'py>(
     accel_filter_secs: f64,
     impulse_nm_s: Option<&Bound<'py, PyAny>>,
     impact_at_secs: f64,
-    impact_joint: usize,
+    impact_joint: i64,
     band_rad: f64,
     max_deflection_rad: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -2008,7 +2032,7 @@ pub fn simulate_batch<'py>(
         law,
         k_min_nm_per_rad,
         k_max_nm_per_rad,
-        equilibrium_rad.unwrap_or(&zero),
+        equilibrium_rad,
         horizon_secs,
         accel_filter_secs,
         impulse_nm_s.unwrap_or(&zero),

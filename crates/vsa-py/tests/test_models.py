@@ -337,6 +337,18 @@ def test_bad_input_names_the_argument() -> None:
     bad("horizon_secs", vsa.simulate, joint, law="anticipated", horizon_secs=-0.1)
     bad("impulse_nm_s", vsa.simulate, joint, law="switching", impulse_nm_s=float("nan"))
     bad("impulse_nm_s", vsa.simulate, joint, u, impulse_nm_s=0.1)  # open loop has no impact
+    assert "0 to 0" in bad("impact_joint", vsa.simulate, joint, law="switching", impact_joint=-1)
+    # The closed loop's parameters are refused in open loop, not ignored.
+    for name, value in [
+        ("k_max_nm_per_rad", 0.9),
+        ("equilibrium_rad", 0.1),
+        ("horizon_secs", 0.01),
+        ("accel_filter_secs", 0.02),
+        ("impact_at_secs", 0.5),
+        ("impact_joint", 1),
+        ("band_rad", 0.1),
+    ]:
+        assert "closed-loop run" in bad(name, vsa.simulate, joint, u, **{name: value})
     bad("deflection_rad", vsa.QbmoveSpring().torque, [0.1, float("nan")], 0.2)
     bad("preset_rad", vsa.QbmoveSpring().torque, [0.1, 0.2], [0.1, 0.2, 0.3])
     bad("stiffness_nm_per_rad", vsa.QbmoveSpring().preset_for_stiffness, 20.0)
