@@ -5,7 +5,7 @@ release build):
 
     .venv/bin/python benches/peers.py
 
-Prints a table of times and ratios. Jobs not bound yet in ``vsa`` are listed as such.
+Prints a table of times and ratios; a peer that is not installed has its row left out, and says so.
 """
 
 from __future__ import annotations
@@ -329,8 +329,8 @@ def main() -> None:
     for job, peer, tp, ours, tv in rows:
         print(f"{job:40} {peer:28} {tp * 1e3:10.3f} ms {ours:28} {tv * 1e3:10.3f} ms {tp / tv:7.1f}x")
     print()
-    print("Not bound in vsa yet (issue 16 is open): the 20,000-step Riccati sweep (TVLQR), the")
-    print("200-interval VSA kick against CasADi + Ipopt, the 2-DoF qbmove arm step against MuJoCo.")
+    print("Peers not installed here: MuJoCo (the arm step with the spring in a callback, about 12.6 us)")
+    print("and crocoddyl (the kick with BoxFDDP); their rows are left out.")
     print(time.strftime("measured %Y-%m-%d %H:%M"))
 
 
