@@ -326,11 +326,29 @@ pub fn discrete_tvlqr<'py>(
         ));
     }
     size_check("A", "states", n, MAX_STATES)?;
-    let b = stack("B", &B, Some(n), None, &format!("({n}, m), as many rows as A"))?;
+    let b = stack(
+        "B",
+        &B,
+        Some(n),
+        None,
+        &format!("({n}, m), as many rows as A"),
+    )?;
     let m = b.cols;
     size_check("B", "inputs", m, MAX_INPUTS)?;
-    let q = stack("Q", &Q, Some(n), Some(n), &format!("({n}, {n}), the shape of A"))?;
-    let r = stack("R", &R, Some(m), Some(m), &format!("({m}, {m}), one row per input"))?;
+    let q = stack(
+        "Q",
+        &Q,
+        Some(n),
+        Some(n),
+        &format!("({n}, {n}), the shape of A"),
+    )?;
+    let r = stack(
+        "R",
+        &R,
+        Some(m),
+        Some(m),
+        &format!("({m}, {m}), one row per input"),
+    )?;
     let qf = match &Qf {
         Some(x) => {
             let (rows, cols, v) = crate::lqr::matrix("Qf", x)?;
@@ -408,7 +426,11 @@ fn ilc_error(e: IlcError) -> PyErr {
     }
 }
 
-fn vector(name: &str, x: &PyArrayLike1<'_, f64, AllowTypeChange>, len: usize) -> PyResult<Vec<f64>> {
+fn vector(
+    name: &str,
+    x: &PyArrayLike1<'_, f64, AllowTypeChange>,
+    len: usize,
+) -> PyResult<Vec<f64>> {
     let view = x.as_array();
     if view.len() != len {
         return Err(errors::config(
@@ -499,7 +521,7 @@ impl IlcLearner {
     #[new]
     #[pyo3(signature = (
         q_rad, qd_rad_per_sec, A, b_rad_per_s2_per_rad, *, dt_secs, q_weight, r_weight,
-        epsilon = ilc::DEFAULT_EPSILON, feedforward_rad = None, q_filter_hz = None
+        epsilon = 0.9, feedforward_rad = None, q_filter_hz = None
     ))]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
@@ -711,11 +733,12 @@ impl IlcLearner {
     #[getter]
     fn s<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let n = self.s.len();
-        Ok(
-            Array3::from_shape_vec((n, 2, 2), self.s.iter().flatten().flatten().copied().collect())
-                .map_err(other)?
-                .into_pyarray(py),
+        Ok(Array3::from_shape_vec(
+            (n, 2, 2),
+            self.s.iter().flatten().flatten().copied().collect(),
         )
+        .map_err(other)?
+        .into_pyarray(py))
     }
 
     /// The largest eq. (82) convergence factor over the horizon (``ε`` for eq. (83), (85)).
@@ -735,8 +758,11 @@ impl IlcLearner {
         py: Python<'py>,
     ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
         let n = self.q_rad.len();
-        let a = Array3::from_shape_vec((n, 2, 2), self.a.iter().flatten().flatten().copied().collect())
-            .map_err(other)?;
+        let a = Array3::from_shape_vec(
+            (n, 2, 2),
+            self.a.iter().flatten().flatten().copied().collect(),
+        )
+        .map_err(other)?;
         let args = PyTuple::new(
             py,
             [
@@ -748,7 +774,10 @@ impl IlcLearner {
         )?;
         let kw = PyDict::new(py);
         kw.set_item("dt_secs", self.dt_secs)?;
-        kw.set_item("q_weight", array2(2, 2, self.q_weight.to_vec())?.into_pyarray(py))?;
+        kw.set_item(
+            "q_weight",
+            array2(2, 2, self.q_weight.to_vec())?.into_pyarray(py),
+        )?;
         kw.set_item("r_weight", self.r_weight)?;
         kw.set_item("epsilon", self.epsilon)?;
         kw.set_item("feedforward_rad", self.r0_rad.clone().into_pyarray(py))?;
@@ -1091,7 +1120,10 @@ fn flat_vector(
             if view.len() != len {
                 return Err(errors::config(
                     name,
-                    format!("{name} has shape ({},): expected ({len},), {what}", view.len()),
+                    format!(
+                        "{name} has shape ({},): expected ({len},), {what}",
+                        view.len()
+                    ),
                 ));
             }
             let v: Vec<f64> = view.iter().copied().collect();
@@ -1207,7 +1239,13 @@ pub fn ilqr<'py>(
         ));
     }
     size_check("A", "states", n, MAX_STATES)?;
-    let b = stack("B", &B, Some(n), None, &format!("({n}, m), as many rows as A"))?;
+    let b = stack(
+        "B",
+        &B,
+        Some(n),
+        None,
+        &format!("({n}, m), as many rows as A"),
+    )?;
     let m = b.cols;
     size_check("B", "inputs", m, MAX_INPUTS)?;
     common_samples(Some(("horizon", horizon)), &[("A", &a), ("B", &b)], "steps")?;
@@ -1278,7 +1316,10 @@ pub fn ilqr<'py>(
             .map_err(other)?
             .into_pyarray(py),
     )?;
-    d.set_item("feedforward", array2(horizon, m, out.feedforward)?.into_pyarray(py))?;
+    d.set_item(
+        "feedforward",
+        array2(horizon, m, out.feedforward)?.into_pyarray(py),
+    )?;
     d.set_item(
         "cost_per_iteration",
         Array1::from(out.costs).into_pyarray(py),

@@ -30,6 +30,7 @@ from ._vsa import __version__, lqr, read_log, read_topic, run, simulate_damping_
 # energy and throw
 
 # TVLQR, ILC, iLQR
+from ._vsa import IlcLearner, discrete_tvlqr, ilqr, tvlqr
 
 # devices
 
@@ -58,5 +59,6 @@ __all__ = [
 # energy and throw
 
 # TVLQR, ILC, iLQR
+__all__ += ["tvlqr", "discrete_tvlqr", "IlcLearner", "ilqr"]
 
 # devices

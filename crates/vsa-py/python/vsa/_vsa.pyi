@@ -43,5 +43,92 @@ def simulate_damping_batch(
 # energy and throw
 
 # TVLQR, ILC, iLQR
+from typing import final
+
+from typing_extensions import disjoint_base
+
+def tvlqr(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    Q: npt.ArrayLike,
+    R: npt.ArrayLike,
+    *,
+    dt_secs: float,
+    samples: int | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def discrete_tvlqr(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    Q: npt.ArrayLike,
+    R: npt.ArrayLike,
+    *,
+    dt_secs: float,
+    Qf: npt.ArrayLike | None = None,
+    steps: int | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def ilqr(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    Q: npt.ArrayLike,
+    R: npt.ArrayLike,
+    x0: npt.ArrayLike,
+    *,
+    horizon: int,
+    Qf: npt.ArrayLike | None = None,
+    u_lo: npt.ArrayLike | None = None,
+    u_hi: npt.ArrayLike | None = None,
+    u_init: npt.ArrayLike | None = None,
+    x_ref: npt.ArrayLike | None = None,
+    u_ref: npt.ArrayLike | None = None,
+    max_iterations: int = 100,
+    tol_gradient: float = 1e-10,
+    tol_cost: float = 1e-14,
+) -> dict[str, Any]: ...
+
+@final
+@disjoint_base
+class IlcLearner:
+    def __new__(
+        cls,
+        q_rad: npt.ArrayLike,
+        qd_rad_per_sec: npt.ArrayLike,
+        A: npt.ArrayLike,
+        b_rad_per_s2_per_rad: npt.ArrayLike,
+        *,
+        dt_secs: float,
+        q_weight: npt.ArrayLike,
+        r_weight: float,
+        epsilon: float = 0.9,
+        feedforward_rad: npt.ArrayLike | None = None,
+        q_filter_hz: float | None = None,
+    ) -> IlcLearner: ...
+    def update(
+        self, error: npt.ArrayLike, *, applied_rad: npt.ArrayLike | None = None
+    ) -> npt.NDArray[np.float64]: ...
+    @property
+    def feedforward_rad(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def nominal_feedforward_rad(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def iteration(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def dt_secs(self) -> float: ...
+    @property
+    def k_on(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def k_off(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def s(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def convergence_factor(self) -> float: ...
+    @property
+    def position_velocity_ratio_per_sec(self) -> float: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[Any, ...], dict[str, Any]]: ...
+    def __getstate__(self) -> tuple[npt.NDArray[np.float64], int]: ...
+    def __setstate__(self, state: tuple[npt.ArrayLike, int]) -> None: ...
+
+__all__ += ["tvlqr", "discrete_tvlqr", "IlcLearner", "ilqr"]
 
 # devices
