@@ -45,8 +45,6 @@ def simulate_damping_batch(
 # TVLQR, ILC, iLQR
 from typing import final
 
-from typing_extensions import disjoint_base
-
 def tvlqr(
     A: npt.ArrayLike,
     B: npt.ArrayLike,
@@ -86,7 +84,6 @@ def ilqr(
 ) -> dict[str, Any]: ...
 
 @final
-@disjoint_base
 class IlcLearner:
     def __new__(
         cls,
