@@ -7,7 +7,7 @@
 //! [`vsa_core::control::ilqr`], on a linear plant with a quadratic cost).
 
 use nalgebra::{SMatrix, SVector};
-use numpy::ndarray::{Array1, Array2, Array3, Dimension};
+use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{
     AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2,
     PyArrayLikeDyn,
@@ -73,19 +73,24 @@ fn stack(
             format!("{name} has shape {shape:?}: at least one sample is needed"),
         ));
     }
-    let mut data = Vec::with_capacity(view.len());
-    for (idx, &v) in view.indexed_iter() {
-        if !v.is_finite() {
-            let idx: Vec<String> = idx.as_array_view().iter().map(|i| i.to_string()).collect();
-            return Err(errors::config(
-                name,
-                format!(
-                    "{name}[{}] = {v} is not finite: every entry must be a finite number",
-                    idx.join(", ")
-                ),
-            ));
+    // Row-major order (as `indexed_iter`, without its per-element index).
+    let data: Vec<f64> = view.iter().copied().collect();
+    if let Some(pos) = data.iter().position(|v| !v.is_finite()) {
+        let mut rest = pos;
+        let mut idx = vec![0; shape.len()];
+        for (i, &d) in shape.iter().enumerate().rev() {
+            idx[i] = rest % d.max(1);
+            rest /= d.max(1);
         }
-        data.push(v);
+        let idx: Vec<String> = idx.iter().map(|i| i.to_string()).collect();
+        return Err(errors::config(
+            name,
+            format!(
+                "{name}[{}] = {} is not finite: every entry must be a finite number",
+                idx.join(", "),
+                data[pos]
+            ),
+        ));
     }
     Ok(Stack {
         rows: r,
