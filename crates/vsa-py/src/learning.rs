@@ -74,7 +74,11 @@ fn stack(
         ));
     }
     // Row-major order (as `indexed_iter`, without its per-element index).
-    let data: Vec<f64> = view.iter().copied().collect();
+    // A contiguous array is one copy; iterating a dynamic-dimension view is slow per element.
+    let data: Vec<f64> = match view.as_slice() {
+        Some(x) => x.to_vec(),
+        None => view.iter().copied().collect(),
+    };
     if let Some(pos) = data.iter().position(|v| !v.is_finite()) {
         let mut rest = pos;
         let mut idx = vec![0; shape.len()];
