@@ -43,6 +43,7 @@ from ._vsa import (
 from ._vsa import energy_closed_forms, energy_cost_map, energy_optimum, plan_throw
 
 # TVLQR, ILC, iLQR
+from ._vsa import IlcLearner, discrete_tvlqr, ilqr, tvlqr
 
 # devices
 from ._vsa import Device, QbmoveBus, Sim, VirtualQbmoveServer, run_controller
@@ -85,6 +86,7 @@ __all__ += [
 __all__ += ["energy_optimum", "energy_cost_map", "energy_closed_forms", "plan_throw"]
 
 # TVLQR, ILC, iLQR
+__all__ += ["tvlqr", "discrete_tvlqr", "IlcLearner", "ilqr"]
 
 # devices
 __all__ += ["Device", "Sim", "QbmoveBus", "VirtualQbmoveServer", "run_controller"]
