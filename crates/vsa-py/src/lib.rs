@@ -3,6 +3,11 @@
 //! vsa-cli's library without its CLI crates — never the `vsa` binary. numpy float64 arrays in
 //! and out; long calls release the GIL.
 
+// The `///` comments on the `#[pyfunction]`s and `#[pyclass]`es are the Python docstrings
+// (numpy style, verbatim in `help()`): their `[1]` (a list) and `:class:` roles are Python's, not
+// rustdoc's intra-doc links. Escaping them would print the backslashes in Python.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 use pyo3::prelude::*;
 
 pub mod damping;
