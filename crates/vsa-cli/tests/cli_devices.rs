@@ -72,8 +72,9 @@ fn leaving_the_safety_envelope_stops_the_experiment() {
         "damp",
         "--device",
         "virtual",
-        "--timeout-ms",
-        "20",
+        // Virtual time: the envelope, not a loaded machine's late reply, is what stops it.
+        "--clock",
+        "virtual",
         "--law",
         "all",
         "--rate",
@@ -138,7 +139,7 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
 
     let config: DampConfig = from_toml(
         "rate_hz = 500.0\nduration_secs = 1.0\n[impact]\nimpulse_nms = 0.3\n\
-         [device]\nkind = \"virtual\"\ntimeout_ms = 20.0\n[safety]\nmax_shaft_speed_rad_per_sec = [20.0]\n",
+         [device]\nkind = \"virtual\"\nclock = \"virtual\"\n[safety]\nmax_shaft_speed_rad_per_sec = [20.0]\n",
         "test",
     )
     .expect("valid");
@@ -146,9 +147,7 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
     let mut dev = vsa_cli::device::open(&res.target, || res.simulator(), &res.setup).expect("open");
     let limits = vsa_core::hal::Actuator::limits(&dev, 0);
     let controller = PerJoint::new([res.controller(Law::Kmax, &limits).expect("law")]);
-    // As `vsa damp` runs on a bus: a late reply now and then is a missed tick.
-    let mut spec = res.spec;
-    spec.tolerated_read_errors = 10;
+    let spec = res.spec;
     let out: vsa_cli::runner::RunOutcome = vsa_core::run::run(
         &mut dev,
         controller,
@@ -172,19 +171,12 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
         }
         other => panic!("{other:?}"),
     }
-    // The switch-off was sent (and verified by the driver, or tried again on a lost reply);
-    // the in-process virtual cube handles it when its server thread runs, which on a loaded
-    // machine can be after the run returned: wait for it, up to 2 s.
-    let bus = dev.virtual_bus().expect("virtual");
-    let t0 = std::time::Instant::now();
-    let cube = loop {
-        let cube = bus.snapshot()[0];
-        if !cube.motors_on || t0.elapsed() > std::time::Duration::from_secs(2) {
-            break cube;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    };
-    assert!(!cube.motors_on, "motors off: {cube:?}");
+    // The switch-off was sent and verified by the driver: the virtual cube has its motors off.
+    // (Virtual time: deterministic, so the envelope and not a late reply on a loaded machine
+    // is what stops the run; the real-time pty path is `cli_qbmove`'s.)
+    let bus = dev.virtual_time_bus().expect("virtual time");
+    let cube = &bus.bus().transport().bus().cubes()[0];
+    assert!(!cube.motors_on(), "motors off: activation {}", cube.activation());
 }
 
 /// `--dry-run` runs a serial device's experiment on a virtual bus with its IDs: the port (which
