@@ -97,4 +97,6 @@ run mps2-an500 "$ELF_M7" an500 # Cortex-M7: double-precision FPU
 # --- compare with the host --------------------------------------------------------------------
 log "comparing with the host (tests/firmware_qemu.rs)"
 cd "$ROOT"
-VSA_FIRMWARE_OUT_DIR="$OUT" cargo test -p vsa --test firmware_qemu -- --ignored
+# The workspace with the test command's features (scripts/test.sh), so this reuses its build;
+# `-p vsa` alone would resolve features for one package and compile the workspace again.
+VSA_FIRMWARE_OUT_DIR="$OUT" cargo test --workspace --features vsa-core/alloc --test firmware_qemu -- --ignored

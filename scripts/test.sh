@@ -11,9 +11,9 @@
 #   2. cargo clippy --all-targets -D warnings (workspace; firmware for its target), and
 #      cargo doc with warnings denied (no broken intra-doc links)
 #   3. every Rust test of the workspace (unit, integration, paper reproductions, CLI end to end,
-#      `vsa report`'s HTML page rendered in headless Chromium)
+#      `vsa report`'s HTML page rendered in headless Chromium), vsa-core's `alloc` feature on
 #   4. vsa-cli's library without the `cli` feature (no clap, indicatif, ctrlc in its tree), and
-#      the no_std build of vsa-core for thumbv7em-none-eabihf
+#      vsa-core (no alloc) and the vsa-qbmove codec checked by clippy for thumbv7em-none-eabihf
 #   5. the firmware for Cortex-M4F and Cortex-M7 under QEMU, compared bit for bit with the host
 #   6. `vsa damp`, `vsa kick`, `vsa ilc`, `vsa energy` and `vsa throw` write MCAPs that Python's `mcap` package reads back with the
 #      expected topics, schemas and message counts, every message valid against its schema file
@@ -64,22 +64,29 @@ step "cargo fmt --check"
 cargo fmt --all --check
 cargo fmt --manifest-path examples/firmware/Cargo.toml --check
 
+# One feature set for every host build of the workspace (clippy checks, tests, the examples, the
+# `vsa` binary, the firmware comparison, the wheel): cargo builds each crate once and every later
+# step reuses it. vsa-core's `alloc` is in it, so its Box/Vec impls and their tests are built and
+# run with the rest; vsa-core without `alloc` (and without std) is what the no_std checks below
+# and the firmware build.
+FEATURES=(--features vsa-core/alloc)
+
 step "cargo clippy -D warnings"
-cargo clippy --workspace --all-targets -- -D warnings
+cargo clippy --workspace --all-targets "${FEATURES[@]}" -- -D warnings
 (cd examples/firmware && cargo clippy --release -- -D warnings)
 
 step "cargo doc -D warnings (every crate, every feature: no broken links)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --all-features --no-deps -q
 
 step "cargo test (workspace; the HTML report in headless Chromium is required)"
-VSA_REQUIRE_CHROMIUM=1 cargo test --workspace
-
-step "vsa-core with its alloc feature (Box<T> controllers, Vec<J> in PerJoint)"
-cargo clippy -p vsa-core --features alloc --all-targets -- -D warnings
-# The feature only adds items (the Box/Vec impls in control/mod.rs and their tests): clippy
-# above compiles every target with it; the tests it adds are in control::tests (the rest of the
-# library's tests are the workspace run's, unchanged by the feature).
-cargo test -p vsa-core --features alloc --lib control::tests
+VSA_REQUIRE_CHROMIUM=1 cargo test --workspace "${FEATURES[@]}"
+# What cargo test built, run directly below (cargo run -p would resolve features for one package
+# and rebuild).
+VSA="$ROOT/target/debug/vsa"
+LQR_CASES="$ROOT/target/debug/examples/lqr_cases"
+for bin in "$VSA" "$LQR_CASES"; do
+    [ -x "$bin" ] || { echo "cargo test did not build $bin" >&2; exit 1; }
+done
 
 step "vsa-cli's library without its CLI crates (--no-default-features: no clap, indicatif, ctrlc)"
 cargo clippy -p vsa-cli --no-default-features --lib -- -D warnings
@@ -88,8 +95,10 @@ if cargo tree -p vsa-cli --no-default-features -e normal --prefix none | grep -E
     exit 1
 fi
 
-step "no_std builds of vsa-core and the vsa-qbmove codec (thumbv7em-none-eabihf)"
-cargo build -p vsa-core -p vsa-qbmove --target thumbv7em-none-eabihf --release
+step "no_std: vsa-core (no alloc) and the vsa-qbmove codec checked by clippy for thumbv7em-none-eabihf"
+# Type-checked and linted as the firmware sees them (no std, no alloc, warnings denied); the
+# firmware step below compiles and links vsa-core for two Cortex-M CPUs.
+cargo clippy -p vsa-core -p vsa-qbmove --lib --target thumbv7em-none-eabihf -- -D warnings
 
 step "firmware under QEMU (Cortex-M4F on mps2-an386, Cortex-M7 on mps2-an500)"
 scripts/firmware.sh
@@ -99,29 +108,29 @@ step "check_mcap.py fails on what Foxglove's schema rejects (Python's own mcap w
 
 step "vsa damp -> MCAP read back by Python's mcap, every message validated with jsonschema"
 mkdir -p target/ci
-cargo run -q -p vsa-cli --bin vsa -- damp --out target/ci/damp.mcap
+"$VSA" damp --out target/ci/damp.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/damp.mcap --expect tests/python/damp_expect.json
 
 step "vsa kick -> MCAP read back by Python's mcap, every message validated with jsonschema"
-cargo run -q -p vsa-cli --bin vsa -- kick --one-switch --out target/ci/kick.mcap
+"$VSA" kick --one-switch --out target/ci/kick.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/kick.mcap --expect tests/python/kick_expect.json
 
 step "vsa ilc -> MCAP read back by Python's mcap, every message validated with jsonschema"
-cargo run -q -p vsa-cli --bin vsa -- ilc --experiment 2 --iterations 3 --out target/ci/ilc.mcap
+"$VSA" ilc --experiment 2 --iterations 3 --out target/ci/ilc.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/ilc.mcap --expect tests/python/ilc_expect.json
 
 step "vsa energy -> MCAP read back by Python's mcap, every message validated with jsonschema"
-cargo run -q -p vsa-cli --bin vsa -- energy --out target/ci/energy.mcap
+"$VSA" energy --out target/ci/energy.mcap
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/energy.mcap --expect tests/python/energy_expect.json
 
 step "vsa throw -> MCAP read back by Python's mcap, every message validated with jsonschema"
-cargo run -q -p vsa-cli --bin vsa -- throw --steps 200 --sea-presets 0.575 --max-iterations 30 --quiet \
+"$VSA" throw --steps 200 --sea-presets 0.575 --max-iterations 30 --quiet \
     --out target/ci/throw.mcap --plot target/ci/throw.png > /dev/null
 "$VENV/bin/python" tests/python/check_mcap.py target/ci/throw.mcap --expect tests/python/throw_expect.json
 
 step "vsa report on the five logs above (tables, PNGs, the HTML page)"
 for e in damp kick ilc energy throw; do
-    cargo run -q -p vsa-cli --bin vsa -- report "target/ci/$e.mcap" --html --out "target/ci/${e}_report" >/dev/null
+    "$VSA" report "target/ci/$e.mcap" --html --out "target/ci/${e}_report" >/dev/null
 done
 
 step "logs cut short by SIGINT and SIGKILL (kept by cli_report.rs) read by Python's mcap"
@@ -129,7 +138,7 @@ step "logs cut short by SIGINT and SIGKILL (kept by cli_report.rs) read by Pytho
     --interrupted target/ci/report/interrupted.mcap --killed target/ci/report/killed.mcap
 
 step "steady-state LQR against python-control's control.lqr (K, S, E; n 1..8 x m 1..4)"
-cargo run -q -p vsa-core --example lqr_cases >target/ci/lqr_cases.json
+"$LQR_CASES" >target/ci/lqr_cases.json
 "$VENV/bin/python" tests/python/check_lqr.py target/ci/lqr_cases.json
 
 step "crates/vsa-py: pip builds the abi3 wheel (maturin), installs it; its stubs (mypy.stubtest) and tests (pytest)"
@@ -137,7 +146,7 @@ step "crates/vsa-py: pip builds the abi3 wheel (maturin), installs it; its stubs
 # (a user's `pip install` builds release; see the README). pip builds the wheel through maturin
 # as `pip install ./crates/vsa-py` does; the one wheel must be abi3 (every CPython >= 3.11).
 rm -rf target/ci/wheel
-CARGO_TARGET_DIR="$ROOT/target" MATURIN_PEP517_ARGS="--profile dev" \
+CARGO_TARGET_DIR="$ROOT/target" MATURIN_PEP517_ARGS="--profile dev ${FEATURES[*]}" \
     "$VENV/bin/pip" wheel -q --no-deps -w target/ci/wheel ./crates/vsa-py
 WHEEL=$(ls target/ci/wheel/vsa-*.whl)
 case "$(basename "$WHEEL")" in

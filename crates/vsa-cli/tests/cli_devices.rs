@@ -176,7 +176,11 @@ fn the_motors_are_off_after_the_envelope_stopped_a_run() {
     // is what stops the run; the real-time pty path is `cli_qbmove`'s.)
     let bus = dev.virtual_time_bus().expect("virtual time");
     let cube = &bus.bus().transport().bus().cubes()[0];
-    assert!(!cube.motors_on(), "motors off: activation {}", cube.activation());
+    assert!(
+        !cube.motors_on(),
+        "motors off: activation {}",
+        cube.activation()
+    );
 }
 
 /// `--dry-run` runs a serial device's experiment on a virtual bus with its IDs: the port (which
