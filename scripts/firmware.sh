@@ -97,6 +97,14 @@ run mps2-an500 "$ELF_M7" an500 # Cortex-M7: double-precision FPU
 # --- compare with the host --------------------------------------------------------------------
 log "comparing with the host (tests/firmware_qemu.rs)"
 cd "$ROOT"
-# The workspace with the test command's features (scripts/test.sh), so this reuses its build;
-# `-p vsa` alone would resolve features for one package and compile the workspace again.
-VSA_FIRMWARE_OUT_DIR="$OUT" cargo test --workspace --features vsa-core/alloc --test firmware_qemu -- --ignored
+# Every test target of the workspace with the test command's features (scripts/test.sh), so
+# cargo reuses that build (selecting one package or one target resolves the features anew and
+# compiles again), filtered down to the one ignored test; its line is checked below, so a
+# filter that matched nothing fails.
+RESULT=$(VSA_FIRMWARE_OUT_DIR="$OUT" cargo test --workspace --features vsa-core/alloc --tests \
+    -- --ignored --exact firmware_matches_host_bit_for_bit 2>&1) || {
+    printf '%s\n' "$RESULT" >&2
+    die "the host comparison failed"
+}
+grep -E '^test firmware_matches_host_bit_for_bit \.\.\. ok$' <<<"$RESULT" >&2 ||
+    die "the host comparison did not run: $(grep -c '^running' <<<"$RESULT") test binaries ran, none had it"

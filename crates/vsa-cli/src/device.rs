@@ -224,16 +224,15 @@ where
             server: None,
         },
     };
+    // The envelope of a bus device, from the limits its cubes reported when they connected.
+    fn envelope_of(cubes: &impl Actuator, safety: &SafetyConfig, ids: &[u8]) -> Envelope {
+        let limits: Vec<JointLimits> = (0..cubes.joints()).map(|j| cubes.limits(j)).collect();
+        Envelope::new(safety, &limits, ids)
+    }
     let envelope = match &inner {
         Inner::Sim(_) => None,
-        Inner::Bus { cubes, .. } => {
-            let limits: Vec<JointLimits> = (0..cubes.joints()).map(|j| cubes.limits(j)).collect();
-            Some(Envelope::new(&setup.safety, &limits, target.ids()))
-        }
-        Inner::VirtualTime(cubes) => {
-            let limits: Vec<JointLimits> = (0..cubes.joints()).map(|j| cubes.limits(j)).collect();
-            Some(Envelope::new(&setup.safety, &limits, target.ids()))
-        }
+        Inner::Bus { cubes, .. } => Some(envelope_of(&**cubes, &setup.safety, target.ids())),
+        Inner::VirtualTime(cubes) => Some(envelope_of(&**cubes, &setup.safety, target.ids())),
     };
     Ok(Device {
         inner,

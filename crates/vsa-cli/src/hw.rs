@@ -315,20 +315,11 @@ impl Observer for ReadObserver<'_> {
             if let Some(r) = self.rec.as_deref_mut() {
                 // What is not measured (the shaft's effort, the motors' velocities, currents
                 // that were not read) is left out of the message.
-                let motor = |name: &'static str, rad: f64, amps: f64| {
-                    let j = vsa_log::JointState::named(name).position(rad);
-                    if self.currents { j.effort(amps) } else { j }
-                };
-                let msg = JointStates {
-                    timestamp: Timestamp::from_ns(tick.t_ns),
-                    joints: vec![
-                        vsa_log::JointState::named("shaft")
-                            .position(s.shaft_rad)
-                            .velocity(s.shaft_rad_per_sec),
-                        motor("motor_1", s.motor_1_rad, s.currents_a[0]),
-                        motor("motor_2", s.motor_2_rad, s.currents_a[1]),
-                    ],
-                };
+                let mut msg = crate::runner::measured_joint_states(tick.t_ns, s);
+                if self.currents {
+                    msg.joints[1].effort = Some(s.currents_a[0]);
+                    msg.joints[2].effort = Some(s.currents_a[1]);
+                }
                 r.write(self.channels[i], tick.t_ns, &msg)?;
             }
         }

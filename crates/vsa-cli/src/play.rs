@@ -336,16 +336,7 @@ impl Observer for PlayObserver<'_> {
     fn on_tick(&mut self, tick: &Tick<'_>) -> Result<(), WriteError> {
         let ts = Timestamp::from_ns(tick.t_ns);
         for (j, s) in tick.states.iter().enumerate() {
-            let msg = JointStates {
-                timestamp: ts,
-                joints: vec![
-                    vsa_log::JointState::named("shaft")
-                        .position(s.shaft_rad)
-                        .velocity(s.shaft_rad_per_sec),
-                    vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
-                    vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
-                ],
-            };
+            let msg = crate::runner::measured_joint_states(tick.t_ns, s);
             self.rec.write(self.states[j], tick.t_ns, &msg)?;
         }
         if let Some(cmds) = tick.commands {

@@ -186,6 +186,22 @@ where
     }
 }
 
+/// The `foxglove.JointStates` message of a measured joint state at `t_ns`: `shaft` (position,
+/// velocity) and `motor_1`, `motor_2` (positions). What is not measured (efforts, the motors'
+/// velocities) is left out; a caller that knows the shaft's torque sets `joints[0].effort`.
+pub fn measured_joint_states(t_ns: u64, s: &JointState) -> vsa_log::JointStates {
+    vsa_log::JointStates {
+        timestamp: vsa_log::Timestamp::from_ns(t_ns),
+        joints: vec![
+            vsa_log::JointState::named("shaft")
+                .position(s.shaft_rad)
+                .velocity(s.shaft_rad_per_sec),
+            vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
+            vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
+        ],
+    }
+}
+
 /// The `vsa.LoopTiming` message of `tick` (its [`Tick::timing`] in seconds, its lateness
 /// against its deadline), for the experiments' `…/loop_timing` topics.
 pub fn loop_timing(tick: &Tick<'_>) -> vsa_log::LoopTiming {

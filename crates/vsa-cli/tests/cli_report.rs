@@ -311,6 +311,69 @@ fn damp_is_reported_from_its_log_with_the_papers_value() {
     chromium_shows_the_plots(d, &v);
 }
 
+/// With every law: the anticipated law (no actuator lag to anticipate here) runs exactly as the
+/// switching law, and is drawn dashed over it instead of hidden under it; the loop timing table
+/// has one row per law.
+#[test]
+fn a_law_equal_to_another_is_drawn_over_it_and_every_loop_is_timed() {
+    let dir = tmp();
+    let d = dir.path();
+    experiment_json(
+        d,
+        &[
+            "damp",
+            "--law",
+            "all",
+            "--duration",
+            "2",
+            "--json",
+            "--out",
+            "all.mcap",
+        ],
+    );
+    let v = report(d, "all.mcap");
+    let series = v["figures"][0]["panels"][0]["series"].as_array().unwrap();
+    let find = |prefix: &str| {
+        series
+            .iter()
+            .find(|s| s["label"].as_str().unwrap().starts_with(prefix))
+            .unwrap_or_else(|| panic!("{prefix}: {series:?}"))
+    };
+    assert_eq!(find("switching")["stroke"], "solid");
+    let anticipated = find("anticipated");
+    assert_eq!(
+        anticipated["label"], "anticipated (the same as switching)",
+        "{series:?}"
+    );
+    assert_eq!(anticipated["stroke"], "dashed");
+    for law in ["kmin", "kmax", "pid"] {
+        assert_eq!(find(law)["label"], law, "{series:?}");
+    }
+    let tables = v["tables"].as_array().unwrap();
+    let timing = tables.last().unwrap();
+    assert!(
+        timing["title"].as_str().unwrap().starts_with("Loop timing"),
+        "{timing}"
+    );
+    let topics: Vec<&str> = timing["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r[0].as_str().unwrap())
+        .collect();
+    assert_eq!(topics.len(), 5, "{topics:?}");
+    assert!(
+        topics.iter().all(|t| t.ends_with("/loop_timing")),
+        "{topics:?}"
+    );
+    // On the simulator's stepped clock every tick is on time: never late, no overrun.
+    for r in timing["rows"].as_array().unwrap() {
+        assert_eq!(r[4], "0.000", "max late: {r}");
+        assert_eq!(r[8], "0", "overruns: {r}");
+    }
+    assert_plots(d, &v, &["damp_response"]);
+}
+
 #[test]
 fn kick_is_reported_with_its_switching_times() {
     let dir = tmp();
@@ -522,6 +585,59 @@ fn throw_is_reported_with_stiffness_and_link_speeds() {
     );
     assert_eq!(r["rigid"]["execution"], "kinematic");
     assert_plots(d, &v, &["throw"]);
+}
+
+#[test]
+fn a_playback_is_reported_with_its_links_and_motors() {
+    let dir = tmp();
+    let d = dir.path();
+    // Joint 1 swings to 0.5 rad and back; joint 2 holds 0 at preset 0.3 (motors at ±0.3).
+    std::fs::write(
+        d.join("p.csv"),
+        "time_secs,joint_1.equilibrium_rad,joint_1.preset_rad,joint_2.equilibrium_rad,joint_2.preset_rad\n\
+         0,0,0,0,0\n0.5,0.5,0.1,0,0.3\n1,0,0.1,0,0.3\n",
+    )
+    .unwrap();
+    let run = experiment_json(d, &["play", "p.csv", "--json", "--out", "p.mcap"]);
+    let v = report(d, "p.mcap");
+    assert_eq!(v["experiment"], "play");
+    let r = rows(&v, 0);
+    let row = &r["p.csv"];
+    assert_eq!(row["mode"], "equilibrium_preset");
+    assert_eq!(row["joints"], "2");
+    assert_eq!(
+        row["ticks"],
+        run["summary"]["ticks"].as_u64().unwrap().to_string()
+    );
+    assert_eq!(
+        row["max |q-r| (rad)"],
+        format!(
+            "{:.4}",
+            run["summary"]["max_deflection_rad"].as_f64().unwrap()
+        )
+    );
+    // One link series and one commanded equilibrium per joint, both motors measured and
+    // commanded per joint.
+    let panels = v["figures"][0]["panels"].as_array().unwrap();
+    let labels = |p: usize| -> Vec<String> {
+        panels[p]["series"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["label"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(
+        labels(0),
+        [
+            "sim/joint_1: q",
+            "sim/joint_1: r",
+            "sim/joint_2: q",
+            "sim/joint_2: r"
+        ]
+    );
+    assert_eq!(labels(1).len(), 8, "{:?}", labels(1));
+    assert_plots(d, &v, &["play"]);
 }
 
 /// Waits until the log at `path` holds a finished chunk with messages (the recorder finishes

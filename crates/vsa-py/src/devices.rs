@@ -1137,16 +1137,7 @@ impl Log {
     fn write(&mut self, tick: &Tick<'_>, timing: &LoopTiming) -> Result<(), WriteError> {
         let ts = Timestamp::from_ns(tick.t_ns);
         for (j, s) in tick.states.iter().enumerate() {
-            let msg = JointStates {
-                timestamp: ts,
-                joints: vec![
-                    vsa_log::JointState::named("shaft")
-                        .position(s.shaft_rad)
-                        .velocity(s.shaft_rad_per_sec),
-                    vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
-                    vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
-                ],
-            };
+            let msg = vsa_cli::runner::measured_joint_states(tick.t_ns, s);
             self.rec.write(self.joint_states[j], tick.t_ns, &msg)?;
             let cmd = tick.commands.map(|c| c[j]);
             let commanded_k = match cmd {

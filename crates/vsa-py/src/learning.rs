@@ -323,27 +323,8 @@ pub fn discrete_tvlqr<'py>(
     Qf: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
     steps: Option<usize>,
 ) -> PyResult<Gains<'py>> {
-    let a = stack("A", &A, None, None, "a square (n, n) matrix")?;
-    let n = a.rows;
-    if a.cols != n {
-        return Err(errors::config(
-            "A",
-            format!(
-                "A has {} rows and {} columns: expected a square (n, n) matrix",
-                a.rows, a.cols
-            ),
-        ));
-    }
-    size_check("A", "states", n, MAX_STATES)?;
-    let b = stack(
-        "B",
-        &B,
-        Some(n),
-        None,
-        &format!("({n}, m), as many rows as A"),
-    )?;
-    let m = b.cols;
-    size_check("B", "inputs", m, MAX_INPUTS)?;
+    let (a, b) = dynamics(&A, &B)?;
+    let (n, m) = (a.rows, b.cols);
     let q = stack(
         "Q",
         &Q,
@@ -404,6 +385,35 @@ pub fn discrete_tvlqr<'py>(
     let k = Array3::from_shape_vec((steps, m, n), k_out).map_err(other)?;
     let s = Array3::from_shape_vec((steps + 1, n, n), s_out).map_err(other)?;
     Ok((k.into_pyarray(py), s.into_pyarray(py)))
+}
+
+/// `A` (n × n, or a stack of them) and `B` (n × m, or a stack), their sizes within what the core's
+/// fixed storage holds (`MAX_STATES` × `MAX_INPUTS`).
+fn dynamics(
+    a_in: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    b_in: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+) -> PyResult<(Stack, Stack)> {
+    let a = stack("A", a_in, None, None, "a square (n, n) matrix")?;
+    let n = a.rows;
+    if a.cols != n {
+        return Err(errors::config(
+            "A",
+            format!(
+                "A has {} rows and {} columns: expected a square (n, n) matrix",
+                a.rows, a.cols
+            ),
+        ));
+    }
+    size_check("A", "states", n, MAX_STATES)?;
+    let b = stack(
+        "B",
+        b_in,
+        Some(n),
+        None,
+        &format!("({n}, m), as many rows as A"),
+    )?;
+    size_check("B", "inputs", b.cols, MAX_INPUTS)?;
+    Ok((a, b))
 }
 
 fn size_check(name: &str, what: &str, v: usize, max: usize) -> PyResult<()> {
@@ -1236,27 +1246,8 @@ pub fn ilqr<'py>(
             "horizon = 0 is out of range: must be ≥ 1",
         ));
     }
-    let a = stack("A", &A, None, None, "a square (n, n) matrix")?;
-    let n = a.rows;
-    if a.cols != n {
-        return Err(errors::config(
-            "A",
-            format!(
-                "A has {} rows and {} columns: expected a square (n, n) matrix",
-                a.rows, a.cols
-            ),
-        ));
-    }
-    size_check("A", "states", n, MAX_STATES)?;
-    let b = stack(
-        "B",
-        &B,
-        Some(n),
-        None,
-        &format!("({n}, m), as many rows as A"),
-    )?;
-    let m = b.cols;
-    size_check("B", "inputs", m, MAX_INPUTS)?;
+    let (a, b) = dynamics(&A, &B)?;
+    let (n, m) = (a.rows, b.cols);
     common_samples(Some(("horizon", horizon)), &[("A", &a), ("B", &b)], "steps")?;
     let square = |name: &str, x: &PyArrayLike2<'py, f64, AllowTypeChange>, k: usize| {
         let (r, c, v) = crate::lqr::matrix(name, x)?;

@@ -538,22 +538,7 @@ pub fn energy_cost_map<'py>(
         });
         out.set_item("j1", j1.into_pyarray(py))?;
         out.set_item("j2", j2.into_pyarray(py))?;
-        out.set_item(
-            "cost_rigid_j1",
-            coeffs
-                .iter()
-                .map(|c| c.1.a_p)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
-        out.set_item(
-            "cost_rigid_j2",
-            coeffs
-                .iter()
-                .map(|c| c.1.n_p)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
+        rigid_costs(&out, coeffs.iter().map(|c| (c.1.a_p, c.1.n_p)))?;
         out.set_item("preload_rad", Array1::from(es).into_pyarray(py))?;
     } else {
         let (j1, j2) = py.detach(|| {
@@ -564,26 +549,19 @@ pub fn energy_cost_map<'py>(
         });
         out.set_item("j1", j1.into_pyarray(py))?;
         out.set_item("j2", j2.into_pyarray(py))?;
-        out.set_item(
-            "cost_rigid_j1",
-            coeffs
-                .iter()
-                .map(|c| c.0.e_s)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
-        out.set_item(
-            "cost_rigid_j2",
-            coeffs
-                .iter()
-                .map(|c| c.0.h_s)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
+        rigid_costs(&out, coeffs.iter().map(|c| (c.0.e_s, c.0.h_s)))?;
     }
     out.set_item("stiffness_nm_per_rad", Array1::from(ks).into_pyarray(py))?;
     out.set_item("period_secs", period)?;
     Ok(out)
+}
+
+/// `cost_rigid_j1`, `cost_rigid_j2` of a cost map: the rigid actuator's `(J₁, J₂)` per joint.
+fn rigid_costs(out: &Bound<'_, PyDict>, costs: impl Iterator<Item = (f64, f64)>) -> PyResult<()> {
+    let (j1, j2): (Vec<f64>, Vec<f64>) = costs.unzip();
+    out.set_item("cost_rigid_j1", j1.into_pyarray(out.py()))?;
+    out.set_item("cost_rigid_j2", j2.into_pyarray(out.py()))?;
+    Ok(())
 }
 
 /// The single-joint closed forms of D3.2.2 §3.4.1, for ``q = B + A sin ωt`` on the joint

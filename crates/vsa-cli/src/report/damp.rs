@@ -5,8 +5,17 @@
 use vsa_log::{DampSummary, Impact, Stiffness, read_topics};
 
 use super::{
-    Band, Context, Figure, Marker, Panel, Part, ReportError, Table, fixed, sci, secs, to_value,
+    Band, Context, Figure, Marker, Panel, Part, ReportError, Stroke, Table, fixed, sci, secs,
+    to_value,
 };
+
+/// Two series with the same sample times and values within 1e-12 (of rad or N m/rad).
+fn same(a: &[(f64, f64)], b: &[(f64, f64)]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| p.0 == q.0 && (p.1 - q.1).abs() <= 1e-12)
+}
 
 /// The law of a topic `/damp/<law>/…`.
 fn law_of(topic: &str) -> Option<&str> {
@@ -101,6 +110,9 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
         "time t (s)",
         "stiffness (N m/rad)",
     );
+    // Each law's series as drawn: (law, deflection, stiffness).
+    type Points = Vec<(f64, f64)>;
+    let mut drawn: Vec<(String, Points, Points)> = Vec::new();
     for (i, t) in stiffness.iter().enumerate() {
         let law = law_of(&t.topic).unwrap_or("?");
         let summary = summaries.iter().find(|s| s.law == law);
@@ -110,22 +122,34 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
                 t.messages.len()
             ));
         }
-        deflection.line(
-            law,
-            t.messages
-                .iter()
-                .map(|m| (secs(m.log_time_ns), m.message.deflection_rad))
-                .collect(),
-            i,
-        );
-        k.line(
-            law,
-            t.messages
-                .iter()
-                .map(|m| (secs(m.log_time_ns), m.message.actual_stiffness_nm_per_rad))
-                .collect(),
-            i,
-        );
+        let q: Vec<(f64, f64)> = t
+            .messages
+            .iter()
+            .map(|m| (secs(m.log_time_ns), m.message.deflection_rad))
+            .collect();
+        let k_actual: Vec<(f64, f64)> = t
+            .messages
+            .iter()
+            .map(|m| (secs(m.log_time_ns), m.message.actual_stiffness_nm_per_rad))
+            .collect();
+        // A law that ran exactly as an earlier one (the anticipated law with no lag to
+        // anticipate switches as the switching law does) would be hidden under it: it is drawn
+        // dashed over it, and its legend says which it equals.
+        match drawn
+            .iter()
+            .find(|(_, dq, dk)| same(dq, &q) && same(dk, &k_actual))
+        {
+            Some((first, _, _)) => {
+                let label = format!("{law} (the same as {first})");
+                deflection.push(label.clone(), q.clone(), i, Stroke::Dashed);
+                k.push(label, k_actual.clone(), i, Stroke::Dashed);
+            }
+            None => {
+                deflection.line(law, q.clone(), i);
+                k.line(law, k_actual.clone(), i);
+            }
+        }
+        drawn.push((law.to_owned(), q, k_actual));
         let (Some(s), Some(at)) = (summary, impact_secs(law)) else {
             continue;
         };

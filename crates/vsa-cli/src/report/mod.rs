@@ -5,7 +5,7 @@
 //! recomputed from a configuration):
 //!
 //! 1. [`load`] reads the `config` metadata record for the experiment (`damp`, `kick`, `ilc`,
-//!    `energy`, `throw`), refuses a log of anything else and any channel written with a newer
+//!    `energy`, `throw`, and `vsa play`'s playbacks), refuses a log of anything else and any channel written with a newer
 //!    schema version than this build knows, and hands the file to the experiment's module, which
 //!    reads its topics into summary [`Table`]s and [`Figure`]s (data series with their axes,
 //!    legends, bands and markers, e.g. the paper's settling time).
@@ -21,6 +21,7 @@ mod energy;
 pub mod html;
 mod ilc;
 mod kick;
+mod play;
 mod throw;
 
 use std::path::{Path, PathBuf};
@@ -33,7 +34,7 @@ pub use draw::{PixelRect, PlotFile, write_pngs};
 pub use html::{HtmlLayout, write_html};
 
 /// The experiments `vsa report` knows, as named in the log's `config` record (`experiment`).
-pub const EXPERIMENTS: [&str; 5] = ["damp", "kick", "ilc", "energy", "throw"];
+pub const EXPERIMENTS: [&str; 6] = ["damp", "kick", "ilc", "energy", "throw", "play"];
 
 /// Why a report could not be made. Each variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -474,13 +475,17 @@ pub fn load(path: impl AsRef<Path>) -> Result<Report, ReportError> {
             summary.message_count
         ));
     }
-    let part = match experiment.as_str() {
+    let mut part = match experiment.as_str() {
         "damp" => damp::part(&mut ctx)?,
         "kick" => kick::part(&mut ctx)?,
         "ilc" => ilc::part(&mut ctx)?,
         "energy" => energy::part(&mut ctx)?,
+        "play" => play::part(&mut ctx)?,
         _ => throw::part(&mut ctx)?,
     };
+    if let Some(t) = loop_timing_table(&ctx, &summary)? {
+        part.tables.push(t);
+    }
     if part.summaries.is_empty() {
         ctx.warnings.push(format!(
             "no summary message in the log ({} messages read): the run did not finish writing it",
@@ -508,6 +513,62 @@ pub fn load(path: impl AsRef<Path>) -> Result<Report, ReportError> {
         truncated: summary.truncated.is_some(),
         message_count: summary.message_count,
     })
+}
+
+/// The control loops' timing, one row per `…/loop_timing` topic (`vsa.LoopTiming`): ticks, the
+/// period's mean and largest value, the largest lateness against the deadline, the mean time in
+/// read / control / write, and the overruns. `None` when the log has no such topic.
+fn loop_timing_table(
+    ctx: &Context<'_>,
+    summary: &vsa_log::LogSummary,
+) -> Result<Option<Table>, ReportError> {
+    let is_timing = |topic: &str| {
+        topic.ends_with("/loop_timing")
+            && summary
+                .topics
+                .get(topic)
+                .is_some_and(|t| t.schema_name == "vsa.LoopTiming")
+    };
+    let topics = vsa_log::read_topics::<vsa_log::LoopTiming>(ctx.path, is_timing)?;
+    if topics.is_empty() {
+        return Ok(None);
+    }
+    let mut table = Table::new(
+        "Loop timing (vsa.LoopTiming; on the device's clock)",
+        &[
+            "topic",
+            "ticks",
+            "mean period (ms)",
+            "max period (ms)",
+            "max late (ms)",
+            "mean read (ms)",
+            "mean control (ms)",
+            "mean write (ms)",
+            "overruns",
+        ],
+    );
+    let ms = |v: Option<f64>| fixed(v.map(|s| s * 1e3), 3);
+    for t in &topics {
+        let m: Vec<&vsa_log::LoopTiming> = t.messages.iter().map(|m| &m.message).collect();
+        let n = m.len();
+        let mean = |f: &dyn Fn(&vsa_log::LoopTiming) -> f64| {
+            (n > 0).then(|| m.iter().map(|x| f(x)).sum::<f64>() / n as f64)
+        };
+        let periods: Vec<f64> = m.iter().filter_map(|x| x.period_secs).collect();
+        let max = |v: &mut dyn Iterator<Item = f64>| v.reduce(f64::max);
+        table.rows.push(vec![
+            t.topic.clone(),
+            n.to_string(),
+            ms((!periods.is_empty()).then(|| periods.iter().sum::<f64>() / periods.len() as f64)),
+            ms(max(&mut periods.iter().copied())),
+            ms(max(&mut m.iter().map(|x| x.late_secs))),
+            ms(mean(&|x| x.read_secs)),
+            ms(mean(&|x| x.control_secs)),
+            ms(mean(&|x| x.write_secs)),
+            m.iter().filter(|x| x.overrun).count().to_string(),
+        ]);
+    }
+    Ok(Some(table))
 }
 
 /// The messages of a typed topic read in one pass, as `(topic, messages)`, or a warning when

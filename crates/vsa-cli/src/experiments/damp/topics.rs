@@ -143,17 +143,8 @@ impl Observer for DampObserver<'_> {
         let tau = self.spring.torque(s.deflection_rad(), u);
         // Motor velocities and efforts are not measured: left out. The stiffness input's place
         // in its range is not a joint position: it is `stiffness_fraction` in vsa.Stiffness.
-        let msg = JointStates {
-            timestamp: ts,
-            joints: vec![
-                vsa_log::JointState::named("shaft")
-                    .position(s.shaft_rad)
-                    .velocity(s.shaft_rad_per_sec)
-                    .effort(-tau),
-                vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
-                vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
-            ],
-        };
+        let mut msg = crate::runner::measured_joint_states(tick.t_ns, &s);
+        msg.joints[0].effort = Some(-tau);
         self.rec.write(self.ch.joint_states, tick.t_ns, &msg)?;
         let (cmd_k, cmd_r) = match tick.commands.map(|c| c[0]) {
             Some(JointCommand::EquilibriumStiffness {

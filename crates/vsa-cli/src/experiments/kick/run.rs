@@ -279,17 +279,8 @@ impl Observer for KickObserver<'_> {
         let ts = Timestamp::from_ns(tick.t_ns);
         let (k_min, k_max) = self.plan.stiffness_range_nm_per_rad;
         let r = s.equilibrium_rad();
-        let msg = JointStates {
-            timestamp: ts,
-            joints: vec![
-                vsa_log::JointState::named("shaft")
-                    .position(s.shaft_rad)
-                    .velocity(s.shaft_rad_per_sec)
-                    .effort(s.stiffness_nm_per_rad * (r - s.shaft_rad)),
-                vsa_log::JointState::named("motor_1").position(s.motor_1_rad),
-                vsa_log::JointState::named("motor_2").position(s.motor_2_rad),
-            ],
-        };
+        let mut msg = crate::runner::measured_joint_states(tick.t_ns, &s);
+        msg.joints[0].effort = Some(s.stiffness_nm_per_rad * (r - s.shaft_rad));
         self.rec.write(self.ch.joint_states, tick.t_ns, &msg)?;
         let cmd = tick.commands.map(|c| match c[0] {
             JointCommand::EquilibriumStiffness {
