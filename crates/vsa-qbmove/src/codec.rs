@@ -625,10 +625,13 @@ impl core::error::Error for DecodeError {}
 /// Feed it bytes as they arrive ([`push`](Self::push)); it returns a frame when one completes.
 /// Garbage before a frame is skipped; a frame with a bad LEN or checksum is reported once and
 /// the decoder rescans from the byte after that frame's first `':'`, so a valid frame hidden
-/// inside (or right after) a corrupted or truncated one is still found; and while a frame is
-/// incomplete, a complete, checksum-valid frame found further on wins (a truncated frame does
-/// not swallow the next one, unlike on the firmware). It never panics on any
-/// input and holds at most [`MAX_FRAME`] bytes.
+/// inside (or right after) a corrupted or truncated one is still found: when the bytes of the
+/// failed frame already hold a complete, valid frame, that frame is returned at once (the
+/// failed "frame" was garbage before it, and is not reported). While a frame is incomplete, a
+/// complete, checksum-valid frame found further on wins (a truncated frame does not swallow the
+/// next one, unlike on the firmware), except one whose `"::"` is the pending frame's second
+/// `':'` and ID: `"::" 0x3A …` is a frame from ID 58, as the firmware reads it, until its own
+/// checksum fails. It never panics on any input and holds at most [`MAX_FRAME`] bytes.
 #[derive(Clone)]
 pub struct Decoder {
     buf: [u8; MAX_FRAME],
@@ -766,8 +769,10 @@ impl Decoder {
                 // Incomplete. A truncated frame (or a stray "::" in garbage) would swallow the
                 // frames after it, as on the firmware; the host does better: if a complete frame
                 // with a valid checksum already sits further on, the pending one was not real.
+                // From 2: a "frame" at 1 would be made of this one's second ':' and an ID of
+                // 0x3A, i.e. the bytes of a frame from ID 58 (see the type's docs).
                 if self.inner_start
-                    && let Some(k) = (1..self.len).find(|&k| self.valid_frame_at(k))
+                    && let Some(k) = (2..self.len).find(|&k| self.valid_frame_at(k))
                 {
                     self.drop_front(k);
                     continue;
@@ -781,6 +786,13 @@ impl Decoder {
             let computed = checksum(command, &self.buf[5..payload_end]);
             if received != computed {
                 self.drop_front(1);
+                // The failed frame's bytes hold a complete, valid frame: the failed one was
+                // garbage before it (e.g. a stray ':' before a reply). Return that frame now:
+                // reported as an error, it would wait in the buffer for the next byte.
+                if let Some(k) = (0..self.len).find(|&k| self.valid_frame_at(k)) {
+                    self.drop_front(k);
+                    continue;
+                }
                 return Some(Err(DecodeError::BadChecksum {
                     id,
                     received,

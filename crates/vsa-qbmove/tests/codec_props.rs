@@ -97,6 +97,62 @@ fn check_round_trip(r: &Request<'_>, id: u8) -> Result<(), TestCaseError> {
     Ok(())
 }
 
+/// A stray ':' right before a frame: `"::" ':'` reads as the header of a frame from ID 58 whose
+/// LEN is the real frame's ID byte. When that reading completes, its checksum fails and the
+/// real frame inside it is returned at once, not reported as an error (proptest found this:
+/// the frame waited in the buffer for a byte that never came).
+#[test]
+fn a_stray_colon_before_the_last_frame_of_a_stream_is_skipped() {
+    let frame = encode(30, 0, &[0; 27]);
+    let mut stream = vec![b':'];
+    stream.extend_from_slice(&frame);
+    let (frames, errors) = decode_stream(&stream);
+    assert_eq!((frames.len(), errors), (1, 0), "{frames:?}");
+    assert_eq!((frames[0].id, frames[0].command), (30, 0));
+    assert_eq!(frames[0].payload(), &[0; 27]);
+    // When the ID-58 reading is longer than the stream, the frame is found once more bytes
+    // come (here: the next frame), and nothing is lost.
+    let short = encode(100, 7, &[1, 2]);
+    let mut stream = vec![b':'];
+    stream.extend_from_slice(&short);
+    let (frames, _) = decode_stream(&stream);
+    assert!(frames.is_empty(), "an ID-58 frame of LEN 100 is pending");
+    stream.extend_from_slice(&encode(5, 1, &[0; 100]));
+    let (frames, _) = decode_stream(&stream);
+    assert!(
+        frames
+            .iter()
+            .any(|f| f.id == 100 && f.command == 7 && f.payload() == [1, 2]),
+        "{frames:?}"
+    );
+    assert!(frames.iter().any(|f| f.id == 5), "{frames:?}");
+}
+
+/// A frame from ID 58 (`':'`) is read whole: no "frame" made of its second ':' and its ID byte
+/// as a header is taken from inside it (proptest found one whose bytes held such a frame with a
+/// valid checksum, from "ID" 14).
+#[test]
+fn a_frame_from_id_58_is_never_split_at_its_own_header() {
+    let value = [141, 189, 49, 91, 145, 71, 93, 245, 188, 5];
+    check_round_trip(
+        &Request::SetParam {
+            index: 34072,
+            value: &value,
+        },
+        58,
+    )
+    .expect("the ID-58 frame round-trips");
+    for payload_len in 0..40 {
+        let payload: Vec<u8> = (0..payload_len).map(|i| (i * 37 + 11) as u8).collect();
+        for command in [0u8, 1, 7, 58, 128, 255] {
+            let (frames, errors) = decode_stream(&encode(58, command, &payload));
+            assert_eq!((frames.len(), errors), (1, 0), "{command} {payload:?}");
+            assert_eq!(frames[0].id, 58);
+            assert_eq!(frames[0].payload(), &payload[..]);
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
 
@@ -172,7 +228,10 @@ proptest! {
         payload in proptest::collection::vec(any::<u8>(), 0..40),
     ) {
         // Garbage may end in a partial frame header whose LEN would swallow the real frame (as
-        // on the firmware); the decoder still finds the complete, valid frame after it.
+        // on the firmware); the decoder still finds the complete, valid frame after it. Not
+        // garbage ending in a lone ':': with the frame's "::" that is a frame from ID 58 as the
+        // firmware reads it, and the decoder waits for it to complete (the tests below).
+        prop_assume!(garbage.last() != Some(&b':'));
         let frame = encode(id, command, &payload);
         let mut stream = garbage.clone();
         stream.extend_from_slice(&frame);

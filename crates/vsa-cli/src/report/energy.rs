@@ -23,7 +23,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
     let (index_name, unit) = if j2 {
         ("J2 = ∫τ² dt", "N² m² s")
     } else {
-        ("J1 = ∫(τ θ̇)² dt", "W² s")
+        ("J1 = ∫(τ dθ/dt)² dt", "W² s")
     };
 
     let mut tables = Vec::new();
@@ -150,7 +150,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
         "link position q (rad)",
     );
     let mut power = Panel::new(
-        "The measured cycle: motor power τ θ̇ per joint",
+        "The measured cycle: motor power τ dθ/dt per joint",
         "time in the cycle t (s)",
         "motor power (W)",
     );

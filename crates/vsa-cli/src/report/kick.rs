@@ -124,7 +124,7 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
             x: s.terminal_time_secs,
             y: s.planned_final_speed_rad_per_sec,
             label: format!(
-                "planned q̇(T) = {:.4} rad/s",
+                "planned dq/dt(T) = {:.4} rad/s",
                 s.planned_final_speed_rad_per_sec
             ),
             colour: 3,
@@ -204,8 +204,8 @@ pub(super) fn part(ctx: &mut Context<'_>) -> Result<Part, ReportError> {
 fn symbol(input: KickInput) -> &'static str {
     match input {
         KickInput::MotorPosition => "θ",
-        KickInput::MotorSpeed => "θ̇",
-        KickInput::MotorAcceleration => "θ̈",
+        KickInput::MotorSpeed => "dθ/dt",
+        KickInput::MotorAcceleration => "d²θ/dt²",
         KickInput::Stiffness => "k",
     }
 }
